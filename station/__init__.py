@@ -1,0 +1,3 @@
+"""Jujube Station: controller, session store, configuration and CLI."""
+
+__version__ = "0.1.0"

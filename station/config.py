@@ -1,0 +1,140 @@
+"""The station's typed configuration: one dataclass per concern, defaults in code.
+
+Override with one TOML file (`--config station.toml`) and repeatable `--set key=value`.
+The resolved configuration is saved in every session manifest and every result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from station import config_schema
+from station.errors import ConfigError
+
+
+def opt(default: Any, doc: str, **meta: Any) -> Any:
+    """A config field with its documentation and validation metadata."""
+    return field(default=default, metadata={"doc": doc, **meta})
+
+
+@dataclass(frozen=True)
+class StorageConfig:
+    sessions_root: str = opt("sessions", "directory that holds tree-NNNN/<UTC time>/ sessions")
+
+
+@dataclass(frozen=True)
+class ScanConfig:
+    view_angles_deg: tuple[float, ...] = opt(
+        (0.0, 180.0), "platform angles of the views, degrees", min_length=1, min=0.0, max=359.999
+    )
+    burst_frames: int = opt(10, "frames captured per view", min=1, max=300)
+    settle_s: float = opt(0.3, "wait after a move before capturing, seconds", min=0.0, max=30.0)
+    capture_retries: int = opt(1, "extra bursts tried when a burst fails its checks", min=0, max=5)
+    min_valid_depth_fraction: float = opt(
+        0.15, "a frame needs at least this fraction of pixels with depth", min=0.0, max=1.0
+    )
+    min_color_std: float = opt(
+        2.0, "a colour frame whose grey-level std is below this is blank", min=0.0
+    )
+    return_to_zero: bool = opt(True, "turn the platform back to 0 deg after the last view")
+
+
+@dataclass(frozen=True)
+class PlatformConfig:
+    port: str = opt("/dev/ttyACM0", "serial device path or pyserial URL of the GRBL board")
+    baudrate: int = opt(115200, "serial speed (GRBL 1.1: 115200)", min=1200)
+    axis: str = opt("X", "GRBL axis letter the rotary stepper is wired to",
+                    choices=["X", "Y", "Z", "A", "B", "C"])
+    steps_per_degree: float = opt(
+        8.889, "steps per degree; checked against the firmware's $10x on connect", min=0.001
+    )
+    homing: bool = opt(False, "run $H on connect (needs $22=1 on the board)")
+    unlock_alarm: bool = opt(False, "send $X when the board starts locked (operator's choice)")
+    response_timeout_s: float = opt(2.0, "longest wait for ok/error to a command", min=0.05)
+    banner_timeout_s: float = opt(5.0, "longest wait for the banner after reset/open", min=0.1)
+    motion_timeout_s: float = opt(120.0, "longest wait for one move to complete", min=1.0)
+    homing_timeout_s: float = opt(120.0, "longest wait for the homing cycle", min=1.0)
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    serial: str = opt("", "Kinect serial to open; empty takes the first one found")
+    frame_timeout_s: float = opt(2.0, "longest wait for one frame", min=0.05)
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    """The view-0 camera pose in the station frame (calibration, or this config)."""
+
+    camera_position_m: tuple[float, ...] = opt(
+        (0.0, -2.0, 0.9), "view-0 camera centre (x, y, z) in the station frame, metres", length=3
+    )
+    camera_pitch_deg: float = opt(
+        0.0, "view-0 camera tilt, positive looks up, degrees", min=-60.0, max=60.0
+    )
+
+
+@dataclass(frozen=True)
+class TargetsConfig:
+    ball_radius: float = opt(0.08, "radius of the registration target balls, metres", min=0.005)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """The simulated station (`--sim`). Hidden errors derive from the seed."""
+
+    seed: int = opt(2022, "base seed of the simulator (mixed with the tree id)", min=0)
+    max_rate_deg_per_min: float = opt(
+        3600.0, "simulated platform top speed ($110), degrees/min", min=1.0
+    )
+    accel_deg_per_s2: float = opt(120.0, "simulated platform acceleration ($120)", min=0.1)
+    angle_error_max_deg: float = opt(
+        0.5, "largest error between commanded and true platform angle", min=0.0, max=5.0
+    )
+    axis_offset_max_m: float = opt(
+        0.005, "largest offset of the true rotation axis from its nominal place", min=0.0
+    )
+    frame_rate_hz: float = opt(30.0, "simulated sensor frame rate", min=1.0, max=120.0)
+    pace_frames: bool = opt(True, "deliver frames no faster than the frame rate")
+    depth_noise_mm: tuple[float, ...] = opt(
+        (1.0, 2.0), "ToF noise sigma at 0.5 m and at 4.5 m, millimetres", length=2, min=0.0
+    )
+
+
+@dataclass(frozen=True)
+class StationConfig:
+    storage: StorageConfig = field(default_factory=StorageConfig)
+    scan: ScanConfig = field(default_factory=ScanConfig)
+    platform: PlatformConfig = field(default_factory=PlatformConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    rig: RigConfig = field(default_factory=RigConfig)
+    targets: TargetsConfig = field(default_factory=TargetsConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return config_schema.to_dict(self)
+
+
+def config_from_dict(data: dict[str, Any]) -> StationConfig:
+    return config_schema.build(StationConfig, data)
+
+
+def load_config(
+    path: Path | None = None, overrides: list[str] | tuple[str, ...] = ()
+) -> StationConfig:
+    """Defaults, then the TOML file, then each `key=value` override in order."""
+    data: dict[str, Any] = config_schema.read_toml(path) if path is not None else {}
+    for text in overrides:
+        keys, value = config_schema.parse_override(text)
+        config_schema.set_dotted(data, keys, value)
+    cfg = config_from_dict(data)
+    _check_consistency(cfg)
+    return cfg
+
+
+def _check_consistency(cfg: StationConfig) -> None:
+    angles = cfg.scan.view_angles_deg
+    if len({round(a, 3) for a in angles}) != len(angles):
+        raise ConfigError(f"config key scan.view_angles_deg repeats an angle: {angles}")
