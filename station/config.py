@@ -6,6 +6,7 @@ The resolved configuration is saved in every session manifest and every result.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -122,10 +123,15 @@ def config_from_dict(data: dict[str, Any]) -> StationConfig:
 
 
 def load_config(
-    path: Path | None = None, overrides: list[str] | tuple[str, ...] = ()
+    path: Path | None = None,
+    overrides: list[str] | tuple[str, ...] = (),
+    base: dict[str, Any] | None = None,
 ) -> StationConfig:
-    """Defaults, then the TOML file, then each `key=value` override in order."""
-    data: dict[str, Any] = config_schema.read_toml(path) if path is not None else {}
+    """Defaults, then `base` (a saved resolved config), then the TOML file, then each
+    `key=value` override in order."""
+    data: dict[str, Any] = copy.deepcopy(base) if base else {}
+    if path is not None:
+        _merge(data, config_schema.read_toml(path))
     for text in overrides:
         keys, value = config_schema.parse_override(text)
         config_schema.set_dotted(data, keys, value)
@@ -134,7 +140,17 @@ def load_config(
     return cfg
 
 
+def _merge(into: dict[str, Any], other: dict[str, Any]) -> None:
+    for key, value in other.items():
+        if isinstance(value, dict) and isinstance(into.get(key), dict):
+            _merge(into[key], value)
+        else:
+            into[key] = value
+
+
 def _check_consistency(cfg: StationConfig) -> None:
     angles = cfg.scan.view_angles_deg
-    if len({round(a, 3) for a in angles}) != len(angles):
-        raise ConfigError(f"config key scan.view_angles_deg repeats an angle: {angles}")
+    if len({round(a) % 360 for a in angles}) != len(angles):
+        raise ConfigError(
+            f"config key scan.view_angles_deg repeats an angle (to the whole degree): {angles}"
+        )

@@ -1,0 +1,1 @@
+"""The `station` command line. Heavy imports stay inside commands so --help is instant."""

@@ -1,0 +1,24 @@
+"""The `station` command: scan trees, check devices, list sessions."""
+
+from __future__ import annotations
+
+import typer
+
+from station.cli.doctor_cmd import doctor
+from station.cli.scan_cmd import scan
+from station.cli.sessions_cmd import sessions
+
+app = typer.Typer(
+    name="station",
+    help="Jujube Station: scan a jujube tree and find its pruning points.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+app.command()(scan)
+app.command()(doctor)
+app.command("sessions")(sessions)
+
+
+def main() -> None:
+    app()

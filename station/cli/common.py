@@ -1,0 +1,109 @@
+"""Options and error handling shared by the commands."""
+
+from __future__ import annotations
+
+import json
+import logging
+import re
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, NoReturn
+
+import typer
+from rich.console import Console
+
+from station.cli import exit_codes
+from station.errors import ConfigError, InvalidTreeIdError, StationError
+
+if TYPE_CHECKING:
+    from station.config import StationConfig
+
+err_console = Console(stderr=True, highlight=False)
+
+ConfigOption = Annotated[
+    Path | None,
+    typer.Option("--config", help="TOML file overriding the defaults.", show_default=False),
+]
+SetOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--set", help="Override one key, e.g. --set scan.burst_frames=5 (repeatable).",
+        show_default=False,
+    ),
+]
+SessionsOption = Annotated[
+    Path | None,
+    typer.Option("--sessions", help="Sessions root (default: storage.sessions_root).",
+                 show_default=False),
+]
+SimOption = Annotated[
+    bool, typer.Option("--sim", help="Use the simulated platform and camera.")
+]
+
+_TREE_ID = re.compile(r"[0-9]{1,6}")
+
+
+def parse_tree_id(text: str) -> int:
+    """A tree id is a positive integer (at most 6 digits)."""
+    if not _TREE_ID.fullmatch(text.strip()) or int(text) <= 0:
+        raise InvalidTreeIdError(
+            f"tree id {text!r} must be a positive integer (for example --tree 12)"
+        )
+    return int(text)
+
+
+def fail(message: str, code: int) -> NoReturn:
+    err_console.print(f"[bold red]error:[/] {message}", soft_wrap=True)
+    raise typer.Exit(code)
+
+
+def exit_code_for(exc: BaseException) -> int:
+    from drivers.errors import DeviceError
+
+    if isinstance(exc, DeviceError):
+        return exit_codes.DEVICE
+    if isinstance(exc, (ConfigError, InvalidTreeIdError, StationError)):
+        return exit_codes.BAD_INPUT
+    return exit_codes.INTERNAL
+
+
+@contextmanager
+def expected_errors() -> Iterator[None]:
+    """Turn the library's typed exceptions into one line on stderr and an exit code."""
+    from drivers.errors import DeviceError
+
+    try:
+        yield
+    except (StationError, DeviceError) as exc:
+        fail(str(exc), exit_code_for(exc))
+    except KeyboardInterrupt:
+        fail("interrupted", exit_codes.INTERRUPTED)
+
+
+def setup_logging(verbose: bool) -> None:
+    from rich.logging import RichHandler
+
+    handler = RichHandler(console=err_console, show_time=False, show_path=False)
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.WARNING, handlers=[handler], force=True,
+        format="%(message)s",
+    )
+
+
+def load_station_config(
+    config: Path | None, overrides: list[str] | None, sessions: Path | None = None
+) -> StationConfig:
+    from station.config import load_config
+
+    sets = list(overrides or [])
+    if sessions is not None:
+        sets.append(f"storage.sessions_root={json.dumps(str(sessions))}")
+    return load_config(config, sets)
+
+
+def print_result_path(path: Path) -> None:
+    """The contract: the session or result path is the last line of stdout."""
+    sys.stdout.write(f"{path}\n")
+    sys.stdout.flush()

@@ -1,0 +1,148 @@
+"""`station scan`: capture a tree's views into a new session (or resume one)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+if TYPE_CHECKING:
+    from station.scan_controller import ScanOutcome
+
+from station.cli import exit_codes
+from station.cli.common import (
+    ConfigOption,
+    SessionsOption,
+    SetOption,
+    SimOption,
+    err_console,
+    expected_errors,
+    fail,
+    load_station_config,
+    parse_tree_id,
+    print_result_path,
+    setup_logging,
+)
+
+
+def scan(
+    tree: Annotated[str | None, typer.Option("--tree", help="Tree id: a positive integer.",
+                                             show_default=False)] = None,
+    sim: SimOption = False,
+    scene: Annotated[Path | None, typer.Option(
+        "--scene", help="With --sim: render this triangle mesh (PLY/OBJ, station frame, m).",
+        show_default=False)] = None,
+    resume: Annotated[Path | None, typer.Option(
+        "--resume", help="Capture only the missing views of this session.",
+        show_default=False)] = None,
+    config: ConfigOption = None,
+    set_: SetOption = None,
+    sessions: SessionsOption = None,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log device traffic.")] = False,
+) -> None:
+    """Scan one tree: turn the platform, capture every view, store a session.
+
+    The session's path is the last line of stdout.
+    """
+    setup_logging(verbose)
+    with expected_errors():
+        outcome = _scan(tree, sim, scene, resume, config, set_, sessions)
+    if outcome is None:
+        return
+    if outcome.outcome == "interrupted":
+        raise typer.Exit(exit_codes.INTERRUPTED)
+    if not outcome.ok:
+        raise typer.Exit(exit_codes.SCAN_INCOMPLETE)
+
+
+def _scan(
+    tree: str | None,
+    sim: bool,
+    scene: Path | None,
+    resume: Path | None,
+    config: Path | None,
+    set_: list[str] | None,
+    sessions: Path | None,
+) -> ScanOutcome | None:
+    from station.config import load_config
+    from station.scan_controller import FanOut, ScanPlan, run_scan
+    from station.session_loader import load_session
+    from station.session_writer import SessionWriter
+
+    # Everything the operator typed is checked before any device is touched.
+    if tree is None and resume is None:
+        fail("--tree is required (for example: station scan --tree 12 --sim)",
+             exit_codes.BAD_INPUT)
+    tree_id = parse_tree_id(tree) if tree is not None else None
+    if scene is not None and not sim:
+        fail("--scene renders a simulated scene: add --sim", exit_codes.BAD_INPUT)
+    if scene is not None and not scene.is_file():
+        fail(f"scene file {scene} does not exist", exit_codes.BAD_INPUT)
+
+    existing = None
+    if resume is not None:
+        existing = load_session(resume, verify_checksums=True)
+        if tree_id is not None and tree_id != existing.tree_id:
+            fail(f"--tree {tree_id} does not match session {resume} (tree {existing.tree_id})",
+                 exit_codes.BAD_INPUT)
+        tree_id = existing.tree_id
+        sim_info = existing.manifest.get("simulation") or {}
+        if existing.manifest.get("simulated") and not sim:
+            fail(f"session {resume} was captured on the simulated station: add --sim",
+                 exit_codes.BAD_INPUT)
+        if scene is None and sim_info.get("sim_scene", "procedural") != "procedural":
+            scene = Path(sim_info["sim_scene"])
+        overrides = list(set_ or [])
+        if sessions is not None:
+            overrides.append(f"storage.sessions_root={json.dumps(str(sessions))}")
+        cfg = load_config(config, overrides, base=existing.manifest["config"])
+    else:
+        cfg = load_station_config(config, set_, sessions)
+    assert tree_id is not None
+
+    if sim:
+        from station.cli.sim_wiring import sim_devices
+
+        devices = sim_devices(cfg, tree_id, scene)
+    else:
+        from station.device_wiring import real_devices
+
+        devices = real_devices(cfg)
+    try:
+        if existing is not None:
+            writer = SessionWriter.resume(existing.directory)
+            if not writer.missing_views():
+                writer.close()
+                err_console.print(f"session {existing.directory} already has every view")
+                print_result_path(existing.directory)
+                return None
+        else:
+            writer = SessionWriter.create(
+                Path(cfg.storage.sessions_root), tree_id, cfg.to_dict(),
+                list(cfg.scan.view_angles_deg), simulated=devices.simulated,
+            )
+            if devices.simulated:
+                writer.manifest["simulation"] = devices.manifest_extra
+                writer.save()
+        devices.on_session(writer)
+        from station.cli.scan_display import RichScanDisplay
+
+        display = RichScanDisplay(err_console)
+        err_console.print(
+            f"[bold]tree {tree_id}[/]: views {', '.join(lbl for lbl, _ in writer.missing_views())}"
+            f"{' (simulated station)' if devices.simulated else ''} -> {writer.directory}"
+        )
+        try:
+            outcome = run_scan(
+                devices.platform, devices.camera, writer, ScanPlan.from_config(cfg),
+                FanOut(display, *devices.observers), resumed=existing is not None,
+            )
+        finally:
+            writer.close()
+    finally:
+        devices.shutdown()
+    display.outcome(outcome)
+    print_result_path(outcome.session_dir)
+    return outcome

@@ -1,0 +1,122 @@
+"""`--sim`: the simulated station (GRBL emulator on a pseudo-terminal + simulated Kinect).
+
+The only production module that imports the simulators. The real GRBL driver and
+pyserial talk to the emulator through a real pseudo-terminal, so everything from the
+controller down runs as on hardware. The simulator's ground truth (tree geometry, ball
+centres, true platform transforms) is written into the session as ground_truth.json for
+benchmarks and tests; processing never reads it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from calibration.station_pose import view0_camera_pose
+from drivers.grbl.platform import GrblPlatform
+from drivers.sim.grbl_emulator import GrblEmulator
+from drivers.sim.kinect_sim import SimKinectSettings, SimulatedKinect
+from drivers.sim.mesh_scene import load_mesh_scene
+from drivers.sim.orchard_scene import build_orchard_scene
+from drivers.sim.rig import RigMechanics, SimRig
+from station.burst_checks import CheckResult
+from station.config import StationConfig
+from station.device_wiring import StationDevices, grbl_settings
+from station.session_manifest import GROUND_TRUTH_NAME
+from station.session_writer import SessionWriter
+
+
+def sim_seed(cfg: StationConfig, tree_id: int) -> int:
+    """One simulated station per (seed, tree): the same scan twice gives the same data."""
+    return cfg.sim.seed * 100_003 + tree_id
+
+
+class TruthRecorder:
+    """A ScanObserver that records the true platform transform of every stored view."""
+
+    def __init__(self, rig: SimRig, scene_truth: dict[str, Any], writer: SessionWriter) -> None:
+        self.rig = rig
+        self.writer = writer
+        existing = writer.directory / GROUND_TRUTH_NAME
+        self.truth: dict[str, Any] = dict(scene_truth)
+        if existing.is_file():  # resumed session: keep the truth of earlier views
+            with contextlib.suppress(OSError, ValueError):
+                self.truth["views"] = json.loads(existing.read_text())["views"]
+        self.truth.setdefault("views", {})
+        self.truth["platform"] = {
+            "axis_offset_m": list(rig.mechanics.axis_offset_m),
+            "note": "hidden simulator errors: for evaluation only, never for processing",
+        }
+
+    def view_stored(self, label: str, record: dict[str, Any]) -> None:
+        self.truth["views"][label] = {
+            "commanded_angle_deg": record["commanded_angle_deg"],
+            "true_angle_deg": math.degrees(self.rig.true_angle_rad()),
+            "transform": self.rig.true_transform().tolist(),
+            "camera_pose": self.rig.camera_pose().tolist(),
+        }
+        self.writer.write_json(GROUND_TRUTH_NAME, self.truth)
+
+    def step(self, text: str) -> None:
+        pass
+
+    def step_done(self, text: str) -> None:
+        pass
+
+    def warning(self, text: str) -> None:
+        pass
+
+    def checks(self, label: str, attempt: int, results: list[CheckResult]) -> None:
+        pass
+
+
+@dataclass
+class SimStationDevices(StationDevices):
+    emulator: GrblEmulator | None = None
+    rig: SimRig | None = None
+    scene_truth: dict[str, Any] = field(default_factory=dict)
+
+    def on_session(self, writer: SessionWriter) -> None:
+        assert self.rig is not None
+        self.observers.append(TruthRecorder(self.rig, self.scene_truth, writer))
+
+    def shutdown(self) -> None:
+        if self.emulator is not None:
+            self.emulator.stop()
+
+
+def sim_devices(cfg: StationConfig, tree_id: int, scene_path: Path | None) -> SimStationDevices:
+    seed = sim_seed(cfg, tree_id)
+    mechanics = RigMechanics.seeded(seed, cfg.sim.angle_error_max_deg, cfg.sim.axis_offset_max_m)
+    pose = view0_camera_pose(cfg.rig.camera_position_m, math.radians(cfg.rig.camera_pitch_deg))
+    rig = SimRig(mechanics, pose)
+    if scene_path is not None:
+        scene = load_mesh_scene(scene_path)
+    else:
+        scene = build_orchard_scene(tree_id, ball_radius=cfg.targets.ball_radius)
+    camera = SimulatedKinect(
+        scene, rig,
+        SimKinectSettings(
+            seed=seed, frame_rate_hz=cfg.sim.frame_rate_hz, pace_frames=cfg.sim.pace_frames,
+            depth_noise_mm=tuple(cfg.sim.depth_noise_mm),
+        ),
+    )
+    emulator = GrblEmulator(
+        rig=rig, axis=cfg.platform.axis, steps_per_degree=cfg.platform.steps_per_degree,
+        max_rate_deg_per_min=cfg.sim.max_rate_deg_per_min,
+        accel_deg_per_s2=cfg.sim.accel_deg_per_s2, homing_enabled=cfg.platform.homing,
+    )
+    port = emulator.start()
+    return SimStationDevices(
+        platform=GrblPlatform(grbl_settings(cfg.platform, port=port)),
+        camera=camera,
+        simulated=True,
+        manifest_extra={"sim_scene": str(scene_path) if scene_path else "procedural"},
+        emulator=emulator,
+        rig=rig,
+        scene_truth=scene.ground_truth(),
+    )

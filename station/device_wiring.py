@@ -1,0 +1,57 @@
+"""Builds the real devices from the configuration (the `--sim` twin is in
+station/cli/sim_wiring.py and is imported only when --sim is given)."""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import dataclass, field
+from typing import Any
+
+from drivers.errors import CameraUnavailableError
+from drivers.grbl.platform import GrblPlatform, GrblPlatformSettings
+from drivers.protocols import Camera, Platform
+from station.config import PlatformConfig, StationConfig
+from station.session_writer import SessionWriter
+
+
+@dataclass
+class StationDevices:
+    platform: Platform
+    camera: Camera
+    observers: list[Any] = field(default_factory=list)  # extra ScanObservers
+    simulated: bool = False
+    manifest_extra: dict[str, Any] = field(default_factory=dict)
+
+    def on_session(self, writer: SessionWriter) -> None:
+        """Called once the session exists (the sim records its ground truth there)."""
+
+    def shutdown(self) -> None:
+        """Release anything the wiring started (the emulator's thread for --sim)."""
+
+
+def grbl_settings(cfg: PlatformConfig, port: str | None = None) -> GrblPlatformSettings:
+    return GrblPlatformSettings(
+        port=port or cfg.port, baudrate=cfg.baudrate, axis=cfg.axis,
+        steps_per_degree=cfg.steps_per_degree, homing=cfg.homing,
+        unlock_alarm=cfg.unlock_alarm, response_timeout_s=cfg.response_timeout_s,
+        banner_timeout_s=cfg.banner_timeout_s, motion_timeout_s=cfg.motion_timeout_s,
+        homing_timeout_s=cfg.homing_timeout_s,
+    )
+
+
+def real_camera(cfg: StationConfig) -> Camera:
+    """The Kinect V2 adapter is not written yet: say so clearly, and what to do."""
+    if importlib.util.find_spec("pylibfreenect2") is None:
+        raise CameraUnavailableError(
+            "no camera driver is available: pylibfreenect2 is not installed and this version "
+            "has no Kinect V2 adapter yet; run with --sim to use the simulated station"
+        )
+    raise CameraUnavailableError(
+        "no camera driver is available: the pylibfreenect2 Kinect V2 adapter is not part of "
+        "this version yet; run with --sim to use the simulated station"
+    )
+
+
+def real_devices(cfg: StationConfig) -> StationDevices:
+    camera = real_camera(cfg)  # fails before any device is touched
+    return StationDevices(platform=GrblPlatform(grbl_settings(cfg.platform)), camera=camera)

@@ -1,0 +1,97 @@
+"""`station doctor`: what devices are there, what works, and what to do about the rest."""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from drivers.errors import DeviceError, PortBusyError, PortNotFoundError
+from drivers.protocols import Camera, Platform
+
+
+@dataclass(frozen=True)
+class Finding:
+    item: str
+    ok: bool
+    detail: str
+    advice: str = ""
+
+
+def serial_port_findings() -> list[Finding]:
+    from serial.tools import list_ports
+
+    ports = list(list_ports.comports())
+    if not ports:
+        return [Finding("serial ports", False, "no serial ports found",
+                        "plug in the platform's USB cable; check `dmesg` for the board")]
+    findings = []
+    for p in ports:
+        ids = f"VID:PID {p.vid:04X}:{p.pid:04X}" if p.vid is not None else "no USB ids"
+        findings.append(Finding(
+            f"port {p.device}", True,
+            f"{p.description or '?'}; {ids}; serial {p.serial_number or '-'}",
+        ))
+    return findings
+
+
+def camera_library_finding() -> Finding:
+    if importlib.util.find_spec("pylibfreenect2") is None:
+        return Finding(
+            "Kinect V2 library", False, "pylibfreenect2 is not installed",
+            "install libfreenect2, then pip install 'jujube-station[kinect]'; "
+            "until the Kinect adapter lands use --sim",
+        )
+    return Finding(
+        "Kinect V2 library", False, "pylibfreenect2 found, but this version has no adapter yet",
+        "use --sim until the Kinect V2 adapter lands",
+    )
+
+
+def platform_finding(platform: Platform, label: str, try_move: bool) -> Finding:
+    try:
+        identity = platform.connect()
+        detail = f"{identity.model} {identity.firmware} at {identity.address}"
+        if try_move:
+            platform.move_to(math.radians(5.0))
+            platform.move_to(0.0)
+            detail += f"; test move ok, now at {math.degrees(platform.position()):.2f}°"
+        warnings = "; ".join(platform.warnings)
+        return Finding(label, True, detail + (f" (warning: {warnings})" if warnings else ""))
+    except PortNotFoundError as exc:
+        return Finding(label, False, str(exc),
+                       "check the cable, or set platform.port (station doctor lists ports)")
+    except PortBusyError as exc:
+        return Finding(label, False, str(exc), "close the other program using the port")
+    except DeviceError as exc:
+        return Finding(label, False, str(exc),
+                       "check the board runs GRBL 1.1 at 115200 baud and is not in alarm")
+    finally:
+        with contextlib.suppress(DeviceError):
+            platform.close()
+
+
+def camera_finding(camera: Camera, label: str) -> Finding:
+    try:
+        identity = camera.open()
+        burst = camera.capture_burst(1)
+        depth = burst.frames[0].depth_mm
+        share = float((depth > 0).mean())
+        return Finding(label, share > 0.05,
+                       f"{identity.model} serial {identity.serial}; one frame with depth on "
+                       f"{share:.0%} of pixels",
+                       "" if share > 0.05 else "point the camera at the tree, 0.5-4.5 m away")
+    except DeviceError as exc:
+        return Finding(label, False, str(exc), "see docs/hardware.md")
+    finally:
+        with contextlib.suppress(DeviceError):
+            camera.close()
+
+
+def run_checks(checks: list[Callable[[], list[Finding]]]) -> list[Finding]:
+    out: list[Finding] = []
+    for check in checks:
+        out.extend(check())
+    return out

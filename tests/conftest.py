@@ -1,0 +1,26 @@
+"""Shared fixtures and the opt-in hardware flags."""
+
+from __future__ import annotations
+
+import pytest
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--kinect", action="store_true", help="run tests on a real Kinect V2")
+    parser.addoption("--platform", metavar="PORT", default=None,
+                     help="run tests on a real GRBL platform at PORT")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "kinect: needs a real Kinect V2 (pytest --kinect)")
+    config.addinivalue_line("markers", "platform: needs a real GRBL platform (--platform PORT)")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    skip_kinect = pytest.mark.skip(reason="needs a real Kinect V2: run pytest --kinect")
+    skip_platform = pytest.mark.skip(reason="needs a real platform: run pytest --platform PORT")
+    for item in items:
+        if "kinect" in item.keywords and not config.getoption("--kinect"):
+            item.add_marker(skip_kinect)
+        if "platform" in item.keywords and not config.getoption("--platform"):
+            item.add_marker(skip_platform)

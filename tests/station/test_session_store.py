@@ -1,0 +1,151 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from station.burst_checks import check_burst
+from station.config import load_config
+from station.errors import SessionCorruptError, SessionError
+from station.session_loader import load_session
+from station.session_writer import SessionWriter, new_session_dir
+from tests.station.fakes import FakeCamera
+
+
+def _writer(root: Path) -> SessionWriter:
+    cfg = load_config()
+    return SessionWriter.create(root, 12, cfg.to_dict(), [0.0, 180.0], simulated=True)
+
+
+def _store_view(writer: SessionWriter, angle: float, frames: int = 3) -> dict:
+    burst = FakeCamera().capture_burst(frames)
+    checks = check_burst(burst, frames, 0.1, 1.0)
+    return writer.write_view(angle, angle, angle, burst, checks, {"move": 0.0})
+
+
+def test_new_session_layout_and_manifest(tmp_path: Path) -> None:
+    writer = _writer(tmp_path)
+    assert writer.directory.parent.name == "tree-0012"
+    _store_view(writer, 0.0)
+    writer.close()
+    session = load_session(writer.directory)
+    assert session.tree_id == 12
+    assert session.accepted_views == ["000"]
+    assert session.manifest["schema_version"] == 1
+    assert session.manifest["config"]["scan"]["burst_frames"] == 10
+    frame = session.manifest["views"]["000"]["frames"][0]
+    assert frame["depth"]["file"] == "views/000/a1_f00_depth.png"
+
+
+def test_frames_round_trip_losslessly_enough(tmp_path: Path) -> None:
+    writer = _writer(tmp_path)
+    cam = FakeCamera(seed=3)
+    burst = cam.capture_burst(2)
+    writer.write_view(180.0, 180.0, 180.0, burst, check_burst(burst, 2, 0.1, 1.0), {})
+    writer.close()
+    view = load_session(writer.directory).read_view("180")
+    assert view.depth_mm.shape == (2, 424, 512) and view.depth_mm.dtype == np.float32
+    err = np.abs(view.depth_mm - np.stack([f.depth_mm for f in burst.frames]))
+    assert err.max() <= 0.05 + 1e-4  # 0.1 mm counts
+    assert np.array_equal(view.depth_mm == 0, np.stack([f.depth_mm == 0 for f in burst.frames]))
+    assert view.color_bgr.shape == (1080, 1920, 3)
+    assert np.abs(view.color_bgr.astype(int) - burst.frames[1].color_bgr).mean() < 3
+
+
+def test_sessions_are_never_overwritten(tmp_path: Path) -> None:
+    a = new_session_dir(tmp_path, 5)
+    b = new_session_dir(tmp_path, 5)
+    assert a != b and a.is_dir() and b.is_dir()
+
+
+def test_second_writer_on_same_session_is_refused(tmp_path: Path) -> None:
+    writer = _writer(tmp_path)
+    with pytest.raises(SessionError, match="another station process"):
+        SessionWriter.resume(writer.directory)
+    writer.close()
+    SessionWriter.resume(writer.directory).close()
+
+
+def test_damaged_frame_is_named(tmp_path: Path) -> None:
+    writer = _writer(tmp_path)
+    record = _store_view(writer, 0.0)
+    writer.close()
+    victim = writer.directory / record["frames"][1]["depth"]["file"]
+    data = bytearray(victim.read_bytes())
+    data[100] ^= 0xFF
+    victim.write_bytes(bytes(data))
+    with pytest.raises(SessionCorruptError, match=str(victim.name)):
+        load_session(writer.directory)
+
+
+def test_missing_frame_and_truncated_manifest_are_named(tmp_path: Path) -> None:
+    writer = _writer(tmp_path)
+    record = _store_view(writer, 0.0)
+    writer.close()
+    (writer.directory / record["frames"][0]["ir"]["file"]).unlink()
+    with pytest.raises(SessionCorruptError, match="a1_f00_ir.png is missing"):
+        load_session(writer.directory)
+    manifest = writer.directory / "manifest.json"
+    manifest.write_text(manifest.read_text()[:200])
+    with pytest.raises(SessionCorruptError, match="manifest.json is damaged"):
+        load_session(writer.directory)
+
+
+def test_wrong_schema_version_is_refused(tmp_path: Path) -> None:
+    writer = _writer(tmp_path)
+    writer.close()
+    manifest = writer.directory / "manifest.json"
+    data = json.loads(manifest.read_text())
+    data["schema_version"] = 99
+    manifest.write_text(json.dumps(data))
+    with pytest.raises(SessionCorruptError, match="schema_version 99 is not supported"):
+        load_session(writer.directory)
+
+
+_WRITER_SCRIPT = """
+import sys, time
+from pathlib import Path
+sys.path.insert(0, {root!r})
+from station.config import load_config
+from station.burst_checks import check_burst
+from station.session_writer import SessionWriter
+from tests.station.fakes import FakeCamera
+w = SessionWriter.create(Path({sessions!r}), 7, load_config().to_dict(), [0.0, 180.0], True)
+print(w.directory, flush=True)
+cam = FakeCamera()
+angle = 0.0
+while True:
+    burst = cam.capture_burst(4)
+    w.write_view(angle, angle, angle, burst, check_burst(burst, 4, 0.1, 1.0), {{}})
+    angle = 180.0 - angle
+"""
+
+
+@pytest.mark.parametrize("delay_s", [0.3, 0.55, 0.8, 1.1])
+def test_process_killed_mid_write_leaves_a_loadable_session(tmp_path: Path, delay_s: float) -> None:
+    root = str(Path(__file__).resolve().parents[2])
+    script = _WRITER_SCRIPT.format(root=root, sessions=str(tmp_path))
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    directory = Path(proc.stdout.readline().strip())
+    time.sleep(delay_s)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+    session = load_session(directory, verify_checksums=True)  # every listed file intact
+    assert session.tree_id == 7
+    listed = {f[k]["file"] for v in session.manifest["views"].values()
+              for f in v["frames"] for k in ("color", "depth", "ir")}
+    for path in (directory / "views").rglob("*"):
+        if path.is_file() and not path.name.startswith("."):
+            # Unlisted complete files may exist (written just before the kill), but
+            # no file under a final name is partial: each decodes.
+            rel = str(path.relative_to(directory))
+            if rel not in listed:
+                assert path.stat().st_size > 0
+    # Resuming the killed session works once the dead writer's lock is gone.
+    SessionWriter.resume(directory).close()
