@@ -1,0 +1,70 @@
+"""Fusion of a burst of depth frames taken at one platform position into one depth image.
+
+Per pixel: the median of the valid depths (robust to the odd flying pixel), nothing where
+the pixel is valid in too few frames (unstable returns: edges, dark or shiny bark), and
+optionally nothing where the valid depths disagree (a pixel that flips between a twig
+and the background would otherwise get a depth in between or either one at random).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.kinect_undistort import KinectImageError
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    min_valid_fraction: float = field(
+        default=0.5,
+        metadata={
+            "doc": "a pixel must have depth in at least this fraction of the burst frames",
+            "min": 0.0,
+            "max": 1.0,
+        },
+    )
+    max_spread_mm: float = field(
+        default=15.0,
+        metadata={
+            "doc": "drop a pixel whose valid depths have a median absolute deviation above "
+            "this, mm (0 disables)",
+            "min": 0.0,
+        },
+    )
+
+
+def _sorted_median(sorted_values: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """Median of the first `count` entries along axis 0 of an ascending-sorted stack
+    (invalid entries sorted to the end as +inf); garbage where count == 0."""
+    lo = np.maximum((count - 1) // 2, 0)[None]
+    hi = np.maximum(count // 2, 0)[None]
+    a = np.take_along_axis(sorted_values, lo, axis=0)[0]
+    b = np.take_along_axis(sorted_values, hi, axis=0)[0]
+    return 0.5 * (a + b)
+
+
+def fuse_depth_burst(depths: np.ndarray, config: FusionConfig) -> np.ndarray:
+    """(H, W) float32 mm: per-pixel median of the valid (> 0, finite) depths of the (F, H, W)
+    burst; 0 where fewer than min_valid_fraction * F frames are valid (at least one is
+    always needed) or the spread exceeds max_spread_mm."""
+    if depths.ndim != 3 or depths.shape[0] == 0:
+        raise KinectImageError(f"depth burst must be (F, H, W) with F >= 1, got {depths.shape}")
+    stack = np.asarray(depths, dtype=np.float32)
+    valid = np.isfinite(stack) & (stack > 0.0)
+    count = valid.sum(axis=0)
+    inf = np.float32(np.inf)
+    # Sorting with invalid = +inf puts the valid values first: the median is then an
+    # index lookup, several times faster than np.nanmedian.
+    ordered = np.where(valid, stack, inf)
+    ordered.sort(axis=0)
+    median = _sorted_median(ordered, count)
+    needed = max(1, int(np.ceil(config.min_valid_fraction * stack.shape[0] - 1e-9)))
+    keep = count >= needed
+    if config.max_spread_mm > 0.0:
+        deviation = np.where(valid, np.abs(stack - median[None]), inf)
+        deviation.sort(axis=0)
+        mad = _sorted_median(deviation, count)
+        keep &= mad <= config.max_spread_mm
+    return np.where(keep, median, np.float32(0.0)).astype(np.float32, copy=False)

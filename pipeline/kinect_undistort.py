@@ -1,0 +1,65 @@
+"""Undistortion of Kinect V2 depth images (libfreenect2's Brown model, nearest neighbour).
+
+Works on normalised (un-mirrored) frames. For each undistorted pixel (x, y) the raw pixel
+it takes its depth from is (round(distort(x, y))); the map is computed once per IrParams.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from drivers.kinect.params import IR_HEIGHT, IR_WIDTH, IrParams
+
+
+class KinectImageError(ValueError):
+    """An image given to the depth stage has the wrong shape or dtype."""
+
+
+def check_depth_image(depth_mm: np.ndarray, name: str = "depth image") -> None:
+    """Raise KinectImageError unless `depth_mm` is a (424, 512) real array."""
+    if depth_mm.shape != (IR_HEIGHT, IR_WIDTH) or not np.issubdtype(depth_mm.dtype, np.floating):
+        raise KinectImageError(
+            f"{name} is {depth_mm.shape} {depth_mm.dtype}, expected "
+            f"({IR_HEIGHT}, {IR_WIDTH}) float millimetres"
+        )
+
+
+def distort(x: np.ndarray, y: np.ndarray, ir: IrParams) -> tuple[np.ndarray, np.ndarray]:
+    """Raw (distorted) pixel coordinates of undistorted pixel coordinates (x, y)."""
+    dx = (np.asarray(x, dtype=np.float64) - ir.cx) / ir.fx
+    dy = (np.asarray(y, dtype=np.float64) - ir.cy) / ir.fy
+    dx2, dy2, dxdy = dx * dx, dy * dy, dx * dy
+    r2 = dx2 + dy2
+    kr = 1.0 + ((ir.k3 * r2 + ir.k2) * r2 + ir.k1) * r2
+    xd = ir.fx * (dx * kr + ir.p2 * (r2 + 2.0 * dx2) + 2.0 * ir.p1 * dxdy) + ir.cx
+    yd = ir.fy * (dy * kr + ir.p1 * (r2 + 2.0 * dy2) + 2.0 * ir.p2 * dxdy) + ir.cy
+    return xd, yd
+
+
+@lru_cache(maxsize=8)
+def undistortion_map(ir: IrParams) -> np.ndarray:
+    """(424, 512) int64: flat index (row * 512 + col) of the raw pixel that each undistorted
+    pixel reads, -1 where that raw pixel lies outside the frame. Read-only (cached)."""
+    rows, cols = np.mgrid[0:IR_HEIGHT, 0:IR_WIDTH]
+    xd, yd = distort(cols, rows, ir)
+    # Round half up; libfreenect2 writes (int)(v + 0.5f), which differs only for
+    # -1.5 < v < -0.5 (it keeps those as column/row 0; here they fall outside).
+    ix = np.floor(xd + 0.5).astype(np.int64)
+    iy = np.floor(yd + 0.5).astype(np.int64)
+    inside = (ix >= 0) & (ix < IR_WIDTH) & (iy >= 0) & (iy < IR_HEIGHT)
+    index = np.where(inside, iy * IR_WIDTH + ix, -1)
+    index.setflags(write=False)
+    return index
+
+
+def undistort_depth(depth_mm: np.ndarray, ir: IrParams) -> np.ndarray:
+    """Undistorted (424, 512) float32 depth in mm; 0 where the raw pixel is outside the
+    frame or holds no data (0, negative, NaN, inf)."""
+    check_depth_image(depth_mm)
+    index = undistortion_map(ir)
+    flat = np.asarray(depth_mm, dtype=np.float32).ravel()
+    out = flat[np.maximum(index, 0)]
+    valid = (index >= 0) & np.isfinite(out) & (out > 0.0)
+    return np.where(valid, out, np.float32(0.0)).astype(np.float32, copy=False)

@@ -1,0 +1,58 @@
+"""One view's coloured point cloud from a depth burst and a colour image:
+fuse -> undistort -> back-project -> colour -> into the station frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drivers.kinect.params import CameraParams
+from pipeline.burst_fusion import FusionConfig, fuse_depth_burst
+from pipeline.depth_points import depth_to_points
+from pipeline.kinect_color_map import map_depth_to_color, sample_colors
+from pipeline.kinect_undistort import KinectImageError, undistort_depth
+
+NO_COLOR_RGB = (128, 128, 128)  # display colour of points the colour camera cannot see
+
+
+@dataclass(frozen=True)
+class ViewCloud:
+    points: np.ndarray  # (N, 3) float64 metres, station frame
+    colors: np.ndarray  # (N, 3) uint8 RGB (NO_COLOR_RGB where has_color is False)
+    has_color: np.ndarray  # (N,) bool
+    pixel_index: np.ndarray  # (N,) int64 flat index (row * 512 + col), undistorted image
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+
+def _check_pose(camera_to_station: np.ndarray) -> np.ndarray:
+    pose = np.asarray(camera_to_station, dtype=np.float64)
+    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+        raise KinectImageError(
+            f"camera_to_station must be a finite 4x4 matrix, got shape {pose.shape}"
+        )
+    return pose
+
+
+def build_view_cloud(
+    depth_frames_mm: np.ndarray,
+    color_bgr: np.ndarray,
+    params: CameraParams,
+    fusion: FusionConfig,
+    camera_to_station: np.ndarray,
+) -> ViewCloud:
+    """Coloured cloud of one view from its (F, 424, 512) depth burst (normalised frames,
+    mm) and one (1080, 1920, 3) BGR colour image; points in the station frame via the
+    caller's camera pose. Points without colour are kept (colour is for display)."""
+    pose = _check_pose(camera_to_station)
+    fused = fuse_depth_burst(depth_frames_mm, fusion)
+    depth = undistort_depth(fused, params.ir)
+    points_cam, pixel_index = depth_to_points(depth, params.ir)
+    rgb, mask = sample_colors(color_bgr, map_depth_to_color(depth, params))
+    has_color = mask.ravel()[pixel_index]
+    colors = rgb.reshape(-1, 3)[pixel_index]
+    colors[~has_color] = NO_COLOR_RGB
+    points = points_cam @ pose[:3, :3].T + pose[:3, 3]
+    return ViewCloud(points=points, colors=colors, has_color=has_color, pixel_index=pixel_index)
