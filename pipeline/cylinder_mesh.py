@@ -1,0 +1,141 @@
+"""Meshes for display: truncated cones along the skeleton edges (the paper's cylinder
+model), the skeleton cut at the pruning points (the tree after pruning), and the
+alpha-shape surface of a cloud. Arrays in, arrays out; no files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.skeleton_analysis import TreeStructure
+from pipeline.space_colonization import Skeleton, validate_cloud
+
+
+@dataclass(frozen=True)
+class MeshConfig:
+    sides: int = field(default=12, metadata={
+        "doc": "vertices around each cone end", "min": 3, "max": 64})
+    alpha: float = field(default=0.02, metadata={
+        "doc": "alpha-shape radius, m (about the thinnest branch's diameter and several "
+               "point spacings)", "min": 0.001, "max": 1.0})
+    alpha_voxel: float = field(default=0.005, metadata={
+        "doc": "voxel size the cloud is thinned to before the alpha shape, m",
+        "min": 0.0, "max": 0.1})
+    alpha_max_points: int = field(default=20_000, metadata={
+        "doc": "at most this many points go into the alpha shape (evenly strided)",
+        "min": 4})
+
+
+def _frames(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors perpendicular to each row of `axis` (unit rows)."""
+    helper = np.where(np.abs(axis[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    u = np.cross(axis, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    return u, np.cross(axis, u)
+
+
+def cone_mesh(skeleton: Skeleton, radii: np.ndarray,
+              config: MeshConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """One open truncated cone per edge, radius radii[parent] at the parent end and
+    radii[child] at the child end: vertices (2*S*E, 3), triangles (2*S*E, 3) int."""
+    cfg = config or MeshConfig()
+    r = np.asarray(radii, dtype=float)
+    if r.shape != (skeleton.size,):
+        raise ValueError(f"radii must have one value per node ({skeleton.size})")
+    child = np.flatnonzero(skeleton.parent >= 0)
+    child = child[np.linalg.norm(skeleton.nodes[child]
+                                 - skeleton.nodes[skeleton.parent[child]], axis=1) > 1e-9]
+    if len(child) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    par = skeleton.parent[child]
+    a, b = skeleton.nodes[par], skeleton.nodes[child]
+    axis = (b - a) / np.linalg.norm(b - a, axis=1, keepdims=True)
+    u, v = _frames(axis)
+    s = cfg.sides
+    phi = np.linspace(0.0, 2 * np.pi, s, endpoint=False)
+    ring = np.cos(phi)[None, :, None] * u[:, None] + np.sin(phi)[None, :, None] * v[:, None]
+    bottom = a[:, None] + r[par][:, None, None] * ring  # (E, S, 3)
+    top = b[:, None] + r[child][:, None, None] * ring
+    vertices = np.concatenate([bottom, top], axis=1).reshape(-1, 3)
+    e = np.arange(len(child))[:, None] * 2 * s
+    i = np.arange(s)[None, :]
+    j = (i + 1) % s
+    lo_i, lo_j, hi_i, hi_j = e + i, e + j, e + s + i, e + s + j
+    tris = np.stack([np.stack([lo_i, lo_j, hi_j], -1), np.stack([lo_i, hi_j, hi_i], -1)],
+                    axis=2).reshape(-1, 3)
+    return vertices, tris.astype(np.int64)
+
+
+def _cut(skeleton: Skeleton, structure: TreeStructure,
+         radii: np.ndarray | None) -> tuple[Skeleton, np.ndarray | None]:
+    if len(structure.labels) != skeleton.size:
+        raise ValueError("the structure was not made from this skeleton")
+    children = skeleton.children()
+    removed = np.zeros(skeleton.size, dtype=bool)
+    cut_nodes, cut_parent, cut_radius = [], [], []
+    for pp in structure.pruning_points:
+        a, b = pp.edge
+        stack = [b]
+        while stack:  # the child end of the cut edge and everything below it go
+            v = stack.pop()
+            removed[v] = True
+            stack.extend(int(k) for k in children[v])
+        cut_nodes.append(pp.position)
+        cut_parent.append(a)
+        if radii is not None:
+            cut_radius.append(radii[a] + pp.edge_fraction * (radii[b] - radii[a]))
+    keep = np.flatnonzero(~removed)
+    new_index = np.full(skeleton.size, -1, dtype=np.int64)
+    new_index[keep] = np.arange(len(keep))
+    old_parent = skeleton.parent[keep]
+    parent = np.where(old_parent >= 0, new_index[np.maximum(old_parent, 0)], -1)
+    nodes = skeleton.nodes[keep]
+    if cut_nodes:
+        nodes = np.vstack([nodes, np.asarray(cut_nodes)])
+        parent = np.concatenate([parent, new_index[np.asarray(cut_parent)]])
+    out_radii = None
+    if radii is not None:
+        out_radii = np.concatenate([np.asarray(radii, dtype=float)[keep],
+                                    np.asarray(cut_radius, dtype=float)])
+    return Skeleton(nodes, parent), out_radii
+
+
+def prune_skeleton(skeleton: Skeleton, structure: TreeStructure) -> Skeleton:
+    """The skeleton after the cuts: at each pruning point the cut edge ends there (a new
+    node) and everything downstream of the point is removed. Nodes keep their order."""
+    return _cut(skeleton, structure, None)[0]
+
+
+def prune_with_radii(skeleton: Skeleton, structure: TreeStructure,
+                     radii: np.ndarray) -> tuple[Skeleton, np.ndarray]:
+    """prune_skeleton plus the radii of the kept nodes (a cut node gets the radius
+    interpolated on its edge): the pruned model keeps the tree's real thickness."""
+    r = np.asarray(radii, dtype=float)
+    if r.shape != (skeleton.size,):
+        raise ValueError(f"radii must have one value per node ({skeleton.size})")
+    pruned, out = _cut(skeleton, structure, r)
+    assert out is not None
+    return pruned, out
+
+
+def alpha_shape_mesh(points: np.ndarray,
+                     config: MeshConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Alpha-shape triangulation of a cloud (open3d) after a voxel thinning and a point
+    cap: vertices (V, 3), triangles (T, 3). Fewer than 4 points give empty arrays."""
+    import open3d as o3d  # heavy import: only when a surface is asked for
+
+    cfg = config or MeshConfig()
+    pts = validate_cloud(points)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    if cfg.alpha_voxel > 0:
+        pcd = pcd.voxel_down_sample(cfg.alpha_voxel)
+    thinned = np.asarray(pcd.points)
+    if len(thinned) > cfg.alpha_max_points:
+        thinned = thinned[:: int(np.ceil(len(thinned) / cfg.alpha_max_points))]
+    if len(thinned) < 4:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(thinned))
+    mesh = o3d.geometry.TriangleMesh.create_from_point_cloud_alpha_shape(pcd, cfg.alpha)
+    return np.asarray(mesh.vertices).copy(), np.asarray(mesh.triangles).astype(np.int64)

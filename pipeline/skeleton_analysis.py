@@ -1,0 +1,305 @@
+"""Skeleton analysis (Fu et al. 2022, section 5.1-5.2): trunk, primary branches, laterals
+and the pruning points at 2/3 of each primary's length.
+
+The skeleton's parent -> child edges form the directed graph G(C, E). The trunk starts
+at the root's edge and follows, at each vertex, the out-edge that turns least, while the
+turn stays within `trunk_max_turn_rad`. Beginning points are trunk vertices with several
+out-edges, and the trunk top. Each non-trunk successor of a beginning point starts one
+candidate primary: the longest path (from the beginning point) through its subtree, or,
+optionally, the best path by a length / fork-turn score. Candidates shorter than
+`min_primary_length` are rejected (spurs near forks, short dead branches); every node
+that is neither trunk nor primary is lateral.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from pipeline.skeleton_errors import NoTrunkError
+from pipeline.space_colonization import Skeleton
+
+
+@dataclass(frozen=True)
+class AnalysisConfig:
+    trunk_max_turn_rad: float = field(default=math.radians(30.0), metadata={
+        "doc": "the trunk goes on through a vertex while the least turn there stays within "
+               "this, rad (the paper gives no value)", "min": 0.0, "max": math.pi})
+    top_fork_merge_length: float = field(default=0.08, metadata={
+        "doc": "a fork this close below the trunk top (along a single-child chain) becomes "
+               "the top, so every primary parting there starts there, m; 0: paper",
+        "min": 0.0})
+    min_primary_length: float = field(default=0.50, metadata={
+        "doc": "candidate primaries shorter than this are rejected, m", "min": 0.0})
+    pruning_fraction: float = field(default=2.0 / 3.0, metadata={
+        "doc": "pruning point at this fraction of the primary's length from its start",
+        "min": 0.0, "max": 1.0})
+    primary_selection: str = field(default="longest", metadata={
+        "doc": "path chosen from a candidate start: longest (paper) or scored by length "
+               "and turn at forks", "choices": ["longest", "scored"]})
+    length_weight: float = field(default=1.0, metadata={
+        "doc": "scored selection: weight of the path length (relative to the longest)",
+        "min": 0.0})
+    turn_weight: float = field(default=0.5, metadata={
+        "doc": "scored selection: weight of the summed turn at forks along the path "
+               "(in units of pi)", "min": 0.0})
+    turn_window: int = field(default=2, metadata={
+        "doc": "edges on each side of a vertex used to measure a turn (noise of short "
+               "edges averages out)", "min": 1, "max": 10})
+    tangent_half_window: float = field(default=0.04, metadata={
+        "doc": "pruning direction: chord of the polyline this far either side, m",
+        "min": 0.0})
+
+
+@dataclass(frozen=True, eq=False)  # holds arrays: compare fields, not objects
+class Branch:
+    id: int
+    kind: str  # "trunk" or "primary"
+    nodes: tuple[int, ...]  # skeleton node indices from the beginning point to the end
+    length: float
+    polyline: np.ndarray  # (K, 3)
+
+
+@dataclass(frozen=True, eq=False)
+class PruningPoint:
+    id: int
+    branch_id: int
+    position: np.ndarray  # (3,)
+    direction: np.ndarray  # (3,) unit tangent toward the tip
+    distance_from_branch_start: float
+    branch_length: float
+    branch_radius: float | None  # None until model radii are attached
+    edge: tuple[int, int]  # skeleton nodes (parent, child) of the segment holding it
+    edge_fraction: float  # position along that edge, 0 at the parent
+
+
+@dataclass(frozen=True)
+class RejectedCandidate:
+    beginning_node: int
+    start_node: int
+    length: float
+
+
+@dataclass(frozen=True, eq=False)
+class TreeStructure:
+    labels: tuple[str, ...]  # per skeleton node: "trunk", "primary" or "lateral"
+    trunk: tuple[int, ...]  # node indices from the root to the trunk top
+    beginning_points: tuple[int, ...]
+    branches: tuple[Branch, ...]  # the trunk (id 0) then the primaries
+    pruning_points: tuple[PruningPoint, ...]
+    rejected: tuple[RejectedCandidate, ...]
+
+    @property
+    def primaries(self) -> tuple[Branch, ...]:
+        return tuple(b for b in self.branches if b.kind == "primary")
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-12 else v
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    c = float(np.dot(_unit(a), _unit(b)))
+    return math.acos(max(-1.0, min(1.0, c)))
+
+
+def _path_to_root(parent: np.ndarray, node: int) -> list[int]:
+    path = [node]
+    while parent[path[-1]] >= 0:
+        path.append(int(parent[path[-1]]))
+    return path
+
+
+def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> list[int]:
+    nodes = skel.nodes
+    roots = skel.roots
+    if len(roots) == 0 or skel.size < 2:
+        raise NoTrunkError("the skeleton has no edge: it cannot hold a trunk")
+    # Several roots only in hand-built skeletons: the lowest one, as in the paper.
+    root = int(roots[np.argmin(nodes[roots, 2])])
+    if len(children[root]) == 0:
+        raise NoTrunkError("the skeleton's root has no child: it cannot hold a trunk")
+    # The beginning edge: the root's most upward edge (the trunk is near vertical).
+    kids = children[root]
+    up = [float(_unit(nodes[k] - nodes[root])[2]) for k in kids]
+    trunk = [root, int(kids[int(np.argmax(up))])]
+    while True:
+        cur = trunk[-1]
+        kids = children[cur]
+        if len(kids) == 0:
+            break
+        # Chords over `turn_window` edges on each side: one node pulled toward a junction
+        # makes a zigzag of two large local turns that a single-edge test would stop at.
+        incoming = nodes[cur] - nodes[trunk[max(0, len(trunk) - 1 - cfg.turn_window)]]
+        turns = [_angle(incoming, nodes[_ahead(nodes, children, cur, int(k), cfg.turn_window)]
+                        - nodes[cur]) for k in kids]
+        best = int(np.argmin(turns))
+        if turns[best] > cfg.trunk_max_turn_rad:
+            break
+        trunk.append(int(kids[best]))
+    return _extend_to_top_fork(skel, children, trunk, cfg.top_fork_merge_length)
+
+
+def _extend_to_top_fork(skel: Skeleton, children: list[np.ndarray], trunk: list[int],
+                        reach: float) -> list[int]:
+    """Carry the trunk top down a single-child chain to a fork within `reach`: the crotch
+    where the top primaries part often lies a node or two past the last small turn, and
+    the paper's top point is the vertex from which they part."""
+    chain, length, node = [], 0.0, trunk[-1]
+    while len(children[node]) == 1:
+        nxt = int(children[node][0])
+        length += float(np.linalg.norm(skel.nodes[nxt] - skel.nodes[node]))
+        if length > reach:
+            return trunk
+        chain.append(nxt)
+        node = nxt
+    return trunk + chain if len(children[node]) > 1 else trunk
+
+
+def _ahead(nodes: np.ndarray, children: list[np.ndarray], cur: int, child: int,
+           steps: int) -> int:
+    """The node `steps` edges below cur through child, going straight on at forks."""
+    prev, node = cur, child
+    for _ in range(steps - 1):
+        kids = children[node]
+        if len(kids) == 0:
+            break
+        edge = nodes[node] - nodes[prev]
+        prev, node = node, int(kids[int(np.argmin([_angle(edge, nodes[k] - nodes[node])
+                                                   for k in kids]))])
+    return node
+
+
+def _subtree_leaves(children: list[np.ndarray], start: int) -> list[int]:
+    leaves, stack = [], [start]
+    while stack:  # iterative DFS: deep skeletons must not hit the recursion limit
+        v = stack.pop()
+        kids = children[v]
+        if len(kids) == 0:
+            leaves.append(v)
+        else:
+            stack.extend(int(k) for k in kids[::-1])
+    return leaves
+
+
+def _fork_turn(nodes: np.ndarray, path: list[int], children: list[np.ndarray],
+               window: int) -> float:
+    """Sum of the turns the path makes at the forks it passes (radians)."""
+    total = 0.0
+    for i in range(1, len(path) - 1):
+        if len(children[path[i]]) < 2:
+            continue
+        back = nodes[path[i]] - nodes[path[max(0, i - window)]]
+        ahead = nodes[path[min(len(path) - 1, i + window)]] - nodes[path[i]]
+        total += _angle(back, ahead)
+    return total
+
+
+def _best_path(skel: Skeleton, children: list[np.ndarray], depth: np.ndarray, pb: int,
+               start: int, cfg: AnalysisConfig) -> tuple[list[int], float]:
+    leaves = _subtree_leaves(children, start)
+    lengths = depth[leaves] - depth[pb]
+    if cfg.primary_selection == "longest" or len(leaves) == 1:
+        k = int(np.argmax(lengths))  # first of equals: deterministic
+        leaf = leaves[k]
+    else:
+        paths = []
+        for leaf in leaves:
+            up = _path_to_root(skel.parent, leaf)
+            paths.append(up[: up.index(pb) + 1][::-1])
+        longest = float(lengths.max())
+        scores = [cfg.length_weight * lengths[i] / max(longest, 1e-12)
+                  - cfg.turn_weight * _fork_turn(skel.nodes, p, children, cfg.turn_window)
+                  / math.pi for i, p in enumerate(paths)]
+        k = int(np.argmax(scores))
+        leaf = leaves[k]
+    up = _path_to_root(skel.parent, leaf)
+    path = up[: up.index(pb) + 1][::-1]
+    return path, float(lengths[k])
+
+
+def point_along(polyline: np.ndarray, s: float) -> tuple[np.ndarray, int, float]:
+    """The point at arc length s (clamped), its segment index and fraction on it."""
+    seg = np.linalg.norm(np.diff(polyline, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    s = min(max(s, 0.0), float(cum[-1]))
+    i = int(np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1))
+    t = (s - cum[i]) / seg[i] if seg[i] > 0 else 0.0
+    return polyline[i] + t * (polyline[i + 1] - polyline[i]), i, float(t)
+
+
+def _pruning_point(pid: int, branch: Branch, cfg: AnalysisConfig) -> PruningPoint:
+    s = cfg.pruning_fraction * branch.length
+    pos, i, t = point_along(branch.polyline, s)
+    lo, _, _ = point_along(branch.polyline, s - cfg.tangent_half_window)
+    hi, _, _ = point_along(branch.polyline, s + cfg.tangent_half_window)
+    direction = hi - lo
+    if np.linalg.norm(direction) < 1e-9:
+        direction = branch.polyline[i + 1] - branch.polyline[i]
+    return PruningPoint(id=pid, branch_id=branch.id, position=pos, direction=_unit(direction),
+                        distance_from_branch_start=float(s), branch_length=branch.length,
+                        branch_radius=None, edge=(branch.nodes[i], branch.nodes[i + 1]),
+                        edge_fraction=t)
+
+
+def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
+                     radii: np.ndarray | None = None) -> TreeStructure:
+    """Label the skeleton and place the pruning points. Raises NoTrunkError for a skeleton
+    without an edge. A tree without primaries gives no pruning points (not an error).
+    With `radii` (per node, from the pipe model) the pruning points get branch_radius."""
+    cfg = config or AnalysisConfig()
+    children = skeleton.children()
+    trunk = _trunk(skeleton, children, cfg)
+    nodes = skeleton.nodes
+    depth = np.zeros(skeleton.size)  # path length from the root, parents before children
+    for v in _topological(skeleton.parent, children):
+        if skeleton.parent[v] >= 0:
+            p = skeleton.parent[v]
+            depth[v] = depth[p] + float(np.linalg.norm(nodes[v] - nodes[p]))
+    on_trunk = set(trunk)
+    beginnings = [v for v in trunk if len(children[v]) > 1 or v == trunk[-1]]
+    labels = ["lateral"] * skeleton.size
+    for v in trunk:
+        labels[v] = "trunk"
+    trunk_branch = Branch(0, "trunk", tuple(trunk), float(depth[trunk[-1]] - depth[trunk[0]]),
+                          nodes[trunk].copy())
+    branches, rejected = [trunk_branch], []
+    for pb in beginnings:
+        for start in (int(k) for k in children[pb] if int(k) not in on_trunk):
+            path, length = _best_path(skeleton, children, depth, pb, start, cfg)
+            if length < cfg.min_primary_length:
+                rejected.append(RejectedCandidate(pb, start, length))
+                continue
+            branches.append(Branch(len(branches), "primary", tuple(path), length,
+                                   nodes[path].copy()))
+            for v in path[1:]:
+                labels[v] = "primary"
+    points = tuple(_pruning_point(i, b, cfg)
+                   for i, b in enumerate(b for b in branches if b.kind == "primary"))
+    structure = TreeStructure(tuple(labels), tuple(trunk), tuple(beginnings), tuple(branches),
+                              points, tuple(rejected))
+    return attach_radii(structure, radii) if radii is not None else structure
+
+
+def attach_radii(structure: TreeStructure, radii: np.ndarray) -> TreeStructure:
+    """The structure with each pruning point's branch_radius interpolated on its edge."""
+    r = np.asarray(radii, dtype=float)
+    if r.shape != (len(structure.labels),):
+        raise ValueError(f"radii must have one value per node ({len(structure.labels)})")
+    pts = tuple(replace(p, branch_radius=float(
+        r[p.edge[0]] + p.edge_fraction * (r[p.edge[1]] - r[p.edge[0]])))
+        for p in structure.pruning_points)
+    return replace(structure, pruning_points=pts)
+
+
+def _topological(parent: np.ndarray, children: list[np.ndarray]) -> list[int]:
+    """Nodes with every parent before its children (breadth first from the roots)."""
+    order = [int(r) for r in np.flatnonzero(parent < 0)]
+    i = 0
+    while i < len(order):
+        order.extend(int(k) for k in children[order[i]])
+        i += 1
+    return order

@@ -1,0 +1,489 @@
+"""Tree skeleton by space colonization (Runions et al. 2005), as used by Fu et al. 2022.
+
+The cloud points attract skeleton nodes. Each iteration every remaining point is assigned
+to its nearest node within the search radius R; every influenced node grows one child a
+step D along the mean direction of its points inside a growth sector (half-angle theta
+around their mean direction); points within Rd of a new node are deleted. Points outside
+a node's sector stay, so the same node can grow a second child later: that is a fork.
+
+Open points of the method, each a SkeletonConfig field (docs/pipeline-skeleton.md):
+- root: the centroid of the lowest slice (on the trunk axis) rather than the lowest point,
+  whose sector, on the surface of a trunk, holds no point;
+- empty sector: on an axis node of a trunk thicker than R*sin(theta) (3.1 cm) every point
+  is more than theta off the mean direction, so the paper's rule would never grow the
+  trunk; the default grows along the densest direction found by mean shift instead;
+- duplicate children: a child within duplicate_fraction*D of an existing child of the
+  same node is not added, and the points that asked for it retire (they are represented);
+- parallel chains on a thick trunk: a child crowding another chain's node is refused;
+- termination: no point is influenced any more, or an iteration changes nothing, or the
+  iteration / node caps are reached (stop_reason says which).
+Two additions: nodes are centred on a circle fit of the cloud's cross-section, and each
+leaf is extended to the far end of the points it deleted (else tips fall up to Rd short).
+
+Points are indexed once in a KD-tree; nearest-node assignments are updated incrementally
+from the balls around the new nodes, and each iteration's sums are vectorised per node.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from pipeline.skeleton_errors import CloudTooSmallError, InvalidCloudError
+
+
+@dataclass(frozen=True)
+class SkeletonConfig:
+    search_radius: float = field(default=0.082, metadata={
+        "doc": "R: a point influences its nearest node if closer than this, m",
+        "min": 0.005, "max": 1.0})
+    sector_half_angle_rad: float = field(default=math.radians(22.5), metadata={
+        "doc": "theta: growth-sector half-angle around the neighbourhood direction, rad",
+        "min": 0.01, "max": math.pi / 2})
+    step: float = field(default=0.04, metadata={
+        "doc": "D: distance from a node to its new child, m", "min": 0.002, "max": 0.5})
+    deletion_radius: float = field(default=0.06, metadata={
+        "doc": "Rd: points closer than this to a new node are deleted, m",
+        "min": 0.001, "max": 1.0})
+    root_mode: str = field(default="lowest_slice_centroid", metadata={
+        "doc": "root: centroid of the lowest slice (on the trunk axis) or the lowest point "
+               "(paper)", "choices": ["lowest_slice_centroid", "lowest_point"]})
+    root_slice_height: float = field(default=0.05, metadata={
+        "doc": "height of the lowest slice whose centroid is the root, m",
+        "min": 0.001, "max": 0.5})
+    empty_sector: str = field(default="mean_shift", metadata={
+        "doc": "influenced node with no point in its sector: grow toward the densest "
+               "direction (mean_shift), along the neighbourhood direction, or not (stop)",
+        "choices": ["mean_shift", "neighbourhood", "stop"]})
+    fallback_half_angle_rad: float = field(default=math.radians(45.0), metadata={
+        "doc": "mean-shift window half-angle used when the sector is empty, rad",
+        "min": 0.01, "max": math.pi / 2})
+    min_sector_fraction: float = field(default=0.25, metadata={
+        "doc": "a sector holding fewer than this fraction of the node's points counts as "
+               "empty (one side of a thick trunk)", "min": 0.0, "max": 1.0})
+    duplicate_fraction: float = field(default=0.5, metadata={
+        "doc": "a new child closer than this times D to an existing child of the same "
+               "node is not added", "min": 0.0, "max": 2.0})
+    crowding_fraction: float = field(default=0.9, metadata={
+        "doc": "a new child closer than this times D to a node of another chain (not its "
+               "parent or siblings) is not added; 0 disables", "min": 0.0, "max": 2.0})
+    recentre: str = field(default="both", metadata={
+        "doc": "move nodes to the centre of a circle fitted to the cloud's cross-section: "
+               "each new node as it grows, all nodes after growth, both, or none",
+        "choices": ["growth", "after", "both", "none"]})
+    recentre_max_shift: float = field(default=0.03, metadata={
+        "doc": "a recentring fit that would move a node farther than this is ignored, m",
+        "min": 0.0, "max": 0.5})
+    extend_tips: bool = field(default=True, metadata={
+        "doc": "add a node at the far end of the points each leaf deleted (the last node "
+               "otherwise stops up to Rd short of the branch tip)"})
+    min_points: int = field(default=20, metadata={
+        "doc": "fewer cloud points than this is an error", "min": 1})
+    max_iterations: int = field(default=5000, metadata={
+        "doc": "safety cap on iterations", "min": 1})
+    max_nodes: int = field(default=50_000, metadata={
+        "doc": "safety cap on skeleton nodes", "min": 2})
+
+
+@dataclass(frozen=True, eq=False)  # holds arrays: compare nodes/parent explicitly
+class Skeleton:
+    """Nodes (M, 3) in the cloud's frame and parent indices (M,), -1 for the root (node 0
+    for grown skeletons). Children lists follow from `parent`."""
+
+    nodes: np.ndarray
+    parent: np.ndarray
+    iterations: int = 0
+    stop_reason: str = "given"  # converged | stalled | iteration_cap | node_cap | given
+    unreached_points: int = 0  # points left at the end that no node ever influenced
+    retired_points: int = 0  # points that asked for a duplicate child
+
+    def __post_init__(self) -> None:
+        nodes = np.asarray(self.nodes, dtype=float).reshape(-1, 3)
+        parent = np.asarray(self.parent, dtype=np.int64).reshape(-1)
+        if len(parent) != len(nodes):
+            raise ValueError("nodes and parent differ in length")
+        if len(parent) and (parent.max() >= len(nodes) or parent.min() < -1):
+            raise ValueError("parent index out of range")
+        nodes.setflags(write=False)
+        parent.setflags(write=False)
+        object.__setattr__(self, "nodes", nodes)
+        object.__setattr__(self, "parent", parent)
+
+    @property
+    def size(self) -> int:
+        return len(self.parent)
+
+    @property
+    def roots(self) -> np.ndarray:
+        return np.flatnonzero(self.parent < 0)
+
+    def children(self) -> list[np.ndarray]:
+        """Children of every node, in creation order."""
+        out: list[list[int]] = [[] for _ in range(self.size)]
+        for child, par in enumerate(self.parent.tolist()):
+            if par >= 0:
+                out[par].append(child)
+        return [np.asarray(c, dtype=np.int64) for c in out]
+
+    def edge_lengths(self) -> np.ndarray:
+        """Length of the edge into every node (0 for roots)."""
+        lengths = np.zeros(self.size)
+        has = self.parent >= 0
+        lengths[has] = np.linalg.norm(self.nodes[has] - self.nodes[self.parent[has]], axis=1)
+        return lengths
+
+
+def validate_cloud(points: np.ndarray, min_points: int = 1) -> np.ndarray:
+    """The cloud as a finite (N, 3) float array, or a typed error."""
+    arr = np.asarray(points, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        if arr.size == 0:
+            raise CloudTooSmallError("the cloud is empty")
+        raise InvalidCloudError(f"the cloud must be an (N, 3) array, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidCloudError("the cloud holds NaN or infinite coordinates")
+    if len(arr) < min_points:
+        raise CloudTooSmallError(
+            f"the cloud has {len(arr)} points; at least {min_points} are needed")
+    return arr
+
+
+def choose_root(points: np.ndarray, config: SkeletonConfig) -> np.ndarray:
+    """The root node: lowest point (paper) or the lowest slice's centroid at its bottom."""
+    z0 = float(points[:, 2].min())
+    if config.root_mode == "lowest_point":
+        return points[int(np.argmin(points[:, 2]))].copy()
+    slice_pts = points[points[:, 2] <= z0 + config.root_slice_height]
+    # At the slice's bottom, not its middle: nothing lies below, so no downward child.
+    return np.array([slice_pts[:, 0].mean(), slice_pts[:, 1].mean(), z0])
+
+
+def _mean_shift_direction(unit: np.ndarray, start: np.ndarray, cos_window: float,
+                          max_steps: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """Densest direction of unit vectors near `start`, and the mask of those it used."""
+    d = start
+    inside = unit @ d >= cos_window
+    for _ in range(max_steps):
+        s = unit[inside].sum(axis=0)
+        norm = float(np.linalg.norm(s))
+        if norm < 1e-12:
+            break
+        new = s / norm
+        new_inside = unit @ new >= cos_window
+        if not new_inside.any():
+            break
+        converged = float(new @ d) > 1.0 - 1e-9
+        d, inside = new, new_inside
+        if converged:
+            break
+    return d, inside
+
+
+class _Growth:
+    """Mutable state of one run; kept private so the public function stays pure."""
+
+    def __init__(self, points: np.ndarray, config: SkeletonConfig) -> None:
+        self.cfg = config
+        self.points = points
+        self.tree = cKDTree(points)
+        n = len(points)
+        self.alive = np.ones(n, dtype=bool)
+        self.near = np.full(n, -1, dtype=np.int64)
+        self.near_dist = np.full(n, np.inf)
+        self.nodes: list[np.ndarray] = []
+        self.parent: list[int] = []
+        self.children: list[list[int]] = []
+        self.retired = 0
+
+    def add_nodes(self, positions: np.ndarray, parents: list[int]) -> None:
+        first = len(self.nodes)
+        for pos, par in zip(positions, parents, strict=True):
+            self.nodes.append(pos)
+            self.parent.append(par)
+            self.children.append([])
+            if par >= 0:
+                self.children[par].append(len(self.nodes) - 1)
+        balls = self.tree.query_ball_point(positions, self.cfg.search_radius)
+        counts = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(balls))
+        if counts.sum() == 0:
+            return
+        pidx = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+        nidx = np.repeat(np.arange(first, first + len(positions)), counts)
+        dist = np.linalg.norm(self.points[pidx] - np.asarray(positions)[nidx - first], axis=1)
+        self.alive[pidx[dist < self.cfg.deletion_radius]] = False
+        keep = self.alive[pidx]
+        pidx, nidx, dist = pidx[keep], nidx[keep], dist[keep]
+        order = np.lexsort((dist, pidx))  # per point, its nearest new node first
+        pidx, nidx, dist = pidx[order], nidx[order], dist[order]
+        first_of_point = np.ones(len(pidx), dtype=bool)
+        first_of_point[1:] = pidx[1:] != pidx[:-1]
+        pidx, nidx, dist = pidx[first_of_point], nidx[first_of_point], dist[first_of_point]
+        closer = dist < self.near_dist[pidx]
+        self.near[pidx[closer]] = nidx[closer]
+        self.near_dist[pidx[closer]] = dist[closer]
+
+    def step(self) -> str | None:
+        """One iteration; returns a stop reason or None to go on."""
+        cfg = self.cfg
+        active = np.flatnonzero(self.alive & (self.near >= 0))
+        if len(active) == 0:
+            return "converged"
+        m = len(self.nodes)
+        nodes = np.asarray(self.nodes)
+        owner = self.near[active]
+        unit = (self.points[active] - nodes[owner]) / self.near_dist[active][:, None]
+        vp = np.stack([np.bincount(owner, unit[:, k], minlength=m) for k in range(3)], axis=1)
+        vp_norm = np.linalg.norm(vp, axis=1)
+        vp_dir = vp / np.maximum(vp_norm, 1e-12)[:, None]
+        in_sector = np.einsum("ij,ij->i", unit, vp_dir[owner]) >= math.cos(
+            cfg.sector_half_angle_rad)
+        in_sector &= vp_norm[owner] > 1e-9
+        f = np.stack([np.bincount(owner[in_sector], unit[in_sector, k], minlength=m)
+                      for k in range(3)], axis=1)
+        f_norm = np.linalg.norm(f, axis=1)
+        influenced = np.unique(owner)
+        n_sector = np.bincount(owner[in_sector], minlength=m)
+        n_all = np.bincount(owner, minlength=m)
+        # A sector holding only a sliver of S(p) (one side of a thick trunk ring) does not
+        # say where the branch goes: treat it as empty.
+        enough = (f_norm > 1e-9) & (n_sector >= cfg.min_sector_fraction * n_all)
+        grows = influenced[enough[influenced]]
+        directions = {int(i): f[i] / f_norm[i] for i in grows}
+        used: dict[int, np.ndarray] = {}  # points behind each fallback direction
+        empty = np.setdiff1d(influenced, grows)
+        if len(empty) and cfg.empty_sector != "stop":
+            self._fallback(empty, active, owner, unit, vp_dir, vp_norm, directions, used)
+
+        for node in directions:
+            if node not in used:
+                used[node] = active[(owner == node) & in_sector]
+        new_pos: list[np.ndarray] = []
+        new_par: list[int] = []
+        retired_before = self.retired
+        # Best-supported growth first, so that when two candidates crowd each other the
+        # one more points ask for is kept (ties: lower node index; deterministic).
+        order = sorted(directions, key=lambda n: (-len(used[n]), n))
+        for node in order:
+            cand = nodes[node] + cfg.step * directions[node]
+            if cfg.recentre in ("growth", "both"):
+                ball = np.asarray(self.tree.query_ball_point(cand, cfg.deletion_radius),
+                                  dtype=np.int64)
+                cand = section_centre(cand, directions[node], ball, self.points, cfg)
+            if self._refused(node, cand, nodes, new_pos, new_par):
+                # Already represented by a nearby node: the points asking for it retire.
+                self.alive[used[node]] = False
+                self.retired += len(used[node])
+                continue
+            new_pos.append(cand)
+            new_par.append(node)
+        if not new_pos:
+            # Retiring points is progress (fewer points next time); nothing at all is not.
+            return None if self.retired > retired_before else "stalled"
+        if len(self.nodes) + len(new_pos) > cfg.max_nodes:
+            return "node_cap"
+        self.add_nodes(np.asarray(new_pos), new_par)
+        return None
+
+    def _refused(self, node: int, cand: np.ndarray, nodes: np.ndarray,
+                 new_pos: list[np.ndarray], new_par: list[int]) -> bool:
+        """Duplicate child of the same node, or crowding another chain's nodes."""
+        cfg = self.cfg
+        kids = self.children[node]
+        dup_gap = cfg.duplicate_fraction * cfg.step
+        # One candidate per node per iteration, so only existing children can duplicate.
+        if kids and dup_gap > 0 and np.min(
+                np.linalg.norm(nodes[kids] - cand, axis=1)) < dup_gap:
+            return True
+        crowd_gap = cfg.crowding_fraction * cfg.step
+        if crowd_gap <= 0:
+            return False
+        # Siblings start close by construction (a fork); everything else must keep away.
+        par = self.parent[node]
+        exempt = {node, *kids, *(self.children[par] if par >= 0 else ())}
+        dist = np.linalg.norm(nodes - cand, axis=1)
+        dist[list(exempt)] = np.inf
+        if float(dist.min()) < crowd_gap:
+            return True
+        others = [p for p, q in zip(new_pos, new_par, strict=True) if q != node]
+        return bool(others) and float(
+            np.min(np.linalg.norm(np.asarray(others) - cand, axis=1))) < crowd_gap
+
+    def _fallback(self, empty: np.ndarray, active: np.ndarray, owner: np.ndarray,
+                  unit: np.ndarray, vp_dir: np.ndarray, vp_norm: np.ndarray,
+                  directions: dict[int, np.ndarray], used: dict[int, np.ndarray]) -> None:
+        cfg = self.cfg
+        if cfg.empty_sector == "neighbourhood":
+            for node in empty.tolist():
+                if vp_norm[node] > 1e-9:
+                    directions[node] = vp_dir[node]
+                    used[node] = active[owner == node]
+            return
+        order = np.argsort(owner, kind="stable")
+        sorted_owner = owner[order]
+        lo = np.searchsorted(sorted_owner, empty, side="left")
+        hi = np.searchsorted(sorted_owner, empty, side="right")
+        cos_w = math.cos(cfg.fallback_half_angle_rad)
+        nodes = np.asarray(self.nodes)
+        for node, a, b in zip(empty.tolist(), lo.tolist(), hi.tolist(), strict=True):
+            rows = order[a:b]
+            u = unit[rows]
+            # Start from the point nearest the way the branch was going (straight on is
+            # the likeliest continuation); the root has no incoming edge: use Vp.
+            par = self.parent[node]
+            prior = vp_dir[node]
+            if par >= 0:
+                edge = nodes[node] - nodes[par]
+                prior = edge / max(float(np.linalg.norm(edge)), 1e-12)
+            start = u[int(np.argmax(u @ prior))]
+            d, inside = _mean_shift_direction(u, start, cos_w)
+            directions[node] = d
+            used[node] = active[rows[inside]]
+
+
+def _tangents(nodes: np.ndarray, parent: np.ndarray) -> np.ndarray:
+    """Unit direction at each node: parent to first child, else the incoming edge."""
+    m = len(nodes)
+    first_child = np.full(m, -1, dtype=np.int64)
+    for child in range(m - 1, -1, -1):  # reversed: the first child wins
+        if parent[child] >= 0:
+            first_child[parent[child]] = child
+    before = np.where(parent >= 0, parent, np.arange(m))
+    after = np.where(first_child >= 0, first_child, np.arange(m))
+    t = nodes[after] - nodes[before]
+    norm = np.linalg.norm(t, axis=1)
+    t[norm < 1e-12] = (0.0, 0.0, 1.0)
+    return t / np.maximum(norm, 1e-12)[:, None]
+
+
+def _circle_fit_2d(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Algebraic (Kasa) circle fit: centre, radius, rms radial residual."""
+    # Normal equations of [2x 2y 1] s = x^2 + y^2, on centred data (well conditioned);
+    # a 3x3 solve is far cheaper than lstsq for the hundreds of fits per skeleton.
+    mean = xy.mean(axis=0)
+    c = xy - mean
+    x, y = c[:, 0], c[:, 1]
+    b = x * x + y * y
+    n = float(len(c))
+    sxx, syy, sxy = float(x @ x), float(y @ y), float(x @ y)
+    lhs = np.array([[4 * sxx, 4 * sxy, 0.0], [4 * sxy, 4 * syy, 0.0], [0.0, 0.0, n]])
+    rhs = np.array([2 * float(x @ b), 2 * float(y @ b), float(b.sum())])
+    try:
+        sol = np.linalg.solve(lhs, rhs)
+    except np.linalg.LinAlgError:
+        return mean, 0.0, np.inf
+    centre = sol[:2] + mean
+    radius = float(np.sqrt(max(sol[2] + sol[:2] @ sol[:2], 0.0)))
+    res = np.linalg.norm(xy - centre, axis=1) - radius
+    return centre, radius, float(np.sqrt(np.mean(res**2)))
+
+
+def section_centre(position: np.ndarray, tangent: np.ndarray, ball: np.ndarray,
+                   points: np.ndarray, config: SkeletonConfig) -> np.ndarray:
+    """Centre of the branch cross-section at `position`: a trimmed circle fit of the cloud
+    points `ball` in a slab D thick across `tangent`. Too few points, a poor fit or a shift
+    beyond recentre_max_shift gives `position` back unchanged."""
+    cfg = config
+    if len(ball) < 12:
+        return position
+    rel = points[ball] - position
+    rel = rel[np.abs(rel @ tangent) < 0.5 * cfg.step]
+    if len(rel) < 12:
+        return position
+    helper = np.array([1.0, 0.0, 0.0]) if abs(tangent[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(tangent, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(tangent, u)
+    xy = np.column_stack([rel @ u, rel @ v])
+    # Start from a circle about the node itself (it is near the axis already) so that
+    # points of another branch at a junction are trimmed before the first fit.
+    centre, radius = np.zeros(2), float(np.median(np.linalg.norm(xy, axis=1)))
+    rms = np.inf
+    ok = np.ones(len(xy), dtype=bool)
+    for k in range(3):  # trim, fit; the first trim is loose, later ones follow the fit
+        res = np.abs(np.linalg.norm(xy - centre, axis=1) - radius)
+        limit = 0.4 * radius if k == 0 else 3.0 * float(np.median(res))
+        ok = res < max(limit, 0.002)
+        if ok.sum() < 12:
+            return position
+        centre, radius, rms = _circle_fit_2d(xy[ok])
+    if (radius < cfg.search_radius and rms < 0.3 * radius + 0.001
+            and float(np.linalg.norm(centre)) <= cfg.recentre_max_shift):
+        return position + centre[0] * u + centre[1] * v
+    return position
+
+
+def recentre_nodes(nodes: np.ndarray, parent: np.ndarray, tree: cKDTree, points: np.ndarray,
+                   config: SkeletonConfig) -> np.ndarray:
+    """Every non-root node moved to the centre of its cross-section (section_centre)."""
+    out = nodes.copy()
+    tangents = _tangents(nodes, parent)
+    # Rd (6 cm) holds a 4 cm trunk's section with the slab; R would double the points.
+    balls = tree.query_ball_point(nodes, config.deletion_radius)
+    for i in np.flatnonzero(parent >= 0):
+        out[i] = section_centre(nodes[i], tangents[i], np.asarray(balls[i], dtype=np.int64),
+                                points, config)
+    return out
+
+
+def extend_tips(nodes: np.ndarray, parent: np.ndarray, tree: cKDTree, points: np.ndarray,
+                config: SkeletonConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Append one node per leaf at the farthest cloud point ahead of it (within Rd, near
+    the leaf's axis), when that lies more than a quarter step ahead."""
+    cfg = config
+    is_leaf = np.ones(len(nodes), dtype=bool)
+    is_leaf[parent[parent >= 0]] = False
+    leaves = np.flatnonzero(is_leaf & (parent >= 0))
+    new_nodes, new_parent = [], []
+    for leaf, ball in zip(leaves, tree.query_ball_point(nodes[leaves], cfg.deletion_radius),
+                          strict=True):
+        if not ball:
+            continue
+        t = nodes[leaf] - nodes[parent[leaf]]
+        t /= max(float(np.linalg.norm(t)), 1e-12)
+        rel = points[ball] - nodes[leaf]
+        ahead = rel @ t
+        lateral = np.linalg.norm(rel - ahead[:, None] * t, axis=1)
+        near_axis = (ahead > 0) & (lateral < 0.5 * cfg.deletion_radius)
+        if not near_axis.any():
+            continue
+        reach = float(ahead[near_axis].max())
+        if reach > 0.25 * cfg.step:
+            new_nodes.append(nodes[leaf] + reach * t)
+            new_parent.append(leaf)
+    if not new_nodes:
+        return nodes, parent
+    return (np.vstack([nodes, np.asarray(new_nodes)]),
+            np.concatenate([parent, np.asarray(new_parent, dtype=np.int64)]))
+
+
+def grow_skeleton(points: np.ndarray, config: SkeletonConfig | None = None) -> Skeleton:
+    """Grow the skeleton of a tree cloud (N, 3), z up, metres. Deterministic.
+
+    Raises CloudTooSmallError / InvalidCloudError for unusable input. A cloud whose
+    points are all out of reach of the root gives a one-node skeleton (stated by
+    `unreached_points`), never an endless loop: iterations and nodes are capped.
+    """
+    cfg = config or SkeletonConfig()
+    pts = validate_cloud(points, cfg.min_points)
+    state = _Growth(pts, cfg)
+    state.add_nodes(choose_root(pts, cfg)[None, :], [-1])
+    reason = "iteration_cap"
+    iterations = 0
+    while iterations < cfg.max_iterations:
+        iterations += 1
+        stop = state.step()
+        if stop is not None:
+            reason = stop
+            break
+    nodes = np.asarray(state.nodes)
+    parent = np.asarray(state.parent, dtype=np.int64)
+    if cfg.recentre in ("after", "both") and len(nodes) > 1:
+        nodes = recentre_nodes(nodes, parent, state.tree, pts, cfg)
+    if cfg.extend_tips and len(nodes) > 1:
+        nodes, parent = extend_tips(nodes, parent, state.tree, pts, cfg)
+    unreached = int(np.count_nonzero(state.alive & (state.near < 0)))
+    return Skeleton(nodes, parent, iterations=iterations, stop_reason=reason,
+                    unreached_points=unreached, retired_points=state.retired)

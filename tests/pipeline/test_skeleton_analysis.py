@@ -1,0 +1,170 @@
+"""Trunk, primaries, laterals and pruning points on synthetic trees with known truth."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.pipe_model import pipe_radii
+from pipeline.skeleton_analysis import (
+    AnalysisConfig,
+    TreeStructure,
+    analyse_skeleton,
+    attach_radii,
+)
+from pipeline.skeleton_errors import NoTrunkError
+from pipeline.space_colonization import Skeleton, grow_skeleton
+from tests.pipeline.synthetic_tree import (
+    TrueBranch,
+    TrueTree,
+    axis_distance,
+    jujube_tree,
+    sample_cloud,
+    straight_branch,
+)
+
+
+@pytest.fixture(scope="module", params=[0, 1, 2])
+def analysed(request: pytest.FixtureRequest) -> tuple[TrueTree, Skeleton, TreeStructure]:
+    tree = jujube_tree()
+    skel = grow_skeleton(sample_cloud(tree, seed=request.param, density=100_000))
+    return tree, skel, analyse_skeleton(skel)
+
+
+def arc_position(branch: TrueBranch, point: np.ndarray) -> tuple[float, float]:
+    """Arc length of the nearest axis point, and the distance to it."""
+    s = np.linspace(0.0, branch.length, 4000)
+    pts = np.array([branch.point_at(x) for x in s])
+    d = np.linalg.norm(pts - point, axis=1)
+    k = int(np.argmin(d))
+    return float(s[k]), float(d[k])
+
+
+def match(tree: TrueTree, polyline: np.ndarray) -> int:
+    """Index (in tree.branches) of the true primary the polyline mostly follows."""
+    scores = []
+    for b in tree.of_kind("primary"):
+        d, _ = axis_distance(TrueTree((b,)), polyline)
+        scores.append(np.mean(d < 0.03))
+    return int(np.argmax(scores))
+
+
+def test_exactly_the_true_primaries_are_found(
+        analysed: tuple[TrueTree, Skeleton, TreeStructure]) -> None:
+    tree, _, st = analysed
+    assert len(st.primaries) == 3
+    matched = sorted(match(tree, b.polyline) for b in st.primaries)
+    assert matched == [0, 1, 2]
+    for b in st.primaries:
+        true = tree.of_kind("primary")[match(tree, b.polyline)]
+        d, _ = axis_distance(TrueTree((true,)), b.polyline[1:])
+        assert np.mean(d < 0.03) > 0.9  # the path follows that primary, not a lateral
+        assert abs(b.length - true.length) < 0.06
+
+
+def test_the_short_stub_is_rejected_by_the_50_cm_rule(
+        analysed: tuple[TrueTree, Skeleton, TreeStructure]) -> None:
+    tree, skel, st = analysed
+    stub = tree.of_kind("stub")[0]
+    lengths = [r.length for r in st.rejected]
+    assert any(abs(length - stub.length) < 0.06 for length in lengths)
+    # Without the rule the stub would count as a primary.
+    loose = analyse_skeleton(skel, AnalysisConfig(min_primary_length=0.2))
+    assert len(loose.primaries) == 4
+
+
+def test_trunk_runs_from_root_to_the_top_fork(
+        analysed: tuple[TrueTree, Skeleton, TreeStructure]) -> None:
+    tree, skel, st = analysed
+    trunk = tree.of_kind("trunk")[0]
+    top = skel.nodes[st.trunk[-1]]
+    assert abs(top[2] - trunk.axis[-1, 2]) < 0.06
+    d, _ = axis_distance(TrueTree((trunk,)), skel.nodes[list(st.trunk)][:-2])
+    assert d.max() < 0.02
+    assert st.branches[0].kind == "trunk" and st.branches[0].id == 0
+    assert all(st.labels[v] == "trunk" for v in st.trunk)
+    assert set(st.labels) == {"trunk", "primary", "lateral"}
+
+
+def test_pruning_points_sit_at_two_thirds_of_the_true_primaries(
+        analysed: tuple[TrueTree, Skeleton, TreeStructure]) -> None:
+    tree, _, st = analysed
+    assert len(st.pruning_points) == 3
+    for pp in st.pruning_points:
+        branch = st.branches[pp.branch_id]
+        true = tree.of_kind("primary")[match(tree, branch.polyline)]
+        s, d = arc_position(true, pp.position)
+        assert abs(s - 2.0 / 3.0 * true.length) < 0.03
+        radius = float(np.interp(s / true.length, np.linspace(0, 1, len(true.radius)),
+                                 true.radius))
+        assert d < radius + 0.01
+        tangent = true.point_at(min(s + 0.02, true.length)) - true.point_at(max(s - 0.02, 0))
+        assert float(pp.direction @ tangent) / np.linalg.norm(tangent) > 0.9
+        assert math.isclose(np.linalg.norm(pp.direction), 1.0)
+        assert math.isclose(pp.distance_from_branch_start, 2.0 / 3.0 * pp.branch_length)
+
+
+def test_scored_selection_finds_the_same_primaries(
+        analysed: tuple[TrueTree, Skeleton, TreeStructure]) -> None:
+    tree, skel, _ = analysed
+    st = analyse_skeleton(skel, AnalysisConfig(primary_selection="scored"))
+    assert sorted(match(tree, b.polyline) for b in st.primaries) == [0, 1, 2]
+
+
+def test_radii_attach_to_pruning_points(
+        analysed: tuple[TrueTree, Skeleton, TreeStructure]) -> None:
+    _, skel, st = analysed
+    assert all(pp.branch_radius is None for pp in st.pruning_points)
+    radii = pipe_radii(skel, 0.038)
+    with_r = attach_radii(st, radii)
+    assert all(0.003 <= pp.branch_radius < 0.038 for pp in with_r.pruning_points)
+    direct = analyse_skeleton(skel, radii=radii).pruning_points
+    assert [p.branch_radius for p in direct] == [p.branch_radius for p in with_r.pruning_points]
+
+
+def y_skeleton() -> Skeleton:
+    """Hand-built: trunk 0.4 m up, then two 0.6 m straight primaries from the top and a
+    0.2 m spur from an inner trunk node."""
+    nodes = [[0, 0, 0.1 * i] for i in range(5)]  # 0..4, trunk top at z = 0.4
+    parent = [-1, 0, 1, 2, 3]
+    for sign in (1.0, -1.0):
+        prev = 4
+        for k in range(1, 7):
+            nodes.append([sign * 0.1 * k * math.sin(math.radians(45)), 0.0,
+                          0.4 + 0.1 * k * math.cos(math.radians(45))])
+            parent.append(prev)
+            prev = len(nodes) - 1
+    prev = 2
+    for k in range(1, 3):
+        nodes.append([0.0, 0.1 * k, 0.2])
+        parent.append(prev)
+        prev = len(nodes) - 1
+    return Skeleton(np.array(nodes, dtype=float), np.array(parent))
+
+
+def test_hand_built_skeleton_gives_exact_pruning_points() -> None:
+    st = analyse_skeleton(y_skeleton())
+    assert st.trunk == (0, 1, 2, 3, 4)
+    assert st.beginning_points == (2, 4)
+    assert [round(b.length, 9) for b in st.primaries] == [0.6, 0.6]
+    assert [round(r.length, 9) for r in st.rejected] == [0.2]
+    for pp, sign in zip(st.pruning_points, (1.0, -1.0), strict=True):
+        expect = np.array([sign * 0.4 * math.sin(math.radians(45)), 0.0,
+                           0.4 + 0.4 * math.cos(math.radians(45))])
+        assert np.allclose(pp.position, expect)
+        assert np.allclose(pp.direction, [sign * math.sqrt(0.5), 0.0, math.sqrt(0.5)])
+    assert st.labels[-1] == "lateral" and st.labels[-7] == "primary"
+
+
+def test_straight_branch_is_all_trunk_and_has_no_pruning_point() -> None:
+    skel = grow_skeleton(sample_cloud(straight_branch(), seed=3, n_holes=0))
+    st = analyse_skeleton(skel)
+    assert st.primaries == () and st.pruning_points == ()
+    assert len(st.trunk) == skel.size
+
+
+def test_one_node_skeleton_raises() -> None:
+    with pytest.raises(NoTrunkError):
+        analyse_skeleton(Skeleton(np.zeros((1, 3)), np.array([-1])))
