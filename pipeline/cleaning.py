@@ -1,0 +1,295 @@
+"""Pre-processing of one view (paper section 3.1): pass-through box, ground plane,
+Statistical Outlier Removal, optional voxel grid; and removal of the target balls and
+their stands once registration has found them.
+
+Order matters: target balls are detected on the view after pass-through and ground
+removal (`clean_view(...).target_search_indices`, or `clean_view` without target
+centres, which keeps balls and stands); `target_mask` then drops them from the tree.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from pipeline.local_surface import as_points
+from pipeline.registration_errors import InvalidPointsError
+
+Box = tuple[Sequence[float], Sequence[float]]
+
+
+@dataclass(frozen=True)
+class CleaningConfig:
+    box_min: tuple[float, ...] = field(
+        default=(-1.2, -1.2, -0.2),
+        metadata={"doc": "pass-through box lower corner (x, y, z), station frame, metres",
+                  "length": 3},
+    )
+    box_max: tuple[float, ...] = field(
+        default=(1.2, 1.2, 2.2),
+        metadata={"doc": "pass-through box upper corner (x, y, z); neighbours stand 1.5 m "
+                  "away along x", "length": 3},
+    )
+    remove_ground: bool = field(
+        default=True, metadata={"doc": "fit and drop the ground plane"}
+    )
+    ground_search_height: float = field(
+        default=0.25,
+        metadata={"doc": "only points below this z (metres) are ground candidates",
+                  "min": -1.0, "max": 2.0},
+    )
+    ground_distance: float = field(
+        default=0.02,
+        metadata={"doc": "RANSAC inlier distance to the ground plane, metres",
+                  "min": 0.001, "max": 0.2},
+    )
+    ground_max_tilt_deg: float = field(
+        default=10.0,
+        metadata={"doc": "largest tilt of the ground plane from horizontal, degrees",
+                  "min": 0.0, "max": 45.0},
+    )
+    ground_band: float = field(
+        default=0.03,
+        metadata={"doc": "points below plane + this height (metres) are dropped as ground",
+                  "min": 0.0, "max": 0.5},
+    )
+    ground_iterations: int = field(
+        default=200, metadata={"doc": "RANSAC samples for the ground plane", "min": 1}
+    )
+    min_ground_points: int = field(
+        default=200,
+        metadata={"doc": "fewer ground inliers than this: no plane, drop z < ground_band",
+                  "min": 3},
+    )
+    sor_k: int = field(
+        default=40,
+        metadata={"doc": "Statistical Outlier Removal neighbours k (paper: 40)", "min": 1},
+    )
+    sor_std_ratio: float = field(
+        default=0.5,
+        metadata={"doc": "SOR lambda: outlier if mean distance > mean + lambda*std "
+                  "(paper: 0.5)", "min": 0.0, "max": 10.0},
+    )
+    voxel_size: float = field(
+        default=0.0,
+        metadata={"doc": "voxel grid size in metres; 0 keeps every point", "min": 0.0},
+    )
+    target_margin: float = field(
+        default=0.015,
+        metadata={"doc": "points within ball radius + this of a ball centre are target",
+                  "min": 0.0, "max": 0.2},
+    )
+    stand_radius: float = field(
+        default=0.03,
+        metadata={"doc": "points within this horizontal distance below a ball are its stand",
+                  "min": 0.0, "max": 0.3},
+    )
+
+
+@dataclass(frozen=True)
+class GroundPlane:
+    normal: np.ndarray  # (3,) unit, pointing up (n_z > 0)
+    d: float  # plane: normal . x + d = 0
+    inliers: int
+
+
+@dataclass(frozen=True)
+class CleanResult:
+    kept_indices: np.ndarray  # (K,) int64 indices into the input points, ascending
+    removed: dict[str, int]  # points removed by each step, in order of the steps
+    ground_plane: GroundPlane | None
+    # After pass-through and ground removal only (balls and stands intact), when asked.
+    target_search_indices: np.ndarray | None = None
+
+
+def pass_through(points: np.ndarray, box: Box) -> np.ndarray:
+    """Mask of the points inside the axis-aligned box (min corner, max corner)."""
+    pts = as_points(points)
+    lo = np.asarray(box[0], dtype=float)
+    hi = np.asarray(box[1], dtype=float)
+    return np.all((pts >= lo) & (pts <= hi), axis=1)
+
+
+def _plane_from_triples(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals (S, 3) and offsets (S,) of the planes through (S, 3, 3) triples."""
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norm = np.linalg.norm(n, axis=1)
+    n = n / np.where(norm > 0, norm, 1.0)[:, None]
+    n[norm == 0] = 0.0
+    n *= np.where(n[:, 2] < 0, -1.0, 1.0)[:, None]
+    return n, -np.einsum("ij,ij->i", n, tri[:, 0])
+
+
+def fit_ground_plane(
+    points: np.ndarray,
+    distance: float = 0.02,
+    max_height: float = 0.25,
+    max_tilt_rad: float = np.radians(10.0),
+    iterations: int = 200,
+    min_inliers: int = 200,
+    seed: int = 0,
+    max_scored_points: int = 5000,
+) -> tuple[np.ndarray, float, np.ndarray] | None:
+    """RANSAC plane of the low points (z < max_height), near-horizontal, then a least
+    squares refit on its inliers. Returns (unit normal pointing up, d, inlier mask over
+    `points`) with normal . x + d = 0, or None when no such plane has enough inliers."""
+    pts = as_points(points)
+    low_idx = np.flatnonzero(pts[:, 2] < max_height)
+    if low_idx.size < max(3, min_inliers):
+        return None
+    rng = np.random.default_rng(seed)
+    low = pts[low_idx]
+    scored = low if low.shape[0] <= max_scored_points else low[
+        rng.choice(low.shape[0], max_scored_points, replace=False)
+    ]
+    samples = rng.integers(0, low.shape[0], size=(iterations, 3))
+    normals, offsets = _plane_from_triples(low[samples])
+    ok = normals[:, 2] >= np.cos(max_tilt_rad)
+    if not np.any(ok):
+        return None
+    normals, offsets = normals[ok], offsets[ok]
+    # Score every hypothesis on the same subset at once: (S, M) distances.
+    counts = (np.abs(scored @ normals.T + offsets) < distance).sum(axis=0)
+    best = int(np.argmax(counts))
+    inl = np.abs(low @ normals[best] + offsets[best]) < distance
+    if inl.sum() < 3:
+        return None
+    centre = low[inl].mean(axis=0)
+    _, _, vt = np.linalg.svd(low[inl] - centre, full_matrices=False)
+    normal = vt[2] * (1.0 if vt[2, 2] >= 0 else -1.0)
+    if normal[2] < np.cos(max_tilt_rad):
+        normal, centre = normals[best], low[inl].mean(axis=0)
+    d = float(-normal @ centre)
+    mask = np.zeros(pts.shape[0], dtype=bool)
+    mask[low_idx] = np.abs(low @ normal + d) < distance
+    if mask.sum() < min_inliers:
+        return None
+    return normal, d, mask
+
+
+def statistical_outlier_mask(points: np.ndarray, k: int = 40, std_ratio: float = 0.5) -> np.ndarray:
+    """Mask of inliers by Statistical Outlier Removal: a point is an outlier when its mean
+    distance to its k nearest neighbours exceeds mean + std_ratio * std over the cloud."""
+    pts = as_points(points)
+    n = pts.shape[0]
+    if n <= 1:
+        return np.ones(n, dtype=bool)
+    k_eff = min(k, n - 1)
+    dist, _ = cKDTree(pts).query(pts, k=k_eff + 1)
+    mean_d = dist[:, 1:].mean(axis=1)  # column 0 is the point itself
+    return mean_d <= mean_d.mean() + std_ratio * mean_d.std()
+
+
+def voxel_downsample(
+    points: np.ndarray, voxel: float, colors: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """One point per occupied voxel: the input point nearest its voxel's centroid, so
+    points and colours stay real samples. Returns (points, colors or None, indices)."""
+    pts = as_points(points)
+    if voxel <= 0.0 or pts.shape[0] == 0:
+        idx = np.arange(pts.shape[0])
+    else:
+        cells = np.floor((pts - pts.min(axis=0)) / voxel).astype(np.int64)
+        _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+        inverse = inverse.ravel()
+        sums = np.zeros((counts.size, 3))
+        np.add.at(sums, inverse, pts)
+        dist = np.linalg.norm(pts - (sums / counts[:, None])[inverse], axis=1)
+        order = np.lexsort((dist, inverse))
+        first = np.ones(order.size, dtype=bool)
+        first[1:] = inverse[order[1:]] != inverse[order[:-1]]
+        idx = np.sort(order[first])
+    cols = None if colors is None else np.asarray(colors)[idx]
+    return pts[idx], cols, idx
+
+
+def target_mask(
+    points: np.ndarray,
+    centres: Sequence[Sequence[float]] | np.ndarray,
+    radius: float,
+    margin: float = 0.015,
+    stand_radius: float = 0.03,
+    ground_z: float = 0.0,
+) -> np.ndarray:
+    """Mask of the points on the target balls (within radius + margin of a centre) and
+    on their stands (within stand_radius of the vertical line from a ball to the ground)."""
+    pts = as_points(points)
+    mask = np.zeros(pts.shape[0], dtype=bool)
+    for c in np.asarray(centres, dtype=float).reshape(-1, 3):
+        mask |= np.linalg.norm(pts - c, axis=1) <= radius + margin
+        below = (pts[:, 2] <= c[2]) & (pts[:, 2] >= ground_z - margin)
+        mask |= below & (np.linalg.norm(pts[:, :2] - c[:2], axis=1) <= stand_radius)
+    return mask
+
+
+def clean_view(
+    points: np.ndarray,
+    colors: np.ndarray | None,
+    config: CleaningConfig,
+    keep_mask_for_balls: bool = False,
+    target_centres: Sequence[Sequence[float]] | np.ndarray = (),
+    target_radius: float = 0.0,
+    seed: int = 0,
+) -> CleanResult:
+    """Pass-through, ground removal, targets (if centres are given), SOR, voxel grid.
+
+    With keep_mask_for_balls the result also holds the indices after pass-through and
+    ground removal only: the cloud to search for target balls in. Colours are only
+    checked for length here (the caller indexes them with kept_indices)."""
+    pts = as_points(points)
+    if colors is not None and len(colors) != pts.shape[0]:
+        raise InvalidPointsError(
+            f"colors has {len(colors)} rows but points has {pts.shape[0]}"
+        )
+    removed: dict[str, int] = {}
+    idx = np.flatnonzero(pass_through(pts, (config.box_min, config.box_max)))
+    removed["pass_through"] = pts.shape[0] - idx.size
+
+    plane: GroundPlane | None = None
+    if config.remove_ground and idx.size:
+        fit = fit_ground_plane(
+            pts[idx], config.ground_distance, config.ground_search_height,
+            np.radians(config.ground_max_tilt_deg), config.ground_iterations,
+            config.min_ground_points, seed,
+        )
+        if fit is None:
+            height = pts[idx, 2]  # no plane found: trust the station frame's z = 0
+        else:
+            normal, d, mask = fit
+            plane = GroundPlane(normal=normal, d=d, inliers=int(mask.sum()))
+            height = pts[idx] @ normal + d
+        keep = height > config.ground_band
+        removed["ground"] = int(idx.size - keep.sum())
+        idx = idx[keep]
+    else:
+        removed["ground"] = 0
+    search = idx.copy() if keep_mask_for_balls else None
+
+    centres = np.asarray(target_centres, dtype=float).reshape(-1, 3)
+    if centres.shape[0] and idx.size:
+        ground_z = 0.0 if plane is None else -plane.d / plane.normal[2]
+        tm = target_mask(pts[idx], centres, target_radius, config.target_margin,
+                         config.stand_radius, ground_z)
+        removed["targets"] = int(tm.sum())
+        idx = idx[~tm]
+    else:
+        removed["targets"] = 0
+
+    if idx.size:
+        keep = statistical_outlier_mask(pts[idx], config.sor_k, config.sor_std_ratio)
+        removed["sor"] = int(idx.size - keep.sum())
+        idx = idx[keep]
+    else:
+        removed["sor"] = 0
+
+    if config.voxel_size > 0.0 and idx.size:
+        _, _, sub = voxel_downsample(pts[idx], config.voxel_size)
+        removed["voxel"] = int(idx.size - sub.size)
+        idx = idx[sub]
+    else:
+        removed["voxel"] = 0
+    return CleanResult(kept_indices=idx.astype(np.int64), removed=removed,
+                       ground_plane=plane, target_search_indices=search)

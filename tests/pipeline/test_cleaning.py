@@ -1,0 +1,134 @@
+"""Cleaning: pass-through, ground plane, SOR (paper's k=40, lambda=0.5), voxel grid,
+target removal, on synthetic views."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.cleaning import (
+    CleaningConfig,
+    clean_view,
+    fit_ground_plane,
+    pass_through,
+    statistical_outlier_mask,
+    target_mask,
+    voxel_downsample,
+)
+from pipeline.registration_errors import InvalidPointsError
+from tests.pipeline import synthetic_views as sv
+
+
+@pytest.fixture(scope="module")
+def view() -> tuple[np.ndarray, np.ndarray]:
+    return sv.view_cloud(sv.CAMERA0, np.random.default_rng(7))
+
+
+def test_pass_through_keeps_only_the_box() -> None:
+    pts = np.array([[0.0, 0.0, 1.0], [1.5, 0.0, 1.0], [0.0, -1.3, 0.5], [1.2, 1.2, 2.2]])
+    mask = pass_through(pts, ((-1.2, -1.2, -0.2), (1.2, 1.2, 2.2)))
+    assert mask.tolist() == [True, False, False, True]
+
+
+def test_ground_plane_is_found_horizontal_at_zero(view: tuple[np.ndarray, np.ndarray]) -> None:
+    pts, labels = view
+    fit = fit_ground_plane(pts, distance=0.02, seed=3)
+    assert fit is not None
+    normal, d, inliers = fit
+    assert normal[2] > np.cos(np.radians(0.5))
+    assert abs(d) < 0.002
+    ground = labels == sv.GROUND
+    assert inliers[ground].mean() > 0.99
+    assert inliers[labels == sv.BALL].sum() == 0
+
+
+def test_ground_plane_none_without_low_points_or_when_too_steep() -> None:
+    rng = np.random.default_rng(0)
+    high = rng.uniform([-1, -1, 0.5], [1, 1, 1.5], (2000, 3))
+    assert fit_ground_plane(high) is None
+    x, y = rng.uniform(-1, 1, (2, 3000))
+    steep = np.column_stack([x, y, 0.1 + 0.5 * x]) * [1, 1, 0.2]  # 5.7 deg: allowed
+    assert fit_ground_plane(steep, max_tilt_rad=np.radians(10)) is not None
+    wall = np.column_stack([x, y, 0.1 + 0.5 * x])  # 26.6 deg: not ground
+    assert fit_ground_plane(wall, max_height=1.0, max_tilt_rad=np.radians(10)) is None
+
+
+def test_sor_removes_outliers_and_keeps_branches() -> None:
+    rng = np.random.default_rng(11)
+    cams = sv.CAMERA0
+    cyl = np.concatenate([sv.cylinder(p0, p1, r, cams, rng) for p0, p1, r in sv.tree_cylinders()])
+    outliers = rng.uniform([-1.0, -1.0, 0.0], [1.0, 1.0, 1.8], (int(0.02 * len(cyl)), 3))
+    pts = np.concatenate([cyl, outliers])
+    keep = statistical_outlier_mask(pts, k=40, std_ratio=0.5)
+    assert keep[: len(cyl)].mean() > 0.95
+    assert (~keep[len(cyl):]).mean() > 0.9
+    # The thin laterals (8 mm radius) survive too.
+    thin = np.concatenate([sv.cylinder(p0, p1, r, cams, np.random.default_rng(1))
+                           for p0, p1, r in sv.tree_cylinders() if r < 0.01])
+    keep_thin = statistical_outlier_mask(np.concatenate([pts, thin]), 40, 0.5)[len(pts):]
+    assert keep_thin.mean() > 0.9
+
+
+def test_voxel_downsample_keeps_one_real_point_per_voxel() -> None:
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(0, 0.1, (5000, 3))
+    colors = (pts * 2550).astype(np.uint8)
+    sub, sub_col, idx = voxel_downsample(pts, 0.02, colors)
+    assert sub.shape[0] == 125
+    assert np.array_equal(sub, pts[idx]) and np.array_equal(sub_col, colors[idx])
+    cells = np.floor(sub / 0.02).astype(int)
+    assert np.unique(cells, axis=0).shape[0] == sub.shape[0]
+    same, _, all_idx = voxel_downsample(pts, 0.0)
+    assert np.array_equal(same, pts) and all_idx.size == 5000
+
+
+def test_clean_view_drops_ground_neighbours_and_noise(view: tuple[np.ndarray, np.ndarray]) -> None:
+    pts, labels = view
+    res = clean_view(pts, None, CleaningConfig(), keep_mask_for_balls=True, seed=1)
+    kept = np.zeros(len(pts), dtype=bool)
+    kept[res.kept_indices] = True
+    assert kept[labels == sv.TREE].mean() > 0.95
+    assert kept[labels == sv.GROUND].mean() < 0.005
+    far_neighbour = (labels == sv.NEIGHBOUR) & (np.abs(pts[:, 0]) > 1.2)
+    assert not kept[far_neighbour].any()
+    assert kept[labels == sv.OUTLIER].mean() < 0.2
+    # Balls and stands are still there: they are found before the tree is cleaned.
+    assert kept[labels == sv.BALL].mean() > 0.9
+    search = np.zeros(len(pts), dtype=bool)
+    search[res.target_search_indices] = True
+    assert search[labels == sv.BALL].mean() > 0.99 and search[labels == sv.STAND].mean() > 0.9
+    assert sum(res.removed.values()) == len(pts) - res.kept_indices.size
+    assert res.ground_plane is not None and res.ground_plane.normal[2] > 0.999
+
+
+def test_clean_view_with_target_centres_removes_balls_and_stands(
+    view: tuple[np.ndarray, np.ndarray],
+) -> None:
+    pts, labels = view
+    res = clean_view(pts, None, CleaningConfig(), target_centres=sv.BALL_CENTRES,
+                     target_radius=sv.BALL_RADIUS, seed=1)
+    kept = np.zeros(len(pts), dtype=bool)
+    kept[res.kept_indices] = True
+    assert not kept[labels == sv.BALL].any()
+    assert kept[labels == sv.STAND].mean() < 0.05
+    assert kept[labels == sv.TREE].mean() > 0.95
+    assert res.removed["targets"] > 0
+    direct = target_mask(pts, sv.BALL_CENTRES, sv.BALL_RADIUS)
+    assert direct[labels == sv.BALL].all() and not direct[labels == sv.TREE].any()
+
+
+def test_clean_view_is_deterministic(view: tuple[np.ndarray, np.ndarray]) -> None:
+    pts, _ = view
+    a = clean_view(pts, None, CleaningConfig(voxel_size=0.005), seed=4)
+    b = clean_view(pts, None, CleaningConfig(voxel_size=0.005), seed=4)
+    assert np.array_equal(a.kept_indices, b.kept_indices) and a.removed == b.removed
+    assert a.removed["voxel"] > 0
+
+
+def test_bad_input_raises_typed_errors() -> None:
+    with pytest.raises(InvalidPointsError):
+        clean_view(np.zeros((10, 2)), None, CleaningConfig())
+    with pytest.raises(InvalidPointsError):
+        clean_view(np.zeros((10, 3)), np.zeros((9, 3)), CleaningConfig())
+    with pytest.raises(InvalidPointsError):
+        statistical_outlier_mask(np.full((5, 3), np.nan))
