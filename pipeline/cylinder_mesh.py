@@ -17,15 +17,17 @@ from pipeline.space_colonization import Skeleton, validate_cloud
 class MeshConfig:
     sides: int = field(default=12, metadata={
         "doc": "vertices around each cone end", "min": 3, "max": 64})
-    alpha: float = field(default=0.02, metadata={
+    alpha: float = field(default=0.03, metadata={
         "doc": "alpha-shape radius, m (about the thinnest branch's diameter and several "
                "point spacings)", "min": 0.001, "max": 1.0})
-    alpha_voxel: float = field(default=0.005, metadata={
+    alpha_voxel: float = field(default=0.015, metadata={
         "doc": "voxel size the cloud is thinned to before the alpha shape, m",
         "min": 0.0, "max": 0.1})
     alpha_max_points: int = field(default=20_000, metadata={
         "doc": "at most this many points go into the alpha shape (evenly strided)",
         "min": 4})
+    alpha_shape: bool = field(default=True, metadata={
+        "doc": "also build the alpha-shape surface of the cleaned cloud (surface.ply)"})
 
 
 def _frames(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -11,9 +11,10 @@ from functools import lru_cache
 import numpy as np
 
 from drivers.kinect.params import IR_HEIGHT, IR_WIDTH, IrParams
+from pipeline.errors import PipelineError
 
 
-class KinectImageError(ValueError):
+class KinectImageError(PipelineError):
     """An image given to the depth stage has the wrong shape or dtype."""
 
 

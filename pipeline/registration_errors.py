@@ -7,8 +7,10 @@ too few balls is not an error: it falls back to the platform's rotation and says
 
 from __future__ import annotations
 
+from pipeline.errors import PipelineError
 
-class RegistrationStageError(ValueError):
+
+class RegistrationStageError(PipelineError):
     """Base class: the cleaning / registration stages could not give a result."""
 
 

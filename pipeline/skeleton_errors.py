@@ -6,8 +6,10 @@ a result), so the controller can report one clear line for any of them.
 
 from __future__ import annotations
 
+from pipeline.errors import PipelineError
 
-class SkeletonStageError(ValueError):
+
+class SkeletonStageError(PipelineError):
     """Base class: the skeleton / analysis / model stages could not give a result."""
 
 

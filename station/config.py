@@ -11,6 +11,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pipeline.burst_fusion import FusionConfig
+from pipeline.cleaning import CleaningConfig
+from pipeline.cylinder_mesh import MeshConfig
+from pipeline.pipe_model import ModelConfig
+from pipeline.registration import RegistrationConfig
+from pipeline.skeleton_analysis import AnalysisConfig
+from pipeline.space_colonization import SkeletonConfig
 from station import config_schema
 from station.errors import ConfigError
 
@@ -105,6 +112,18 @@ class SimConfig:
 
 
 @dataclass(frozen=True)
+class ProcessingConfig:
+    seed: int = opt(0, "seed of the randomised steps (RANSAC, subsets): results repeat", min=0)
+    max_points: int = opt(
+        300_000, "clouds larger than this are voxel-thinned before the skeleton", min=1000
+    )
+    min_primaries_ok: int = opt(2, "fewer primaries than this makes the verdict 'check'", min=0)
+    max_ball_residual_ok: float = opt(
+        0.005, "ball residual (m) above which the verdict is 'check'", min=0.0
+    )
+
+
+@dataclass(frozen=True)
 class StationConfig:
     storage: StorageConfig = field(default_factory=StorageConfig)
     scan: ScanConfig = field(default_factory=ScanConfig)
@@ -113,6 +132,14 @@ class StationConfig:
     rig: RigConfig = field(default_factory=RigConfig)
     targets: TargetsConfig = field(default_factory=TargetsConfig)
     sim: SimConfig = field(default_factory=SimConfig)
+    processing: ProcessingConfig = field(default_factory=ProcessingConfig)
+    fusion: FusionConfig = field(default_factory=FusionConfig)
+    cleaning: CleaningConfig = field(default_factory=CleaningConfig)
+    registration: RegistrationConfig = field(default_factory=RegistrationConfig)
+    skeleton: SkeletonConfig = field(default_factory=SkeletonConfig)
+    analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    mesh: MeshConfig = field(default_factory=MeshConfig)
 
     def to_dict(self) -> dict[str, Any]:
         return config_schema.to_dict(self)

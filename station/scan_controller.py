@@ -1,6 +1,6 @@
 """The scan procedure: the same code drives real and simulated devices.
 
-connect platform -> open camera -> (home) -> for each missing view: move, settle,
+connect platform (homing it if configured) -> open camera -> for each missing view: move, settle,
 capture a burst, check it, store it -> return to 0 -> record how the scan ended.
 However it ends (success, device fault, failed checks, Ctrl-C) the platform is stopped,
 both devices are closed and the session records the outcome; views already stored are
@@ -39,7 +39,7 @@ class ScanPlan:
     min_valid_depth_fraction: float = 0.15
     min_color_std: float = 2.0
     return_to_zero: bool = True
-    homing: bool = False
+    homing: bool = False  # the platform driver homes on connect (platform.homing)
 
     @classmethod
     def from_config(cls, cfg: StationConfig) -> ScanPlan:
@@ -133,7 +133,7 @@ class _Scan:
         self.observer.step(text)
 
     def run(self) -> None:
-        self._step("connect platform")
+        self._step("connect platform" + (" and home it" if self.plan.homing else ""))
         identity_p = self.platform.connect()
         self.platform_open = True
         self.observer.step_done(f"platform: {identity_p.model} {identity_p.firmware} "
@@ -145,10 +145,6 @@ class _Scan:
         self.camera_open = True
         self.writer.set_devices(identity_c, identity_p, self.camera.camera_params().to_dict())
         self.observer.step_done(f"camera: {identity_c.model} serial {identity_c.serial}")
-        if self.plan.homing:
-            self._step("home platform")
-            self.platform.home()
-            self.observer.step_done("platform homed")
         for label, angle in self.writer.missing_views():
             self._capture_view(label, angle)
         if self.plan.return_to_zero:

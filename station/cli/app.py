@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from station.cli.doctor_cmd import doctor
+from station.cli.process_cmd import process
 from station.cli.scan_cmd import scan
 from station.cli.sessions_cmd import sessions
 
@@ -16,9 +17,14 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 app.command()(scan)
+app.command()(process)
 app.command()(doctor)
 app.command("sessions")(sessions)
 
 
 def main() -> None:
     app()
+
+
+if __name__ == "__main__":
+    main()

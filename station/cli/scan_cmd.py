@@ -40,9 +40,12 @@ def scan(
     config: ConfigOption = None,
     set_: SetOption = None,
     sessions: SessionsOption = None,
+    process: Annotated[bool, typer.Option(
+        "--process/--no-process", help="Process the session once every view is in.")] = True,
     verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log device traffic.")] = False,
 ) -> None:
-    """Scan one tree: turn the platform, capture every view, store a session.
+    """Scan one tree: turn the platform, capture every view, store a session, and (unless
+    --no-process) find its pruning points.
 
     The session's path is the last line of stdout.
     """
@@ -52,9 +55,33 @@ def scan(
     if outcome is None:
         return
     if outcome.outcome == "interrupted":
+        print_result_path(outcome.session_dir)
         raise typer.Exit(exit_codes.INTERRUPTED)
     if not outcome.ok:
+        print_result_path(outcome.session_dir)
         raise typer.Exit(exit_codes.SCAN_INCOMPLETE)
+    code = _process(outcome.session_dir) if process else exit_codes.OK
+    print_result_path(outcome.session_dir)
+    raise typer.Exit(code)
+
+
+def _process(session_dir: Path) -> int:
+    """Process the new session; the capture is kept whatever happens here."""
+    from drivers.errors import DeviceError
+    from station.cli.verdict_display import show_verdict
+    from station.errors import StationError
+    from station.processing import process_session
+
+    try:
+        with err_console.status("processing") as status:
+            result = process_session(session_dir, progress=lambda s: status.update(
+                f"processing: {s}"))
+    except (StationError, DeviceError) as exc:
+        err_console.print(f"[bold red]error:[/] processing failed: {exc}", soft_wrap=True)
+        err_console.print(f"the capture is kept: station process {session_dir}")
+        return exit_codes.QUALITY
+    show_verdict(err_console, result)
+    return exit_codes.OK if result.ok else exit_codes.QUALITY
 
 
 def _scan(
@@ -132,7 +159,8 @@ def _scan(
         display = RichScanDisplay(err_console)
         err_console.print(
             f"[bold]tree {tree_id}[/]: views {', '.join(lbl for lbl, _ in writer.missing_views())}"
-            f"{' (simulated station)' if devices.simulated else ''} -> {writer.directory}"
+            f"{' (simulated station)' if devices.simulated else ''} -> {writer.directory}",
+            soft_wrap=True,
         )
         try:
             outcome = run_scan(
@@ -144,5 +172,4 @@ def _scan(
     finally:
         devices.shutdown()
     display.outcome(outcome)
-    print_result_path(outcome.session_dir)
     return outcome

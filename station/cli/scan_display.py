@@ -35,7 +35,7 @@ class RichScanDisplay:
 
     def step_done(self, text: str) -> None:
         self._clear()
-        self.console.print(f"[green]✔[/] {text}")
+        self.console.print(f"[green]✔[/] {text}", soft_wrap=True)
 
     def warning(self, text: str) -> None:
         self._clear()
@@ -43,6 +43,14 @@ class RichScanDisplay:
 
     def checks(self, label: str, attempt: int, results: list[CheckResult]) -> None:
         self._clear()
+        if all(r.passed for r in results):
+            depth = next((r.value for r in results if r.name == "valid_depth_fraction"), None)
+            extra = f", depth on {depth:.0%} of pixels" if depth is not None else ""
+            self.console.print(
+                f"[green]✔[/] view {label} burst {attempt}: all {len(results)} checks "
+                f"passed{extra}"
+            )
+            return
         table = Table(title=f"view {label}, burst {attempt}", title_justify="left",
                       show_edge=False, pad_edge=False)
         table.add_column("check")

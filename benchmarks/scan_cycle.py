@@ -1,0 +1,118 @@
+"""Time a simulated scan: platform motion versus everything else, and the session size.
+
+    .venv/bin/python benchmarks/scan_cycle.py [--tree 12] [--frames 10] [--repeat 3]
+
+Motion = time inside Platform.move_to/home plus the configured settle time. Overhead per
+view = capture (sensor pacing at 30 Hz + rendering) + checks + writing, from the
+manifest's per-view timings. Targets (issue 2): overhead <= 1.0 s per view for a
+10-frame burst; session < 40 MB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from station.cli.sim_wiring import sim_devices
+from station.config import load_config
+from station.scan_controller import ScanPlan, run_scan
+from station.session_loader import load_session
+from station.session_writer import SessionWriter
+
+OVERHEAD_TARGET_S = 1.0
+SIZE_TARGET_MB = 40.0
+
+
+class TimedPlatform:
+    """Delegates to a Platform, adding up the time spent in motion calls."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.motion_s = 0.0
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def move_to(self, angle_rad: float) -> None:
+        t = time.perf_counter()
+        try:
+            self.inner.move_to(angle_rad)
+        finally:
+            self.motion_s += time.perf_counter() - t
+
+    def home(self) -> None:
+        t = time.perf_counter()
+        try:
+            self.inner.home()
+        finally:
+            self.motion_s += time.perf_counter() - t
+
+
+def one_scan(tree: int, frames: int, root: Path) -> dict[str, float]:
+    cfg = load_config(overrides=[f"scan.burst_frames={frames}"])
+    t0 = time.perf_counter()
+    devices = sim_devices(cfg, tree, None)
+    t_build = time.perf_counter() - t0
+    platform = TimedPlatform(devices.platform)
+    writer = SessionWriter.create(root, tree, cfg.to_dict(), list(cfg.scan.view_angles_deg),
+                                  simulated=True)
+    devices.on_session(writer)
+    t1 = time.perf_counter()
+    try:
+        outcome = run_scan(platform, devices.camera, writer, ScanPlan.from_config(cfg))
+    finally:
+        writer.close()
+        devices.shutdown()
+    total = time.perf_counter() - t1
+    if not outcome.ok:
+        raise SystemExit(f"scan failed: {outcome.reason}")
+    views = load_session(writer.directory).manifest["views"].values()
+    per_view = [v["timing_s"]["capture"] + v["timing_s"]["checks"] + v["timing_s"]["write"]
+                for v in views]
+    size = sum(p.stat().st_size for p in writer.directory.rglob("*") if p.is_file())
+    motion = platform.motion_s + cfg.scan.settle_s * len(per_view)
+    return {
+        "scene_build_s": t_build,
+        "total_s": total,
+        "motion_s": motion,
+        "other_s": total - motion,
+        "overhead_per_view_s": max(per_view),
+        "capture_s": max(v["timing_s"]["capture"] for v in views),
+        "write_s": max(v["timing_s"]["write"] for v in views),
+        "size_mb": size / 1e6,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tree", type=int, default=12)
+    parser.add_argument("--frames", type=int, default=10)
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    runs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.repeat):
+            runs.append(one_scan(args.tree, args.frames, Path(tmp) / str(i)))
+    print(f"simulated scan of tree {args.tree}, {args.frames}-frame bursts, "
+          f"{args.repeat} runs (median; worst view for per-view figures)")
+    for key in runs[0]:
+        values = [r[key] for r in runs]
+        print(f"  {key:22s} {statistics.median(values):8.3f}   (min {min(values):.3f}, "
+              f"max {max(values):.3f})")
+    overhead = statistics.median(r["overhead_per_view_s"] for r in runs)
+    size = statistics.median(r["size_mb"] for r in runs)
+    print(f"target overhead per view <= {OVERHEAD_TARGET_S:.1f} s: "
+          f"{'met' if overhead <= OVERHEAD_TARGET_S else 'NOT met'} ({overhead:.3f} s)")
+    print(f"target session size < {SIZE_TARGET_MB:.0f} MB: "
+          f"{'met' if size < SIZE_TARGET_MB else 'NOT met'} ({size:.1f} MB)")
+    if not math.isfinite(overhead):
+        raise SystemExit(1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,142 @@
+"""Two-view (or more) reconstruction: depth bursts -> cleaned, registered tree cloud.
+
+Per view: fuse the burst, undistort, back-project and colour (view_cloud), map through
+the view-0 camera pose, clean (pass-through box, ground, SOR) with the target balls still
+in. Each view other than the reference (0 deg) is registered to it (balls, fine stage
+kept only where it helps, platform fallback). The balls and their stands are then cut
+out of each view and the views merged in the station frame. Pure computation.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drivers.kinect.params import CameraParams
+from pipeline.burst_fusion import FusionConfig
+from pipeline.cleaning import CleaningConfig, clean_view, target_mask
+from pipeline.errors import ReconstructionError
+from pipeline.registration import RegistrationConfig, RegistrationResult, register_two_views
+from pipeline.view_cloud import build_view_cloud
+
+
+@dataclass(frozen=True)
+class ViewInput:
+    label: str  # "000", "180"
+    angle_rad: float  # commanded platform angle
+    depth_frames_mm: np.ndarray  # (F, 424, 512) float32, normalised frames
+    color_bgr: np.ndarray  # (1080, 1920, 3) uint8
+
+
+@dataclass(frozen=True)
+class ReconstructedView:
+    label: str
+    points: np.ndarray  # (N, 3) cleaned tree points of this view, station frame
+    colors: np.ndarray  # (N, 3) uint8 RGB
+    transform: np.ndarray  # 4x4 taking the nominal-pose cloud into the station frame
+    counts: dict[str, int]  # points after each step
+
+
+@dataclass
+class Reconstruction:
+    views: dict[str, ReconstructedView]
+    points: np.ndarray  # merged tree cloud, station frame
+    colors: np.ndarray
+    registrations: dict[str, RegistrationResult]  # per non-reference view
+    timings_s: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+REFERENCE_LABEL = "000"
+
+
+def reconstruct(
+    views: list[ViewInput],
+    params: CameraParams,
+    view0_pose: np.ndarray,
+    ball_radius: float,
+    fusion: FusionConfig,
+    cleaning: CleaningConfig,
+    registration: RegistrationConfig,
+    seed: int = 0,
+) -> Reconstruction:
+    timings: dict[str, float] = {}
+
+    def tick(name: str, t0: float) -> float:
+        now = time.perf_counter()
+        timings[name] = timings.get(name, 0.0) + now - t0
+        return now
+
+    by_label = {v.label: v for v in views}
+    if REFERENCE_LABEL not in by_label:
+        raise ReconstructionError(
+            f"no view at 0 deg among {sorted(by_label)}: the 0 deg view is the reference"
+        )
+    clouds: dict[str, tuple[np.ndarray, np.ndarray, dict[str, int]]] = {}
+    for view in views:
+        t = time.perf_counter()
+        if not np.isfinite(view.depth_frames_mm).all():
+            # NaN/inf are no-data in the sensor's convention; make that explicit.
+            depth = np.where(np.isfinite(view.depth_frames_mm), view.depth_frames_mm, 0.0)
+        else:
+            depth = view.depth_frames_mm
+        vc = build_view_cloud(depth.astype(np.float32), view.color_bgr, params, fusion,
+                              view0_pose)
+        t = tick("view_cloud", t)
+        if len(vc) == 0:
+            raise ReconstructionError(
+                f"view {view.label} has no valid depth in any frame: nothing in 0.5-4.5 m, "
+                "or the camera was covered"
+            )
+        cr = clean_view(vc.points, vc.colors, cleaning, seed=seed)
+        tick("cleaning", t)
+        kept = cr.kept_indices
+        counts = {"valid_depth": len(vc), "after_cleaning": int(kept.size), **{
+            f"removed_{k}": v for k, v in cr.removed.items()}}
+        if kept.size < 100:
+            box = f"{list(cleaning.box_min)} - {list(cleaning.box_max)}"
+            raise ReconstructionError(
+                f"view {view.label} keeps only {kept.size} points inside the pass-through box "
+                f"{box} m: is the tree on the platform axis? (cleaning.box_min/box_max)"
+            )
+        clouds[view.label] = (vc.points[kept], vc.colors[kept], counts)
+
+    ref_points = clouds[REFERENCE_LABEL][0]
+    transforms = {REFERENCE_LABEL: np.eye(4)}
+    centres: dict[str, np.ndarray] = {}
+    registrations: dict[str, RegistrationResult] = {}
+    notes: list[str] = []
+    camera = view0_pose[:3, 3]
+    t = time.perf_counter()
+    for view in views:
+        if view.label == REFERENCE_LABEL:
+            continue
+        res = register_two_views(
+            ref_points, clouds[view.label][0], ball_radius, view.angle_rad, registration,
+            seed, camera_position=camera,
+        )
+        registrations[view.label] = res
+        transforms[view.label] = res.transform
+        centres.setdefault(REFERENCE_LABEL, np.array([b.centre for b in res.balls_view0]))
+        centres[view.label] = np.array([b.centre for b in res.balls_view180])
+        notes += [f"view {view.label}: {n}" for n in res.notes]
+    t = tick("registration", t)
+
+    out: dict[str, ReconstructedView] = {}
+    for view in views:
+        pts, cols, counts = clouds[view.label]
+        c = centres.get(view.label, np.empty((0, 3))).reshape(-1, 3)
+        if c.shape[0]:
+            keep = ~target_mask(pts, c, ball_radius, cleaning.target_margin,
+                                cleaning.stand_radius, 0.0)
+            pts, cols = pts[keep], cols[keep]
+        counts = {**counts, "tree_points": int(pts.shape[0])}
+        tr = transforms[view.label]
+        out[view.label] = ReconstructedView(
+            view.label, pts @ tr[:3, :3].T + tr[:3, 3], cols, tr, counts)
+    merged = np.concatenate([v.points for v in out.values()])
+    merged_colors = np.concatenate([v.colors for v in out.values()])
+    tick("merge", t)
+    return Reconstruction(out, merged, merged_colors, registrations, timings, notes)

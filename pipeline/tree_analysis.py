@@ -1,0 +1,95 @@
+"""Tree cloud -> skeleton, trunk/primary/lateral labels, pruning points and models.
+
+The steps of the paper's sections 3-5 in order: space colonization, skeleton analysis,
+pipe-model radii from the root radius (configured, or estimated from the lowest trunk
+slice), the cone model before and after the cut, and the alpha-shape surface. Pure.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.cylinder_mesh import MeshConfig, alpha_shape_mesh, cone_mesh, prune_with_radii
+from pipeline.pipe_model import ModelConfig, RootRadiusFit, estimate_root_radius, pipe_radii
+from pipeline.skeleton_analysis import AnalysisConfig, TreeStructure, analyse_skeleton
+from pipeline.skeleton_errors import RootRadiusError
+from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
+
+# Mean of the three hand-measured root radii in the paper (4.1, 3.4, 4.0 cm): used only
+# when the trunk slice cannot give an estimate, and said so in the notes.
+FALLBACK_ROOT_RADIUS = 0.0383
+
+Mesh = tuple[np.ndarray, np.ndarray]  # vertices (V, 3), triangles (T, 3)
+
+
+@dataclass
+class TreeResult:
+    skeleton: Skeleton
+    structure: TreeStructure
+    radii: np.ndarray
+    root_radius: float
+    root_radius_source: str  # "configured", "estimated" or "fallback"
+    root_fit: RootRadiusFit | None
+    model: Mesh
+    pruned_skeleton: Skeleton
+    pruned_radii: np.ndarray
+    pruned_model: Mesh
+    surface: Mesh | None
+    timings_s: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+def analyse_tree(
+    points: np.ndarray,
+    skeleton_cfg: SkeletonConfig,
+    analysis_cfg: AnalysisConfig,
+    model_cfg: ModelConfig,
+    mesh_cfg: MeshConfig,
+) -> TreeResult:
+    timings: dict[str, float] = {}
+    notes: list[str] = []
+    t = time.perf_counter()
+
+    def tick(name: str) -> None:
+        nonlocal t
+        now = time.perf_counter()
+        timings[name] = now - t
+        t = now
+
+    skeleton = grow_skeleton(points, skeleton_cfg)
+    tick("skeleton")
+    if skeleton.stop_reason != "converged":
+        notes.append(f"skeleton growth ended by {skeleton.stop_reason}")
+    if skeleton.unreached_points:
+        notes.append(f"{skeleton.unreached_points} points were never reached by the skeleton")
+
+    root = skeleton.nodes[int(skeleton.roots[0])]
+    fit: RootRadiusFit | None = None
+    if model_cfg.root_radius is not None:
+        root_radius, source = float(model_cfg.root_radius), "configured"
+    else:
+        try:
+            root_radius, fit = estimate_root_radius(points, root, model_cfg)
+            source = "estimated"
+        except RootRadiusError as exc:
+            root_radius, source = FALLBACK_ROOT_RADIUS, "fallback"
+            notes.append(f"root radius not estimated ({exc}): used {root_radius * 100:.2f} cm; "
+                         "measure it and set model.root_radius")
+    radii = pipe_radii(skeleton, root_radius, model_cfg)
+    structure = analyse_skeleton(skeleton, analysis_cfg, radii)
+    tick("analysis")
+    model = cone_mesh(skeleton, radii, mesh_cfg)
+    pruned, pruned_radii = prune_with_radii(skeleton, structure, radii)
+    pruned_model = cone_mesh(pruned, pruned_radii, mesh_cfg)
+    tick("model")
+    surface = alpha_shape_mesh(points, mesh_cfg) if mesh_cfg.alpha_shape else None
+    tick("surface")
+    return TreeResult(
+        skeleton=skeleton, structure=structure, radii=radii, root_radius=root_radius,
+        root_radius_source=source, root_fit=fit, model=model, pruned_skeleton=pruned,
+        pruned_radii=pruned_radii, pruned_model=pruned_model, surface=surface,
+        timings_s=timings, notes=notes,
+    )

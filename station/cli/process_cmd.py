@@ -1,0 +1,90 @@
+"""`station process`: sessions (or a cloud from elsewhere) -> pruning points and report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+from station.cli import exit_codes
+from station.cli.common import (
+    ConfigOption,
+    SetOption,
+    err_console,
+    expected_errors,
+    fail,
+    print_result_path,
+    setup_logging,
+)
+
+if TYPE_CHECKING:
+    from station.processing import ProcessOutcome
+
+
+def process(
+    sources: Annotated[list[Path] | None, typer.Argument(
+        help="Session directories, or sessions roots holding many.", show_default=False)] = None,
+    cloud: Annotated[Path | None, typer.Option(
+        "--cloud", help="A tree cloud (PLY, PCD, XYZ, text) in the station frame, metres.",
+        show_default=False)] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Results directory (default: SESSION/results).", show_default=False)] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, max=64,
+                                      help="Sessions processed in parallel.")] = 1,
+    config: ConfigOption = None,
+    set_: SetOption = None,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v")] = False,
+) -> None:
+    """Find the pruning points: registered cloud, skeleton, model and report."""
+    setup_logging(verbose)
+    overrides = list(set_ or [])
+    with expected_errors():
+        if cloud is not None:
+            if sources:
+                fail("give either --cloud FILE or session directories, not both",
+                     exit_codes.BAD_INPUT)
+            if out is None:
+                fail("--cloud needs --out DIR for its results", exit_codes.BAD_INPUT)
+            from station.processing import process_cloud
+
+            with err_console.status("processing cloud") as status:
+                outcome = process_cloud(cloud, out, config, overrides,
+                                        lambda s: status.update(f"{cloud.name}: {s}"))
+            _report(outcome)
+            print_result_path(outcome.out_dir)
+            raise typer.Exit(exit_codes.OK if outcome.ok else exit_codes.QUALITY)
+        if not sources:
+            fail("give a session directory (or --cloud FILE --out DIR)", exit_codes.BAD_INPUT)
+        from station.session_index import find_session_dirs
+
+        sessions: list[Path] = []
+        for src in sources:
+            if not src.is_dir():
+                fail(f"{src} is not a directory", exit_codes.BAD_INPUT)
+            found = find_session_dirs(src)
+            if not found:
+                fail(f"{src} holds no session (no manifest.json below it)", exit_codes.BAD_INPUT)
+            sessions += found
+        if out is not None and len(sessions) > 1:
+            fail("--out takes one session; several write into their own results/",
+                 exit_codes.BAD_INPUT)
+        if len(sessions) == 1:
+            from station.processing import process_session
+
+            with err_console.status("processing") as status:
+                outcome = process_session(sessions[0], out, config, overrides,
+                                          lambda s: status.update(f"{sessions[0].name}: {s}"))
+            _report(outcome)
+            print_result_path(outcome.out_dir)
+            raise typer.Exit(exit_codes.OK if outcome.ok else exit_codes.QUALITY)
+    from station.cli.process_batch import run_batch
+
+    code = run_batch(sessions, config, overrides, jobs)
+    raise typer.Exit(code)
+
+
+def _report(outcome: ProcessOutcome) -> None:
+    from station.cli.verdict_display import show_verdict
+
+    show_verdict(err_console, outcome)
