@@ -97,7 +97,10 @@ def sim_devices(cfg: StationConfig, tree_id: int, scene_path: Path | None) -> Si
     if scene_path is not None:
         scene = load_mesh_scene(scene_path)
     else:
-        scene = build_orchard_scene(tree_id, ball_radius=cfg.targets.ball_radius)
+        # Balls are placed where the configured camera sees them from 0 and 180 deg.
+        x, y, z = cfg.rig.camera_position_m
+        scene = build_orchard_scene(tree_id, ball_radius=cfg.targets.ball_radius,
+                                    view_positions=((x, y, z), (-x, -y, z)))
     camera = SimulatedKinect(
         scene, rig,
         SimKinectSettings(

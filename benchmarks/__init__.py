@@ -1,0 +1,1 @@
+"""Benchmarks and the ground-truth metrics they (and the quality tests) share."""

@@ -1,0 +1,150 @@
+"""Metrics against the simulator's ground truth (ground_truth.json).
+
+Only benchmarks and tests use this: processing never sees the truth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+
+def registration_error(estimated: np.ndarray, true: np.ndarray,
+                       points_station: np.ndarray) -> tuple[float, float]:
+    """(mean, max) displacement in metres of a view's tree points between the estimated
+    and the true transform. `points_station` are the view's points as processing placed
+    them (estimated transform applied)."""
+    nominal = (points_station - estimated[:3, 3]) @ estimated[:3, :3]  # undo the estimate
+    moved = nominal @ true[:3, :3].T + true[:3, 3]
+    d = np.linalg.norm(moved - points_station, axis=1)
+    return float(d.mean()), float(d.max())
+
+
+def _segments(polylines: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    a = np.concatenate([p[:-1] for p in polylines if len(p) > 1])
+    b = np.concatenate([p[1:] for p in polylines if len(p) > 1])
+    return a, b
+
+
+def point_to_segments(points: np.ndarray, a: np.ndarray, b: np.ndarray,
+                      chunk: int = 2048) -> tuple[np.ndarray, np.ndarray]:
+    """Distance from each point to the nearest segment, and that segment's index."""
+    points = np.asarray(points, float).reshape(-1, 3)
+    ab = b - a
+    len2 = np.maximum((ab * ab).sum(1), 1e-18)
+    dist = np.empty(len(points))
+    which = np.empty(len(points), dtype=np.int64)
+    for s in range(0, len(points), chunk):
+        p = points[s:s + chunk, None, :]
+        t = np.clip(((p - a) * ab).sum(2) / len2, 0.0, 1.0)
+        d = np.linalg.norm(p - (a + t[..., None] * ab), axis=2)
+        which[s:s + chunk] = d.argmin(1)
+        dist[s:s + chunk] = d.min(1)
+    return dist, which
+
+
+def resample(polyline: np.ndarray, step: float = 0.005) -> np.ndarray:
+    p = np.asarray(polyline, float)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    targets = np.arange(0.0, s[-1], step)
+    out = np.empty((len(targets), 3))
+    for k in range(3):
+        out[:, k] = np.interp(targets, s, p[:, k])
+    return out
+
+
+def arc_length_of(point: np.ndarray, polyline: np.ndarray) -> tuple[float, float]:
+    """(arc length along `polyline` of the point's projection, distance to the polyline)."""
+    p = np.asarray(polyline, float)
+    a, b = p[:-1], p[1:]
+    d, i = point_to_segments(point[None], a, b)
+    k = int(i[0])
+    ab = b[k] - a[k]
+    t = float(np.clip(np.dot(point - a[k], ab) / max(np.dot(ab, ab), 1e-18), 0.0, 1.0))
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    return float(seg[:k].sum() + t * seg[k]), float(d[0])
+
+
+@dataclass
+class TreeScore:
+    skeleton_mean_distance: float  # m, skeleton nodes to the nearest true axis
+    axis_coverage: float  # fraction of true trunk + primary axis length within 2 cm
+    true_primaries: int
+    found_primaries: int
+    matched_primaries: int
+    pruning_on_primary: int  # pruning points within radius + 1 cm of a true primary
+    pruning_points: int
+    along_errors: list[float]  # m, |arc length - 2/3 L| of each matched pruning point
+
+    @property
+    def precision(self) -> float:
+        return self.matched_primaries / self.found_primaries if self.found_primaries else 0.0
+
+    @property
+    def recall(self) -> float:
+        return self.matched_primaries / self.true_primaries if self.true_primaries else 1.0
+
+
+def score_tree(truth: dict[str, Any], skeleton: dict[str, Any],
+               pruning: dict[str, Any], coverage_tol: float = 0.02,
+               match_tol: float = 0.04) -> TreeScore:
+    """Compare skeleton.json / pruning_points.json with ground_truth.json."""
+    branches = truth["branches"]
+    axes = [np.asarray(b["polyline"], float) for b in branches]
+    a, b = _segments(axes)
+    nodes = np.asarray(skeleton["nodes"], float)
+    node_d, _ = point_to_segments(nodes, a, b)
+
+    parent = np.asarray(skeleton["parent"])
+    edges = [(int(p), i) for i, p in enumerate(parent) if p >= 0]
+    sa = nodes[[e[0] for e in edges]]
+    sb = nodes[[e[1] for e in edges]]
+    main = [np.asarray(x["polyline"], float) for x in branches
+            if x["kind"] in ("trunk", "primary")]
+    samples = np.concatenate([resample(p) for p in main])
+    cover_d, _ = point_to_segments(samples, sa, sb) if edges else (np.full(len(samples), 1e9), 0)
+
+    true_primaries = [x for x in branches if x["kind"] == "primary"]
+    found = [br for br in pruning["branches"] if br["kind"] == "primary"]
+    # A found primary matches the true primary that most of its polyline follows.
+    matches: dict[int, int] = {}
+    for br in found:
+        pts = resample(np.asarray(br["polyline"], float), 0.01)
+        best, best_share = -1, 0.0
+        for j, tp in enumerate(true_primaries):
+            ta, tb = _segments([np.asarray(tp["polyline"], float)])
+            d, _ = point_to_segments(pts, ta, tb)
+            share = float((d < match_tol).mean())
+            if share > best_share:
+                best, best_share = j, share
+        if best >= 0 and best_share >= 0.6 and best not in matches.values():
+            matches[br["id"]] = best
+    on_primary, along = 0, []
+    for pp in pruning["points"]:
+        pos = np.asarray(pp["position"], float)
+        ok = False
+        for tp in true_primaries:
+            poly = np.asarray(tp["polyline"], float)
+            s, d = arc_length_of(pos, poly)
+            seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+            k = np.searchsorted(np.concatenate([[0.0], np.cumsum(seg)]), s) - 1
+            radius = float(np.asarray(tp["radii"])[int(np.clip(k, 0, len(seg) - 1))])
+            if d <= radius + 0.01:
+                ok = True
+        on_primary += ok
+        j = matches.get(pp["branch_id"])
+        if j is not None:
+            poly = np.asarray(true_primaries[j]["polyline"], float)
+            s, _ = arc_length_of(pos, poly)
+            length = float(np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
+            along.append(abs(s - 2.0 / 3.0 * length))
+    return TreeScore(
+        skeleton_mean_distance=float(node_d.mean()),
+        axis_coverage=float((cover_d <= coverage_tol).mean()),
+        true_primaries=len(true_primaries), found_primaries=len(found),
+        matched_primaries=len(matches), pruning_on_primary=on_primary,
+        pruning_points=len(pruning["points"]), along_errors=along,
+    )
