@@ -27,6 +27,16 @@ class AnalysisConfig:
     trunk_max_turn_rad: float = field(default=math.radians(30.0), metadata={
         "doc": "the trunk goes on through a vertex while the least turn there stays within "
                "this, rad (the paper gives no value)", "min": 0.0, "max": math.pi})
+    trunk_max_length: float = field(default=0.8, metadata={
+        "doc": "an open-center trunk is short (paper: 0.3-0.6 m): a least-turn trunk longer "
+               "than this has run up a steep primary and is cut back to the highest fork "
+               "below it where a primary-length branch leaves, m; 0: no cap (paper)",
+        "min": 0.0})
+    junction_reach: float = field(default=0.15, metadata={
+        "doc": "beyond the trunk top, a fork this close (path length) where two "
+               "primary-length branches part, in the trunk's direction, continues the trunk "
+               "there (space colonization pulls nodes sideways at crowded junctions), m; "
+               "0: off (paper)", "min": 0.0})
     top_fork_merge_length: float = field(default=0.08, metadata={
         "doc": "a fork this close below the trunk top (along a single-child chain) becomes "
                "the top, so every primary parting there starts there, m; 0: paper",
@@ -134,13 +144,98 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         # Chords over `turn_window` edges on each side: one node pulled toward a junction
         # makes a zigzag of two large local turns that a single-edge test would stop at.
         incoming = nodes[cur] - nodes[trunk[max(0, len(trunk) - 1 - cfg.turn_window)]]
-        turns = [_angle(incoming, nodes[_ahead(nodes, children, cur, int(k), cfg.turn_window)]
-                        - nodes[cur]) for k in kids]
+        # Every path `turn_window` edges down through each child, not only straight on:
+        # at a crowded junction a node pulled sideways can carry the trunk's real
+        # continuation as its second child.
+        turns = [min(_angle(incoming, nodes[far] - nodes[cur])
+                     for far in _descendants_at(children, int(k), cfg.turn_window - 1))
+                 for k in kids]
         best = int(np.argmin(turns))
         if turns[best] > cfg.trunk_max_turn_rad:
             break
         trunk.append(int(kids[best]))
+    if cfg.trunk_max_length > 0:
+        trunk = _cap_trunk(skel, children, trunk, cfg)
+    if cfg.junction_reach > 0:
+        trunk = _extend_through_junction(skel, children, trunk, cfg)
     return _extend_to_top_fork(skel, children, trunk, cfg.top_fork_merge_length)
+
+
+def _cap_trunk(skel: Skeleton, children: list[np.ndarray], trunk: list[int],
+               cfg: AnalysisConfig) -> list[int]:
+    """Cut a too-long trunk back to its highest primary fork within trunk_max_length.
+
+    In an open-center tree every branch above the trunk top is a primary; a primary that
+    rises steeply (within trunk_max_turn of vertical) would otherwise be taken for the
+    trunk's continuation, and the primaries parting at the true top would be lost."""
+    nodes = skel.nodes
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(nodes[trunk], axis=0),
+                                                          axis=1))])
+    if arc[-1] <= cfg.trunk_max_length:
+        return trunk
+    on_trunk = set(trunk)
+    reach = _subtree_reach(skel, children)
+    for i in range(len(trunk) - 2, 0, -1):
+        if arc[i] > cfg.trunk_max_length:
+            continue
+        v = trunk[i]
+        sides = [int(k) for k in children[v] if int(k) not in on_trunk]
+        edge = [float(np.linalg.norm(nodes[k] - nodes[v])) for k in sides]
+        if any(reach[k] + e >= cfg.min_primary_length for k, e in zip(sides, edge, strict=True)):
+            return trunk[: i + 1]
+    return trunk
+
+
+def _extend_through_junction(skel: Skeleton, children: list[np.ndarray], trunk: list[int],
+                             cfg: AnalysisConfig) -> list[int]:
+    """Carry the trunk top on to a nearby fork where two primary-length branches part.
+
+    Where several primaries leave close together, space colonization pulls the nodes of
+    the junction sideways, so the least-turn walk can stop a few centimetres below the
+    real top (or turn into a primary) and the primaries parting there would be taken for
+    laterals. A fork within `junction_reach` of the top whose chord from the top stays
+    within trunk_max_turn of the trunk's direction is the real top."""
+    nodes = skel.nodes
+    reach = _subtree_reach(skel, children)
+    on_trunk = set(trunk)
+
+    def long_children(v: int) -> int:
+        return sum(reach[k] + float(np.linalg.norm(nodes[k] - nodes[v]))
+                   >= cfg.min_primary_length for k in children[v])
+
+    while True:
+        top = trunk[-1]
+        base = trunk[max(0, len(trunk) - 1 - 3 * cfg.turn_window)]
+        direction = nodes[top] - nodes[base]
+        best: tuple[float, list[int]] | None = None
+        stack: list[tuple[int, float, list[int]]] = [
+            (int(k), float(np.linalg.norm(nodes[k] - nodes[top])), [int(k)])
+            for k in children[top] if int(k) not in on_trunk]
+        while stack:
+            v, dist, path = stack.pop()
+            if dist > cfg.junction_reach:
+                continue
+            if (len(children[v]) > 1 and long_children(v) >= 2
+                    and _angle(direction, nodes[v] - nodes[top]) <= cfg.trunk_max_turn_rad
+                    and (best is None or dist < best[0])):
+                best = (dist, path)
+            stack += [(int(k), dist + float(np.linalg.norm(nodes[k] - nodes[v])), [*path, int(k)])
+                      for k in children[v]]
+        if best is None:
+            return trunk
+        trunk = trunk + best[1]
+        on_trunk.update(best[1])
+
+
+def _subtree_reach(skel: Skeleton, children: list[np.ndarray]) -> np.ndarray:
+    """Longest downward path length from every node to a leaf of its subtree."""
+    reach = np.zeros(skel.size)
+    for v in reversed(_topological(skel.parent, children)):
+        p = skel.parent[v]
+        if p >= 0:
+            reach[p] = max(reach[p], reach[v] + float(np.linalg.norm(skel.nodes[v]
+                                                                      - skel.nodes[p])))
+    return reach
 
 
 def _extend_to_top_fork(skel: Skeleton, children: list[np.ndarray], trunk: list[int],
@@ -157,6 +252,18 @@ def _extend_to_top_fork(skel: Skeleton, children: list[np.ndarray], trunk: list[
         chain.append(nxt)
         node = nxt
     return trunk + chain if len(children[node]) > 1 else trunk
+
+
+def _descendants_at(children: list[np.ndarray], start: int, depth: int) -> list[int]:
+    """Nodes `depth` edges below start (or the leaves reached sooner), start for 0."""
+    level = [start]
+    for _ in range(depth):
+        nxt = [int(k) for v in level for k in children[v]] + [
+            v for v in level if len(children[v]) == 0]
+        if nxt == level:
+            break
+        level = nxt
+    return level
 
 
 def _ahead(nodes: np.ndarray, children: list[np.ndarray], cur: int, child: int,
@@ -277,11 +384,42 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
                                    nodes[path].copy()))
             for v in path[1:]:
                 labels[v] = "primary"
+    if cfg.junction_reach > 0:
+        _promote_junction_primaries(skeleton, children, depth, branches, labels, cfg)
     points = tuple(_pruning_point(i, b, cfg)
                    for i, b in enumerate(b for b in branches if b.kind == "primary"))
     structure = TreeStructure(tuple(labels), tuple(trunk), tuple(beginnings), tuple(branches),
                               points, tuple(rejected))
     return attach_radii(structure, radii) if radii is not None else structure
+
+
+def _promote_junction_primaries(skeleton: Skeleton, children: list[np.ndarray],
+                                depth: np.ndarray, branches: list[Branch], labels: list[str],
+                                cfg: AnalysisConfig) -> None:
+    """Primaries that part from another primary within junction_reach of its beginning
+    point: at a crowded junction two primaries can share their first skeleton nodes, and
+    the second would otherwise be labelled lateral. Only a side path that is itself of
+    primary length qualifies (laterals are far shorter). In place."""
+    queue = [b for b in branches if b.kind == "primary"]
+    while queue:
+        branch = queue.pop(0)
+        pb = branch.nodes[0]
+        for i, v in enumerate(branch.nodes[1:-1], start=1):
+            if depth[v] - depth[pb] > cfg.junction_reach:
+                break
+            for k in (int(c) for c in children[v]):
+                if labels[k] != "lateral":
+                    continue
+                side, side_length = _best_path(skeleton, children, depth, v, k, cfg)
+                if side_length < cfg.min_primary_length:
+                    continue
+                path = [*branch.nodes[:i], *side]
+                new = Branch(len(branches), "primary", tuple(path),
+                             float(depth[path[-1]] - depth[pb]), skeleton.nodes[path].copy())
+                branches.append(new)
+                queue.append(new)
+                for node in side[1:]:
+                    labels[node] = "primary"
 
 
 def attach_radii(structure: TreeStructure, radii: np.ndarray) -> TreeStructure:
