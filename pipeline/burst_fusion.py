@@ -33,6 +33,14 @@ class FusionConfig:
             "min": 0.0,
         },
     )
+    undistortion: str = field(
+        default="exact",
+        metadata={
+            "doc": "exact: each depth sample along its own pixel's ray (inverse distortion); "
+            "nearest: libfreenect2's nearest-pixel resampling (moves samples up to 0.5 px)",
+            "choices": ["exact", "nearest"],
+        },
+    )
 
 
 def _sorted_median(sorted_values: np.ndarray, count: np.ndarray) -> np.ndarray:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from drivers.kinect.params import IrParams
-from pipeline.kinect_undistort import KinectImageError
+from pipeline.kinect_undistort import KinectImageError, check_depth_image, raw_pixel_coordinates
 
 MIN_DEPTH_MM = 1.0  # libfreenect2 getPointXYZ: no point at z <= 1 mm
 
@@ -33,3 +33,24 @@ def depth_to_points(
     points[:, 1] = (rows + 0.5 - ir.cy) * z / ir.fy
     points[:, 2] = z
     return points, pixel_index.astype(np.int64)
+
+
+def raw_depth_to_points(
+    raw_depth_mm: np.ndarray, ir: IrParams
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Points (N, 3) float64 metres of a raw (distorted) depth image, each along the exact
+    ray of its own pixel (raw_pixel_coordinates), with their flat raw-pixel indices and
+    their continuous undistorted coordinates (x, y) (for the colour mapping)."""
+    check_depth_image(raw_depth_mm, "raw depth image")
+    depth = np.asarray(raw_depth_mm)
+    valid = np.isfinite(depth) & (depth > MIN_DEPTH_MM)
+    pixel_index = np.flatnonzero(valid)
+    xu, yu = raw_pixel_coordinates(ir)
+    x = xu.ravel()[pixel_index]
+    y = yu.ravel()[pixel_index]
+    z = depth.ravel()[pixel_index].astype(np.float64) * 1e-3
+    points = np.empty((pixel_index.size, 3), dtype=np.float64)
+    points[:, 0] = (x + 0.5 - ir.cx) * z / ir.fx
+    points[:, 1] = (y + 0.5 - ir.cy) * z / ir.fy
+    points[:, 2] = z
+    return points, pixel_index.astype(np.int64), x, y

@@ -51,17 +51,25 @@ def _polynomial(m_x: np.ndarray, m_y: np.ndarray, coeffs: tuple[float, ...]) -> 
     return out
 
 
-@lru_cache(maxsize=8)
-def color_rays(ir: IrParams, color: ColorParams) -> tuple[np.ndarray, np.ndarray]:
-    """The depth-independent part (rx, ry) per depth pixel, (424, 512) float64 each.
-    Read-only (cached)."""
-    rows, cols = np.mgrid[0:IR_HEIGHT, 0:IR_WIDTH].astype(np.float64)
-    m_x = (cols - ir.cx) * DEPTH_Q
-    m_y = (rows - ir.cy) * DEPTH_Q
+def rays_at(x: np.ndarray, y: np.ndarray, ir: IrParams,
+            color: ColorParams) -> tuple[np.ndarray, np.ndarray]:
+    """The depth-independent part (rx, ry) of the mapping at undistorted depth-pixel
+    coordinates (x, y), any shape (integers: libfreenect2's own grid)."""
+    m_x = (np.asarray(x, dtype=np.float64) - ir.cx) * DEPTH_Q
+    m_y = (np.asarray(y, dtype=np.float64) - ir.cy) * DEPTH_Q
     wx = _polynomial(m_x, m_y, color.mx)
     wy = _polynomial(m_x, m_y, color.my)
     rx = wx / (color.fx * COLOR_Q) - color.shift_m / color.shift_d
     ry = wy / COLOR_Q + color.cy
+    return rx, ry
+
+
+@lru_cache(maxsize=8)
+def color_rays(ir: IrParams, color: ColorParams) -> tuple[np.ndarray, np.ndarray]:
+    """(rx, ry) per depth pixel of the integer grid, (424, 512) float64 each. Read-only
+    (cached)."""
+    rows, cols = np.mgrid[0:IR_HEIGHT, 0:IR_WIDTH].astype(np.float64)
+    rx, ry = rays_at(cols, rows, ir, color)
     rx.setflags(write=False)
     ry.setflags(write=False)
     return rx, ry
@@ -112,6 +120,30 @@ def map_depth_to_color(
         min_z = _occlusion_min_depth(zs, col_i[in_image], row_i[in_image])
         visible[in_image] = (zs - min_z) / zs <= tolerance
     return ColorMapping(col=col_i, row=row_i, in_image=in_image, visible=visible)
+
+
+def map_points_to_color(
+    rx: np.ndarray,
+    ry: np.ndarray,
+    z_mm: np.ndarray,
+    color: ColorParams,
+    filter_occlusion: bool = True,
+    tolerance: float = OCCLUSION_TOLERANCE,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Colour (col, row) int32 of points given their rays (rays_at) and depths (> 0, mm),
+    flat arrays, and which may take a colour (inside the image, not hidden)."""
+    z = np.asarray(z_mm, dtype=np.float64)
+    col = np.floor((rx + color.shift_m / z) * color.fx + color.cx + 0.5)
+    row = np.floor(ry + 0.5)
+    inside = (col >= 0) & (col < COLOR_WIDTH) & (row >= 0) & (row < COLOR_HEIGHT)
+    col_i = np.where(inside, col, -1).astype(np.int32)
+    row_i = np.where(inside, row, -1).astype(np.int32)
+    visible = inside.copy()
+    if filter_occlusion and inside.any():
+        zs = z[inside].astype(np.float32)
+        min_z = _occlusion_min_depth(zs, col_i[inside], row_i[inside])
+        visible[inside] = (zs - min_z) / zs <= tolerance
+    return col_i, row_i, visible
 
 
 def sample_colors(color_bgr: np.ndarray, mapping: ColorMapping) -> tuple[np.ndarray, np.ndarray]:

@@ -55,6 +55,34 @@ def undistortion_map(ir: IrParams) -> np.ndarray:
     return index
 
 
+@lru_cache(maxsize=8)
+def raw_pixel_coordinates(ir: IrParams) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous undistorted pixel coordinates (x, y), each (424, 512) float64, of every
+    raw pixel: distort(x, y) = (column, row). Read-only (cached).
+
+    The exact inverse of the Brown model, by Newton iterations from the raw position
+    (the model is smooth and close to the identity over the frame, so a few suffice).
+    Nearest-neighbour undistortion instead moves each depth sample by up to half a pixel
+    (about 3 mm at 2 m), which biases fitted ball centres by a millimetre or two."""
+    rows, cols = np.mgrid[0:IR_HEIGHT, 0:IR_WIDTH].astype(np.float64)
+    x, y = cols.copy(), rows.copy()
+    h = 1e-3
+    for _ in range(8):
+        xd, yd = distort(x, y, ir)
+        ex, ey = xd - cols, yd - rows
+        # Numerical 2x2 Jacobian of distort at (x, y).
+        ax, ay = distort(x + h, y, ir)
+        bx, by = distort(x, y + h, ir)
+        j11, j21 = (ax - xd) / h, (ay - yd) / h
+        j12, j22 = (bx - xd) / h, (by - yd) / h
+        det = j11 * j22 - j12 * j21
+        x -= (j22 * ex - j12 * ey) / det
+        y -= (-j21 * ex + j11 * ey) / det
+    x.setflags(write=False)
+    y.setflags(write=False)
+    return x, y
+
+
 def undistort_depth(depth_mm: np.ndarray, ir: IrParams) -> np.ndarray:
     """Undistorted (424, 512) float32 depth in mm; 0 where the raw pixel is outside the
     frame or holds no data (0, negative, NaN, inf)."""

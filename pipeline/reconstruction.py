@@ -83,7 +83,7 @@ def reconstruct(
         else:
             depth = view.depth_frames_mm
         vc = build_view_cloud(depth.astype(np.float32), view.color_bgr, params, fusion,
-                              view0_pose)
+                              view0_pose, fusion.undistortion)
         t = tick("view_cloud", t)
         if len(vc) == 0:
             raise ReconstructionError(

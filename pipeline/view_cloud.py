@@ -1,5 +1,11 @@
 """One view's coloured point cloud from a depth burst and a colour image:
-fuse -> undistort -> back-project -> colour -> into the station frame."""
+fuse -> undistort -> back-project -> colour -> into the station frame.
+
+Two undistortions (`undistortion`): "exact" (default) places each raw depth sample
+along the exact ray of its own pixel (inverse Brown model) and maps it to colour at its
+continuous undistorted coordinates; "nearest" is libfreenect2's image resampling
+(undistort_depth, then the integer grid), which moves samples by up to half a pixel.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +15,13 @@ import numpy as np
 
 from drivers.kinect.params import CameraParams
 from pipeline.burst_fusion import FusionConfig, fuse_depth_burst
-from pipeline.depth_points import depth_to_points
-from pipeline.kinect_color_map import map_depth_to_color, sample_colors
+from pipeline.depth_points import depth_to_points, raw_depth_to_points
+from pipeline.kinect_color_map import (
+    map_depth_to_color,
+    map_points_to_color,
+    rays_at,
+    sample_colors,
+)
 from pipeline.kinect_undistort import KinectImageError, undistort_depth
 
 NO_COLOR_RGB = (128, 128, 128)  # display colour of points the colour camera cannot see
@@ -42,17 +53,35 @@ def build_view_cloud(
     params: CameraParams,
     fusion: FusionConfig,
     camera_to_station: np.ndarray,
+    undistortion: str = "exact",
 ) -> ViewCloud:
     """Coloured cloud of one view from its (F, 424, 512) depth burst (normalised frames,
     mm) and one (1080, 1920, 3) BGR colour image; points in the station frame via the
     caller's camera pose. Points without colour are kept (colour is for display)."""
     pose = _check_pose(camera_to_station)
     fused = fuse_depth_burst(depth_frames_mm, fusion)
-    depth = undistort_depth(fused, params.ir)
-    points_cam, pixel_index = depth_to_points(depth, params.ir)
-    rgb, mask = sample_colors(color_bgr, map_depth_to_color(depth, params))
-    has_color = mask.ravel()[pixel_index]
-    colors = rgb.reshape(-1, 3)[pixel_index]
+    if undistortion == "nearest":
+        depth = undistort_depth(fused, params.ir)
+        points_cam, pixel_index = depth_to_points(depth, params.ir)
+        rgb, mask = sample_colors(color_bgr, map_depth_to_color(depth, params))
+        has_color = mask.ravel()[pixel_index]
+        colors = rgb.reshape(-1, 3)[pixel_index]
+    elif undistortion == "exact":
+        points_cam, pixel_index, x, y = raw_depth_to_points(fused, params.ir)
+        rx, ry = rays_at(x, y, params.ir, params.color)
+        col, row, has_color = map_points_to_color(rx, ry, points_cam[:, 2] * 1e3, params.color)
+        _check_color(color_bgr)
+        colors = np.zeros((len(points_cam), 3), dtype=np.uint8)
+        colors[has_color] = color_bgr[row[has_color], col[has_color], ::-1]
+    else:
+        raise KinectImageError(f"undistortion {undistortion!r} must be 'exact' or 'nearest'")
     colors[~has_color] = NO_COLOR_RGB
     points = points_cam @ pose[:3, :3].T + pose[:3, 3]
     return ViewCloud(points=points, colors=colors, has_color=has_color, pixel_index=pixel_index)
+
+
+def _check_color(color_bgr: np.ndarray) -> None:
+    if color_bgr.shape != (1080, 1920, 3) or color_bgr.dtype != np.uint8:
+        raise KinectImageError(
+            f"colour image is {color_bgr.shape} {color_bgr.dtype}, expected (1080, 1920, 3) uint8"
+        )

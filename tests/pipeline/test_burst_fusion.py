@@ -112,5 +112,9 @@ def test_bad_shapes_are_rejected() -> None:
 
 def test_config_fields_are_documented_and_bounded() -> None:
     for f in dataclasses.fields(FusionConfig):
-        assert f.metadata["doc"] and f.metadata["min"] == 0.0
+        assert f.metadata["doc"]
+        if isinstance(f.default, float):
+            assert f.metadata["min"] == 0.0
+        else:
+            assert f.default in f.metadata["choices"]
     assert FusionConfig().min_valid_fraction == 0.5

@@ -123,3 +123,25 @@ def test_sphere_is_recovered(ir: IrParams) -> None:
     assert np.median(np.abs(distance[front] - radius)) < 0.0015
     # Every point lies on the sphere's near side (no stray depth).
     assert np.all(np.abs(distance - radius) < 0.05)
+
+
+def test_raw_depth_points_lie_on_their_own_pixel_rays() -> None:
+    """A raw pixel sees the ray of the undistorted point that distorts onto it: points of a
+    plane rebuilt from raw depth land on the plane along exactly those rays."""
+    from drivers.kinect.params import IrParams
+    from pipeline.depth_points import raw_depth_to_points
+    from pipeline.kinect_undistort import distort
+
+    ir = IrParams()
+    raw = np.full((424, 512), 1800.0, np.float32)
+    raw[:5] = 0.0
+    points, index, x, y = raw_depth_to_points(raw, ir)
+    assert len(points) == 424 * 512 - 5 * 512 and index.min() == 5 * 512
+    assert np.allclose(points[:, 2], 1.8)
+    # Project each point back through the model: it lands on its raw pixel's centre grid.
+    u = points[:, 0] / points[:, 2] * ir.fx + ir.cx - 0.5
+    v = points[:, 1] / points[:, 2] * ir.fy + ir.cy - 0.5
+    xd, yd = distort(u, v, ir)
+    rows, cols = np.divmod(index, 512)
+    assert np.abs(xd - cols).max() < 1e-6 and np.abs(yd - rows).max() < 1e-6
+    assert np.allclose(u, x) and np.allclose(v, y)

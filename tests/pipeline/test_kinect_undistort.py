@@ -106,3 +106,14 @@ def test_undistort_depth_gives_zero_for_no_data() -> None:
 def test_wrong_shape_is_rejected() -> None:
     with pytest.raises(KinectImageError, match="424, 512"):
         undistort_depth(np.zeros((512, 424), dtype=np.float32), FACTORY)
+
+
+def test_raw_pixel_coordinates_invert_the_distortion_exactly() -> None:
+    from pipeline.kinect_undistort import raw_pixel_coordinates
+
+    for ir in (IrParams(), IrParams(p1=0.002, p2=-0.0015, k1=0.11)):
+        x, y = raw_pixel_coordinates(ir)
+        xd, yd = distort(x, y, ir)
+        rows, cols = np.mgrid[0:424, 0:512]
+        assert np.abs(xd - cols).max() < 1e-6 and np.abs(yd - rows).max() < 1e-6
+        assert not x.flags.writeable

@@ -9,7 +9,7 @@ from calibration.station_pose import view0_camera_pose
 from drivers.kinect.params import COLOR_HEIGHT, COLOR_WIDTH, IR_HEIGHT, IR_WIDTH, IrParams
 from drivers.kinect.params import default_camera_params as camera_params
 from pipeline.burst_fusion import FusionConfig
-from pipeline.kinect_undistort import KinectImageError, undistortion_map
+from pipeline.kinect_undistort import KinectImageError, raw_pixel_coordinates, undistortion_map
 from pipeline.view_cloud import NO_COLOR_RGB, ViewCloud, build_view_cloud
 
 BGR = (10, 120, 230)
@@ -28,9 +28,11 @@ def _flat_burst(depth_mm: float, frames: int = 10, noise_mm: float = 3.0) -> np.
     return burst
 
 
-def test_flat_wall_in_camera_frame() -> None:
+@pytest.mark.parametrize("undistortion", ["nearest", "exact"])
+def test_flat_wall_in_camera_frame(undistortion: str) -> None:
     params = camera_params()
-    cloud = build_view_cloud(_flat_burst(1500.0), _color_image(), params, FusionConfig(), np.eye(4))
+    cloud = build_view_cloud(_flat_burst(1500.0), _color_image(), params, FusionConfig(),
+                             np.eye(4), undistortion)
     assert isinstance(cloud, ViewCloud)
     n = len(cloud)
     assert n > 0.95 * np.sum(undistortion_map(params.ir) >= 0)
@@ -41,10 +43,14 @@ def test_flat_wall_in_camera_frame() -> None:
     assert np.max(np.abs(cloud.points[:, 2] - 1.5)) < 0.01
     assert np.std(cloud.points[:, 2]) < 0.002
     assert abs(np.median(cloud.points[:, 2]) - 1.5) < 0.0005
-    # x, y follow the pixel each point came from.
+    # x, y follow the pixel each point came from: the undistorted pixel (nearest) or the
+    # raw pixel's exact undistorted coordinates (exact).
     rows, cols = np.divmod(cloud.pixel_index, IR_WIDTH)
     ir: IrParams = params.ir
     z = cloud.points[:, 2]
+    if undistortion == "exact":
+        xu, yu = raw_pixel_coordinates(ir)
+        cols, rows = xu.ravel()[cloud.pixel_index], yu.ravel()[cloud.pixel_index]
     np.testing.assert_allclose(cloud.points[:, 0], (cols + 0.5 - ir.cx) * z / ir.fx)
     np.testing.assert_allclose(cloud.points[:, 1], (rows + 0.5 - ir.cy) * z / ir.fy)
     # Colour where the colour camera sees the wall (RGB order), grey elsewhere (the IR
@@ -52,7 +58,8 @@ def test_flat_wall_in_camera_frame() -> None:
     assert 0.5 < cloud.has_color.mean() < 1.0
     assert np.all(cloud.colors[cloud.has_color] == BGR[::-1])
     assert np.all(cloud.colors[~cloud.has_color] == NO_COLOR_RGB)
-    assert np.all(np.isin(rows[~cloud.has_color], np.r_[0:40, IR_HEIGHT - 40 : IR_HEIGHT]))
+    uncoloured = rows[~cloud.has_color]  # undistorted rows: near the top or bottom only
+    assert np.all((uncoloured < 40) | (uncoloured >= IR_HEIGHT - 40))
 
 
 def test_points_are_moved_into_the_station_frame() -> None:
