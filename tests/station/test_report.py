@@ -1,0 +1,380 @@
+"""The operator's report: self-contained HTML, static PNG, and a real headless browser run."""
+
+from __future__ import annotations
+
+import base64
+import html as html_lib
+import json
+import os
+import re
+import subprocess
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from pipeline.cylinder_mesh import cone_mesh
+from pipeline.space_colonization import Skeleton
+from station.report import ReportData, ReportDataError, render_report_html, render_static_png
+from station.report.html_report import viewer_payload
+from station.report.report_data import subsample_indices
+from station.report.write_report import write_report
+
+CHROMIUM = Path("/usr/bin/chromium")
+BROWSER_TIMEOUT_S = 90
+
+
+def _cylinder_points(a: np.ndarray, b: np.ndarray, radius: float, n: int,
+                     rng: np.random.Generator) -> np.ndarray:
+    axis = (b - a) / np.linalg.norm(b - a)
+    u = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(axis, u)
+    t, phi = rng.uniform(0, 1, n), rng.uniform(0, 2 * np.pi, n)
+    return (a + t[:, None] * (b - a) + radius * (np.cos(phi)[:, None] * u
+                                                + np.sin(phi)[:, None] * v))
+
+
+def synthetic_report(n_points: int = 6000, seed: int = 0, level: str = "ok") -> ReportData:
+    """A trunk and three primaries (one with a lateral), as cylinders of points."""
+    rng = np.random.default_rng(seed)
+    nodes = [[0, 0, 0], [0, 0, 0.25], [0, 0, 0.5],  # trunk 0-2
+             [0.2, 0.05, 0.75], [0.4, 0.1, 1.0], [0.55, 0.12, 1.2],  # primary A 3-5
+             [-0.2, 0.1, 0.8], [-0.35, 0.2, 1.05], [-0.45, 0.25, 1.25],  # primary B 6-8
+             [0.0, -0.25, 0.8], [0.05, -0.45, 1.05], [0.1, -0.6, 1.3],  # primary C 9-11
+             [0.55, 0.25, 0.95]]  # lateral off A 12
+    parent = [-1, 0, 1, 2, 3, 4, 2, 6, 7, 2, 9, 10, 4]
+    labels = ["trunk"] * 3 + ["primary"] * 9 + ["lateral"]
+    nodes_a = np.asarray(nodes, dtype=float)
+    radii = np.array([0.04, 0.037, 0.034] + [0.02, 0.016, 0.012] * 3 + [0.008])
+    edges = [(p, c) for c, p in enumerate(parent) if p >= 0]
+    per_edge = n_points // len(edges)
+    cloud = np.vstack([_cylinder_points(nodes_a[p], nodes_a[c], radii[c], per_edge, rng)
+                       for p, c in edges])
+    colours = np.clip(np.array([115, 82, 58]) + rng.normal(0, 15, cloud.shape), 0, 255)
+    pruning = []
+    for pid, (a, b, branch) in enumerate([(4, 5, 1), (7, 8, 2), (10, 11, 3)]):
+        pos = nodes_a[a] + 0.3 * (nodes_a[b] - nodes_a[a])
+        d = nodes_a[b] - nodes_a[a]
+        pruning.append({"id": pid, "branch_id": branch, "position": pos,
+                        "direction": d / np.linalg.norm(d), "branch_radius": 0.015,
+                        "distance_from_branch_start": 0.5 + 0.01 * pid,
+                        "branch_length": 0.8 + 0.01 * pid})
+    skel = Skeleton(nodes_a, np.asarray(parent))
+    verts, tris = cone_mesh(skel, radii)
+    keep = [0, 1, 2, 3, 4, 6, 7, 9, 10]  # the pruned model: the primaries' last edges go
+    pv, pt = cone_mesh(Skeleton(nodes_a[keep], np.array([-1, 0, 1, 2, 3, 2, 5, 2, 7])),
+                       radii[keep])
+    return ReportData(
+        title="synthetic test tree", tree_id=7, cloud_points=cloud,
+        cloud_colors=colours.astype(np.uint8), skeleton_nodes=nodes_a, skeleton_parent=parent,
+        skeleton_labels=tuple(labels), pruning_points=tuple(pruning), model_vertices=verts,
+        model_triangles=tris, pruned_vertices=pv, pruned_triangles=pt,
+        numbers=(("primary branches found", 3), ("pruning points", 3),
+                 ("registration residual (mm)", 1.84), ("processing time (s)", 2.5)),
+        verdict="3 primaries, all cuts placed", verdict_level=level,
+        notes=("Synthetic data for the report test.",),
+        config_summary={"skeleton": {"step": 0.02}, "analysis": {"pruning_fraction": 2 / 3}})
+
+
+@pytest.fixture(scope="module")
+def data() -> ReportData:
+    return synthetic_report()
+
+
+@pytest.fixture(scope="module")
+def page(data: ReportData) -> str:
+    return render_report_html(data)
+
+
+# ---- the data ----
+
+def test_cloud_is_thinned_deterministically_to_the_cap() -> None:
+    big = synthetic_report(n_points=80_000)
+    assert big.cloud_points_total >= 79_000 and len(big.cloud_points) == 60_000
+    assert len(big.cloud_colors) == 60_000
+    again = synthetic_report(n_points=80_000)
+    assert np.array_equal(big.cloud_points, again.cloud_points)
+    idx = subsample_indices(10, 4)
+    assert len(idx) == 4 and np.all(np.diff(idx) > 0)
+    assert np.array_equal(subsample_indices(5, 10), np.arange(5))
+
+
+def test_bad_inputs_are_rejected_with_a_typed_error(data: ReportData) -> None:
+    with pytest.raises(ReportDataError, match="verdict_level"):
+        ReportData(title="x", verdict_level="great")
+    with pytest.raises(ReportDataError, match="labels"):
+        ReportData(title="x", skeleton_nodes=np.zeros((2, 3)), skeleton_parent=[-1, 0],
+                   skeleton_labels=("trunk", "twig"))
+    with pytest.raises(ReportDataError, match="cloud_colors"):
+        ReportData(title="x", cloud_points=np.zeros((3, 3)),
+                   cloud_colors=np.zeros((2, 3), np.uint8))
+    with pytest.raises(ReportDataError, match="unique"):
+        ReportData(title="x", pruning_points=({"id": 1, "position": [0, 0, 0]},
+                                              {"id": 1, "position": [0, 0, 1]}))
+
+
+# ---- the HTML page ----
+
+def test_page_loads_nothing_from_the_network(page: str) -> None:
+    lowered = page.lower()
+    for bad in ('src="http', "src='http", 'href="http', "href='http", "@import", "fetch(",
+                "xmlhttprequest", "url(http", "<link", "<iframe"):
+        assert bad not in lowered, bad
+    assert not re.search(r"https?://", page)
+    # Every script is inline.
+    assert not re.search(r"<script[^>]*\bsrc=", page)
+
+
+def test_page_embeds_the_static_png(data: ReportData, page: str) -> None:
+    m = re.search(r'id="static-img"[^>]*src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
+    assert m
+    assert base64.b64decode(m.group(1)) == render_static_png(data)
+
+
+def test_page_lists_every_pruning_point(data: ReportData, page: str) -> None:
+    for p in data.pruning_points:
+        assert f"data-pid='{p['id']}'" in page
+        assert f"<td class='pid'>P{p['id']}</td>" in page
+        assert f"<td>{p['position'][2]:.3f}</td>" in page  # its height
+    assert "Pruning points (3)" in page
+
+
+def test_page_shows_the_verdict_numbers_and_notes(data: ReportData, page: str) -> None:
+    assert '<body class="level-ok"' in page
+    assert '<div class="badge" id="verdict-level">OK</div>' in page
+    assert html_lib.escape(data.verdict) in page
+    assert "<th>registration residual (mm)</th><td>1.84</td>" in page
+    assert "Synthetic data for the report test." in page
+    assert "analysis.pruning_fraction" in page
+
+
+def test_embedded_geometry_decodes_back_to_the_data(data: ReportData, page: str) -> None:
+    m = re.search(r'<script type="application/json" id="report-data">(.*?)</script>', page,
+                  re.S)
+    assert m
+    payload = json.loads(m.group(1))
+    assert payload == json.loads(json.dumps(viewer_payload(data)))
+    q = np.frombuffer(base64.b64decode(payload["cloud"]["q"]), "<u2").reshape(-1, 3)
+    decoded = np.asarray(payload["lo"]) + q * np.asarray(payload["step"])
+    assert np.abs(decoded - data.cloud_points).max() <= max(payload["step"])
+    rgb = np.frombuffer(base64.b64decode(payload["cloud"]["rgb"]), np.uint8).reshape(-1, 3)
+    assert np.array_equal(rgb, data.cloud_colors)
+    tris = np.frombuffer(base64.b64decode(payload["model"]["tri"]), "<u2").reshape(-1, 3)
+    assert np.array_equal(tris, data.model_triangles)
+    assert [p["id"] for p in payload["pruning"]] == [0, 1, 2]
+
+
+def test_text_cannot_break_out_of_the_page() -> None:
+    nasty = ReportData(title="</script><script>alert(1)</script>", verdict="<b>x</b>",
+                       notes=("a & b < c",), pruning_points=({"id": 0, "position": [0, 0, 1]},))
+    page = render_report_html(nasty)
+    assert "<script>alert(1)" not in page
+    assert page.count("</script>") == page.count("<script")
+    assert "a &amp; b &lt; c" in page
+
+
+def test_page_for_60k_points_stays_under_3_mb() -> None:
+    big = synthetic_report(n_points=90_000)
+    size = len(render_report_html(big).encode("utf-8"))
+    assert len(big.cloud_points) == 60_000
+    assert size < 3_000_000, size
+
+
+def test_output_is_deterministic(data: ReportData, page: str) -> None:
+    again = synthetic_report()
+    assert render_report_html(again) == page
+    assert render_static_png(again) == render_static_png(data)
+
+
+# ---- the static PNG ----
+
+def test_png_has_the_size_and_shows_the_tree(data: ReportData) -> None:
+    img = cv2.imdecode(np.frombuffer(render_static_png(data), np.uint8), cv2.IMREAD_COLOR)
+    assert img is not None and img.shape == (800, 1400, 3)
+    body = img[70:760]
+    assert body.std() > 10
+    red = (body[..., 2] > 200) & (body[..., 1] < 40) & (body[..., 0] < 60)
+    assert red.sum() > 3 * 3 * 200  # three markers in each of the three views
+    orange = (body[..., 2] > 220) & (np.abs(body[..., 1].astype(int) - 142) < 30) & (
+        body[..., 0] < 50)
+    assert orange.sum() > 500  # the primaries
+    small = cv2.imdecode(np.frombuffer(render_static_png(data, size=(900, 500)), np.uint8),
+                         cv2.IMREAD_COLOR)
+    assert small.shape == (500, 900, 3)
+
+
+def test_title_band_takes_the_verdict_colour() -> None:
+    for level, bgr in (("ok", (60, 140, 30)), ("fail", (40, 30, 200))):
+        img = cv2.imdecode(np.frombuffer(render_static_png(synthetic_report(
+            n_points=600, level=level)), np.uint8), cv2.IMREAD_COLOR)
+        assert tuple(int(c) for c in img[5, 1390]) == bgr
+
+
+def test_an_empty_report_still_renders() -> None:
+    empty = ReportData(title="nothing found", verdict="no tree in the cloud",
+                       verdict_level="fail")
+    assert "No pruning points" in render_report_html(empty)
+    img = cv2.imdecode(np.frombuffer(render_static_png(empty), np.uint8), cv2.IMREAD_COLOR)
+    assert img.shape == (800, 1400, 3)
+
+
+def test_write_report_writes_both_files(tmp_path: Path, data: ReportData) -> None:
+    out = tmp_path / "results"
+    html_path, png_path = write_report(out, data)
+    assert html_path == out / "report.html" and png_path == out / "report.png"
+    assert png_path.read_bytes() == render_static_png(data)
+    assert html_path.read_text(encoding="utf-8") == render_report_html(data)
+    assert sorted(p.name for p in out.iterdir()) == ["report.html", "report.png"]
+
+
+# ---- a real headless browser ----
+
+def _chromium(args: list[str], tmp: Path) -> subprocess.CompletedProcess[str]:
+    """Chromium, headless, WebGL through SwiftShader (CPU): no GPU, no network chatter."""
+    cmd = [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu",
+           "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           "--no-first-run", f"--user-data-dir={tmp / 'profile'}",
+           "--virtual-time-budget=5000", "--window-size=1280,900", *args]
+    env = dict(os.environ, HOME=str(tmp))  # keeps crash/config files out of the real home
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=BROWSER_TIMEOUT_S,
+                          env=env, check=False)
+
+
+def _dom_state(dom: str) -> tuple[str | None, str | None, list[str] | None]:
+    ready = re.search(r'<body[^>]*data-viewer-ready="([^"]*)"', dom)
+    rect = re.search(r'<body[^>]*data-viewer-rect="([^"]*)"', dom)
+    errors = re.search(r'<pre id="report-errors"[^>]*>(.*?)</pre>', dom, re.S)
+    return (ready.group(1) if ready else None, rect.group(1) if rect else None,
+            json.loads(html_lib.unescape(errors.group(1))) if errors else None)
+
+
+needs_chromium = pytest.mark.skipif(
+    not CHROMIUM.exists(),
+    reason="needs Debian's chromium at /usr/bin/chromium (scripts/setup.sh --dev installs it)")
+
+
+def _browser_page(html_path: Path, tmp: Path, *extra: str) -> tuple[str, np.ndarray]:
+    """One run: the DOM after the virtual-time budget and a screenshot of the window."""
+    shot = tmp / "shot.png"
+    run = _chromium([*extra, f"--screenshot={shot}", "--dump-dom", html_path.as_uri()], tmp)
+    assert run.returncode == 0 and shot.exists(), run.stderr[-2000:]
+    img = cv2.imread(str(shot), cv2.IMREAD_COLOR)
+    assert img is not None
+    return run.stdout, img
+
+
+def _canvas_crop(dom: str, img: np.ndarray) -> np.ndarray:
+    _, rect, _ = _dom_state(dom)
+    assert rect, "the viewer did not record its canvas rectangle"
+    # The rect is taken in the --dump-dom pass, whose viewport can be shorter than the
+    # screenshot's (the canvas height follows it): the crop is then the canvas' top part.
+    x, y, w, h = (int(v) for v in rect.split(","))
+    assert w > 300 and h > 300 and y + 50 < img.shape[0]
+    return img[y + 2:min(y + h, img.shape[0]) - 2, x + 2:x + w - 2].astype(int)
+
+
+@pytest.fixture(scope="module")
+def browser_run(tmp_path_factory: pytest.TempPathFactory,
+                data: ReportData) -> tuple[str, np.ndarray]:
+    tmp = tmp_path_factory.mktemp("browser")
+    html_path, _ = write_report(tmp / "results", data)
+    return _browser_page(html_path, tmp)
+
+
+@needs_chromium
+def test_browser_draws_the_3d_view_without_errors(browser_run: tuple[str, np.ndarray]) -> None:
+    dom, _ = browser_run
+    ready, _, errors = _dom_state(dom)
+    assert errors == [], errors
+    assert ready == "1", f"viewer not ready ({ready!r}): WebGL did not draw"
+
+
+@needs_chromium
+def test_browser_screenshot_shows_the_tree(browser_run: tuple[str, np.ndarray]) -> None:
+    dom, img = browser_run
+    canvas = _canvas_crop(dom, img)
+    assert canvas.std() > 8, "the 3D canvas is blank"
+    background = np.median(canvas.reshape(-1, 3), axis=0)
+    drawn = np.abs(canvas - background).sum(axis=2) > 60
+    assert drawn.mean() > 0.01
+    # Colours only WebGL draws: the primaries' orange and the trunk's blue lines.
+    b, g, r = canvas[..., 0], canvas[..., 1], canvas[..., 2]
+    orange = (r > 220) & (np.abs(g - 142) < 30) & (b < 50)
+    blue = (b > 170) & (np.abs(g - 89) < 30) & (r < 70)
+    assert orange.sum() > 300 and blue.sum() > 50, (orange.sum(), blue.sum())
+    red = (r > 200) & (g < 40) & (b < 60)
+    assert red.sum() > 3 * 150  # the three pruning markers (and their labels)
+    # The header is the verdict's green.
+    assert tuple(int(c) for c in img[5, 640]) == (60, 140, 30)
+
+
+# Drives the page's own controls as an operator would, then lets the frame settle.
+INTERACTION_JS = """<script>
+setTimeout(function () {
+  var c = document.getElementById("viewer");
+  function ev(type, x, y, extra) {
+    var o = Object.assign({clientX: x, clientY: y, bubbles: true, pointerId: 7, button: 0},
+                          extra || {});
+    c.dispatchEvent(new PointerEvent(type, o));
+  }
+  ev("pointerdown", 400, 400); ev("pointermove", 460, 380); ev("pointerup", 460, 380);
+  ev("pointerdown", 400, 400, {shiftKey: true}); ev("pointermove", 420, 410);
+  ev("pointerup", 420, 410);
+  c.dispatchEvent(new WheelEvent("wheel", {deltaY: -200, bubbles: true, cancelable: true}));
+  document.querySelector("[data-view=top]").click();
+  document.querySelector("[data-view=side]").click();
+  document.querySelector("tr[data-pid]").click();
+  c.dispatchEvent(new MouseEvent("dblclick", {bubbles: true}));
+  [["cloud", false], ["skeleton", false], ["pruning", false], ["model", true],
+   ["pruned", true]].forEach(function (l) {
+    var box = document.querySelector("input[data-layer=" + l[0] + "]");
+    box.checked = l[1]; box.dispatchEvent(new Event("change"));
+  });
+  var size = document.getElementById("point-size");
+  size.value = "4"; size.dispatchEvent(new Event("input"));
+  var before = Number(document.body.dataset.viewerFrames);
+  (function wait() {  // done once a frame after all this has been drawn
+    if (Number(document.body.dataset.viewerFrames) > before) {
+      document.body.dataset.interacted = "1";
+    } else { setTimeout(wait, 20); }
+  })();
+}, 200);
+</script></body>"""
+
+
+@needs_chromium
+def test_browser_controls_run_and_switch_layers(tmp_path: Path, data: ReportData) -> None:
+    page = render_report_html(data).replace("</body>", INTERACTION_JS)
+    html_path = tmp_path / "report.html"
+    html_path.write_text(page, encoding="utf-8")
+    dom, img = _browser_page(html_path, tmp_path)
+    ready, _, errors = _dom_state(dom)
+    assert errors == [] and ready == "1", (errors, ready)
+    assert 'data-interacted="1"' in dom
+    assert re.search(r'<div id="labels" hidden', dom)  # the ids go with the markers
+    canvas = _canvas_crop(dom, img)
+    b, g, r = canvas[..., 0], canvas[..., 1], canvas[..., 2]
+    orange = (r > 220) & (np.abs(g - 142) < 30) & (b < 50)
+    assert orange.sum() == 0  # skeleton off
+    # The pruned model's green (#6f8f3a, shaded) and the model's ghost are drawn.
+    green = (g > r + 10) & (g > b + 30)
+    assert green.sum() > 500, green.sum()
+
+
+@needs_chromium
+def test_browser_without_webgl_shows_the_static_views(tmp_path: Path,
+                                                      data: ReportData) -> None:
+    html_path, _ = write_report(tmp_path / "results", data)
+    dom, img = _browser_page(html_path, tmp_path, "--disable-3d-apis")
+    ready, _, errors = _dom_state(dom)
+    assert errors == [] and ready == "fallback"
+    assert re.search(r'<img id="fallback-img"[^>]*src="data:image/png;base64,', dom)
+    assert re.search(r'<canvas id="viewer"[^>]*hidden', dom)
+    # The static picture stands in the viewer's place: its red markers show on screen.
+    top = img[180:860].astype(int)
+    red = (top[..., 2] > 200) & (top[..., 1] < 40) & (top[..., 0] < 60)
+    assert red.sum() > 500
+
