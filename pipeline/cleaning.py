@@ -193,17 +193,34 @@ def voxel_downsample(
         idx = np.arange(pts.shape[0])
     else:
         cells = np.floor((pts - pts.min(axis=0)) / voxel).astype(np.int64)
-        _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+        # One int64 key per cell (a 1-D unique is far faster than unique rows).
+        dims = cells.max(axis=0) + 1
+        key = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]
+        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
         inverse = inverse.ravel()
-        sums = np.zeros((counts.size, 3))
-        np.add.at(sums, inverse, pts)
-        dist = np.linalg.norm(pts - (sums / counts[:, None])[inverse], axis=1)
+        centroids = np.stack(
+            [np.bincount(inverse, weights=pts[:, k], minlength=counts.size) for k in range(3)],
+            axis=1) / counts[:, None]
+        dist = np.linalg.norm(pts - centroids[inverse], axis=1)
         order = np.lexsort((dist, inverse))
         first = np.ones(order.size, dtype=bool)
         first[1:] = inverse[order[1:]] != inverse[order[:-1]]
         idx = np.sort(order[first])
     cols = None if colors is None else np.asarray(colors)[idx]
     return pts[idx], cols, idx
+
+
+def voxel_thin(points: np.ndarray, voxel: float) -> np.ndarray:
+    """Indices (sorted) of one point per occupied voxel, the first in input order: a cheap
+    thinning for very large clouds, before any neighbour search."""
+    pts = as_points(points)
+    if voxel <= 0.0 or pts.shape[0] == 0:
+        return np.arange(pts.shape[0])
+    cells = ((pts - pts.min(axis=0)) * (1.0 / voxel)).astype(np.int64)
+    dims = cells.max(axis=0) + 1
+    key = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]
+    _, first = np.unique(key, return_index=True)
+    return np.sort(first)
 
 
 def target_mask(

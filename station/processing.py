@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 
 from calibration.station_pose import view0_camera_pose
-from pipeline.cleaning import clean_view, voxel_downsample
+from pipeline.cleaning import clean_view, voxel_thin
 from pipeline.errors import PipelineError
 from pipeline.reconstruction import Reconstruction, ViewInput, reconstruct
+from pipeline.skeleton_errors import NoTrunkError
 from pipeline.tree_analysis import TreeResult, analyse_tree
 from station import __version__
 from station.atomic_io import write_json_atomic
@@ -122,6 +123,13 @@ def process_cloud(
     points, colors = read_cloud(cloud_file)
     timings = {"load": time.perf_counter() - t0}
     t = time.perf_counter()
+    read = len(points)
+    notes: list[str] = []
+    if read > cfg.processing.max_points:
+        # Bound time and memory before anything costly: thin with a voxel grid.
+        points, colors, voxel = _thin(points, colors, cfg.processing.max_points)
+        notes.append(f"cloud of {read} points thinned to {len(points)} "
+                     f"(voxel {voxel * 1000:.1f} mm)")
     try:
         cleaned = clean_view(points, colors, cfg.cleaning, seed=cfg.processing.seed)
     except PipelineError as exc:
@@ -130,29 +138,38 @@ def process_cloud(
     if colors is None:
         colors = np.full((len(points), 3), 128, np.uint8)
     timings["cleaning"] = time.perf_counter() - t
-    source = {"kind": "cloud", "path": str(cloud_file), "points_read": len(points),
+    source = {"kind": "cloud", "path": str(cloud_file), "points_read": read,
               "points_after_cleaning": int(idx.size)}
+    if idx.size < cfg.skeleton.min_points:
+        raise ProcessingError(
+            f"cloud {cloud_file}: {idx.size} of {read} points remain after cleaning "
+            f"(pass-through box, ground, outliers); a tree needs at least "
+            f"{cfg.skeleton.min_points} (check cleaning.box_min/box_max: the cloud must be "
+            "in the station frame, z up, metres)"
+        )
     return _finish(points[idx], colors[idx], None, cfg, Path(out_dir), source, None, timings,
-                   progress)
+                   progress, notes)
 
 
 def _finish(
     points: np.ndarray, colors: np.ndarray, rec: Reconstruction | None, cfg: StationConfig,
     out: Path, source: dict[str, Any], tree_id: int | None, timings: dict[str, float],
-    progress: Progress,
+    progress: Progress, notes: list[str] | None = None,
 ) -> ProcessOutcome:
-    notes = list(rec.notes) if rec is not None else []
+    notes = (list(rec.notes) if rec is not None else []) + list(notes or [])
     label = source["path"]
     if len(points) > cfg.processing.max_points:
-        # Bound time and memory: thin to about max_points with a voxel grid.
-        extent = float(np.prod(np.ptp(points, axis=0) + 1e-3))
-        voxel = (extent / cfg.processing.max_points) ** (1 / 3) * 0.5
-        points, colors, _ = voxel_downsample(points, voxel, colors)
+        points, colors, voxel = _thin(points, colors, cfg.processing.max_points)
         notes.append(f"cloud thinned to {len(points)} points (voxel {voxel * 1000:.1f} mm)")
     progress("skeleton and model")
     t = time.perf_counter()
     try:
         tree = analyse_tree(points, cfg.skeleton, cfg.analysis, cfg.model, cfg.mesh)
+    except NoTrunkError:
+        raise ProcessingError(
+            f"{label}: no tree found: the skeleton could not grow from the lowest points "
+            "(is there a tree in the cloud, upright in the station frame, z up, metres?)"
+        ) from None
     except PipelineError as exc:
         raise ProcessingError(f"{label}: {exc}") from None
     timings.update({f"tree.{k}": v for k, v in tree.timings_s.items()})
@@ -184,6 +201,41 @@ def _finish(
     return outcome
 
 
+def _thin(points: np.ndarray, colors: np.ndarray | None,
+          target: int) -> tuple[np.ndarray, np.ndarray | None, float]:
+    """One point per voxel, the voxel grown until about `target` points remain."""
+    voxel = 0.002
+    for _ in range(20):
+        idx = voxel_thin(points, voxel)
+        if len(idx) <= target:
+            break
+        voxel *= 1.1 * (len(idx) / target) ** 0.5  # surface clouds scale with area
+    return points[idx], None if colors is None else colors[idx], voxel
+
+
+def _trunk_lean_deg(tree: TreeResult) -> float | None:
+    trunk = tree.structure.branches[0].polyline
+    axis = trunk[-1] - trunk[0]
+    length = float(np.linalg.norm(axis))
+    if length < 0.05:
+        return None
+    return float(np.degrees(np.arccos(np.clip(axis[2] / length, -1.0, 1.0))))
+
+
+MAX_TRUNK_LEAN_DEG = 45.0
+MIN_HEIGHT_TO_WIDTH = 0.3  # an upright open-center tree is about as tall as it is wide
+
+
+def _flatness(tree: TreeResult) -> str | None:
+    """Why the skeleton does not look like an upright tree, or None."""
+    nodes = tree.skeleton.nodes
+    height = float(np.ptp(nodes[:, 2]))
+    width = float(max(np.ptp(nodes[:, 0]), np.ptp(nodes[:, 1])))
+    if width > 0.2 and height < MIN_HEIGHT_TO_WIDTH * width:
+        return f"the tree is {height:.2f} m tall but {width:.2f} m across"
+    return None
+
+
 def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, label: str,
              out: Path, tree_id: int | None, notes: list[str]) -> ProcessOutcome:
     primaries = len(tree.structure.primaries)
@@ -207,7 +259,16 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
         summary += f"; registration: {method}"
         if worst is not None:
             summary += f" (max ball residual {worst * 1000:.1f} mm)"
-    if primaries == 0:
+    lean = _trunk_lean_deg(tree)
+    flat = _flatness(tree)
+    if flat is not None:
+        level = "fail"
+        verdict = f"{flat}: the tree is lying on its side or the cloud is not z-up; {summary}"
+    elif lean is not None and lean > MAX_TRUNK_LEAN_DEG:
+        level = "fail"
+        verdict = (f"the trunk leans {lean:.0f}° from vertical: the tree is lying on its side "
+                   f"or the cloud is not z-up; {summary}")
+    elif primaries == 0:
         level, verdict = "fail", f"no primary branch found: {summary}"
     else:
         if primaries < cfg.processing.min_primaries_ok:
