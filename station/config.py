@@ -70,6 +70,10 @@ class PlatformConfig:
 class CameraConfig:
     serial: str = opt("", "Kinect serial to open; empty takes the first one found")
     frame_timeout_s: float = opt(2.0, "longest wait for one frame", min=0.05)
+    pipeline: str = opt(
+        "auto", "libfreenect2 depth pipeline; auto: fastest available (LIBFREENECT2_PIPELINE "
+        "honoured)", choices=["auto", "cuda", "cl", "gl", "cpu"]
+    )
 
 
 @dataclass(frozen=True)
@@ -82,6 +86,12 @@ class RigConfig:
     camera_pitch_deg: float = opt(
         0.0, "view-0 camera tilt, positive looks up, degrees", min=-60.0, max=60.0
     )
+
+
+@dataclass(frozen=True)
+class CalibrationConfig:
+    root: str = opt("calibration", "directory of the calibration files, one folder per serial")
+    use: bool = opt(True, "use the stored calibration of the session's camera when present")
 
 
 @dataclass(frozen=True)
@@ -131,6 +141,7 @@ class StationConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     rig: RigConfig = field(default_factory=RigConfig)
     targets: TargetsConfig = field(default_factory=TargetsConfig)
+    calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     processing: ProcessingConfig = field(default_factory=ProcessingConfig)
     fusion: FusionConfig = field(default_factory=FusionConfig)

@@ -258,7 +258,7 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
     if rec is not None:
         summary += f"; registration: {method}"
         if worst is not None:
-            summary += f" (max ball residual {worst * 1000:.1f} mm)"
+            summary += f" (max ball residual {worst * 1000:.2f} mm)"
     lean = _trunk_lean_deg(tree)
     flat = _flatness(tree)
     if flat is not None:
