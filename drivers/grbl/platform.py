@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from drivers.errors import DeviceError, GrblAlarm, GrblError, PlatformError, PortError
 from drivers.grbl.codes import alarm_meaning
+from drivers.grbl.port_finder import resolve_port
 from drivers.grbl.protocol import FEED_HOLD, SOFT_RESET, GrblProtocol
 from drivers.grbl.transport import ByteTransport, SerialTransport
 from drivers.protocols import DeviceIdentity
@@ -96,7 +97,8 @@ class GrblPlatform:
     def connect(self) -> DeviceIdentity:
         self.close()
         s = self.settings
-        protocol = GrblProtocol(self._factory(s.port, s.baudrate))
+        address = resolve_port(s.port)  # usb:VID:PID[:SERIAL] -> today's device path
+        protocol = GrblProtocol(self._factory(address, s.baudrate))
         self._protocol = protocol
         try:
             with self._io_lock:
@@ -112,8 +114,9 @@ class GrblPlatform:
             self.close()
             raise
         return DeviceIdentity(
-            kind="grbl", model="GRBL", serial=build, firmware=firmware, address=s.port,
-            extra={"banner_version": version, "options": options, "axis": s.axis},
+            kind="grbl", model="GRBL", serial=build, firmware=firmware, address=address,
+            extra={"banner_version": version, "options": options, "axis": s.axis,
+                   "port_spec": s.port},
         )
 
     def home(self) -> None:

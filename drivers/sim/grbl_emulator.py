@@ -55,7 +55,7 @@ class GrblEmulator:
     def __init__(
         self, rig: SimRig | None = None, axis: str = "X", steps_per_degree: float = 8.889,
         max_rate_deg_per_min: float = 3600.0, accel_deg_per_s2: float = 120.0,
-        homing_enabled: bool = False, tick_s: float = 0.003,
+        homing_enabled: bool = False, tick_s: float = 0.003, boot_delay_s: float = 0.0,
     ) -> None:
         self._firmware = GrblFirmware(
             self._emit, axis, steps_per_degree, max_rate_deg_per_min, accel_deg_per_s2,
@@ -70,6 +70,10 @@ class GrblEmulator:
         self._master = self._slave = -1
         self._path = ""
         self._silent = self._garble = self._disconnect_now = False
+        # An Arduino resets when its port opens: the bootloader ignores input for a moment,
+        # then GRBL boots and prints its banner unasked.
+        self._boot_delay_s = boot_delay_s
+        self._boot_at: float | None = None
 
     # -- lifecycle ---------------------------------------------------------------------
     def start(self) -> str:
@@ -81,7 +85,10 @@ class GrblEmulator:
             tty.setraw(self._slave)
             os.set_blocking(self._master, False)
             self._path = os.ttyname(self._slave)
-            self._firmware.boot()
+            if self._boot_delay_s > 0:
+                self._boot_at = time.monotonic() + self._boot_delay_s
+            else:
+                self._firmware.boot()
             self._update_rig()
             self._thread = threading.Thread(target=self._run, name="grbl-emulator", daemon=True)
             self._thread.start()
@@ -182,6 +189,12 @@ class GrblEmulator:
                 log.debug("emulator master: %s", exc)
                 break
             with self._lock:
+                if self._boot_at is not None:
+                    if time.monotonic() < self._boot_at:
+                        continue  # the bootloader: what arrives now is lost
+                    self._boot_at = None
+                    self._firmware.boot()
+                    data = b""
                 self._firmware.feed(data, time.monotonic())
                 self._update_rig()
                 if self._disconnect_now or self._firmware.tripped:

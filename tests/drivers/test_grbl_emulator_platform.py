@@ -409,3 +409,21 @@ def test_trapezoid_profile_is_continuous_and_ends_at_rest() -> None:
         assert np.all(np.diff(samples[:, 0]) >= -1e-12)
         assert samples[:, 1].max() <= 60.0 + 1e-9
         assert np.abs(np.diff(samples[:, 0])).max() < 1.01 * 60.0 * (times[1] - times[0])
+
+
+def test_arduino_style_boot_banner_is_awaited() -> None:
+    """The board resets when its port opens: the bootloader drops the soft reset, then
+    GRBL boots and prints its banner unasked; the handshake waits for it, bounded."""
+    with GrblEmulator(boot_delay_s=0.8) as emu:
+        platform = GrblPlatform(GrblPlatformSettings(port=emu.port, banner_timeout_s=3.0))
+        t0 = time.monotonic()
+        identity = platform.connect()
+        assert time.monotonic() - t0 >= 0.7
+        assert identity.firmware.startswith("1.1")
+        platform.close()
+    with GrblEmulator(boot_delay_s=5.0) as emu:
+        platform = GrblPlatform(GrblPlatformSettings(port=emu.port, banner_timeout_s=0.5))
+        t0 = time.monotonic()
+        with pytest.raises(DeviceTimeoutError, match="no GRBL banner"):
+            platform.connect()
+        assert time.monotonic() - t0 < 2.0

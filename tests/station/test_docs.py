@@ -11,7 +11,7 @@ def test_configuration_key_reference_is_current() -> None:
         capture_output=True, text=True, check=True, cwd=ROOT,
     ).stdout
     on_disk = (ROOT / "docs" / "configuration-keys.md").read_text()
-    assert generated == on_disk, "run: python scripts/config_reference.py > docs/configuration-keys.md"
+    assert generated == on_disk, "regenerate docs/configuration-keys.md (scripts/)"
 
 
 def test_readme_starts_with_the_two_commands() -> None:
