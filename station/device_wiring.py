@@ -52,6 +52,10 @@ def real_camera(cfg: StationConfig) -> Camera:
     )
 
 
+def real_platform(cfg: StationConfig) -> Platform:
+    return GrblPlatform(grbl_settings(cfg.platform))
+
+
 def real_devices(cfg: StationConfig) -> StationDevices:
     camera = real_camera(cfg)  # fails before any device is touched
-    return StationDevices(platform=GrblPlatform(grbl_settings(cfg.platform)), camera=camera)
+    return StationDevices(platform=real_platform(cfg), camera=camera)

@@ -21,9 +21,9 @@ class Finding:
 
 
 def serial_port_findings() -> list[Finding]:
-    from serial.tools import list_ports
+    from drivers.grbl.port_finder import list_candidates
 
-    ports = list(list_ports.comports())
+    ports = list_candidates()
     if not ports:
         return [Finding("serial ports", False, "no serial ports found",
                         "plug in the platform's USB cable; check `dmesg` for the board")]
@@ -33,6 +33,7 @@ def serial_port_findings() -> list[Finding]:
         findings.append(Finding(
             f"port {p.device}", True,
             f"{p.description or '?'}; {ids}; serial {p.serial_number or '-'}",
+            f"to find it again after a reboot: --set platform.port={p.spec}",
         ))
     return findings
 

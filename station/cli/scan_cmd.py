@@ -31,6 +31,12 @@ def scan(
     tree: Annotated[str | None, typer.Option("--tree", help="Tree id: a positive integer.",
                                              show_default=False)] = None,
     sim: SimOption = False,
+    sim_platform: Annotated[bool, typer.Option(
+        "--sim-platform", help="Simulated platform only (bench test with a real camera).")
+    ] = False,
+    sim_camera: Annotated[bool, typer.Option(
+        "--sim-camera", help="Simulated camera only (bench test with a real platform).")
+    ] = False,
     scene: Annotated[Path | None, typer.Option(
         "--scene", help="With --sim: render this triangle mesh (PLY/OBJ, station frame, m).",
         show_default=False)] = None,
@@ -51,7 +57,8 @@ def scan(
     """
     setup_logging(verbose)
     with expected_errors():
-        outcome = _scan(tree, sim, scene, resume, config, set_, sessions)
+        outcome = _scan(tree, (sim or sim_platform, sim or sim_camera), scene, resume, config,
+                        set_, sessions)
     if outcome is None:
         return
     if outcome.outcome == "interrupted":
@@ -86,7 +93,7 @@ def _process(session_dir: Path) -> int:
 
 def _scan(
     tree: str | None,
-    sim: bool,
+    simulated: tuple[bool, bool],
     scene: Path | None,
     resume: Path | None,
     config: Path | None,
@@ -103,7 +110,9 @@ def _scan(
         fail("--tree is required (for example: station scan --tree 12 --sim)",
              exit_codes.BAD_INPUT)
     tree_id = parse_tree_id(tree) if tree is not None else None
-    if scene is not None and not sim:
+    sim_platform, sim_camera = simulated
+    sim = sim_platform or sim_camera
+    if scene is not None and not sim_camera:
         fail("--scene renders a simulated scene: add --sim", exit_codes.BAD_INPUT)
     if scene is not None and not scene.is_file():
         fail(f"scene file {scene} does not exist", exit_codes.BAD_INPUT)
@@ -132,7 +141,7 @@ def _scan(
     if sim:
         from station.cli.sim_wiring import sim_devices
 
-        devices = sim_devices(cfg, tree_id, scene)
+        devices = sim_devices(cfg, tree_id, scene, sim_platform, sim_camera)
     else:
         from station.device_wiring import real_devices
 

@@ -18,6 +18,7 @@ from typing import Any
 
 from calibration.station_pose import view0_camera_pose
 from drivers.grbl.platform import GrblPlatform
+from drivers.protocols import Camera, DeviceIdentity, Platform
 from drivers.sim.grbl_emulator import GrblEmulator
 from drivers.sim.kinect_sim import SimKinectSettings, SimulatedKinect
 from drivers.sim.mesh_scene import load_mesh_scene
@@ -81,45 +82,110 @@ class SimStationDevices(StationDevices):
     scene_truth: dict[str, Any] = field(default_factory=dict)
 
     def on_session(self, writer: SessionWriter) -> None:
-        assert self.rig is not None
-        self.observers.append(TruthRecorder(self.rig, self.scene_truth, writer))
+        if self.rig is not None:  # a simulated camera: its truth goes into the session
+            self.observers.append(TruthRecorder(self.rig, self.scene_truth, writer))
 
     def shutdown(self) -> None:
         if self.emulator is not None:
             self.emulator.stop()
 
 
-def sim_devices(cfg: StationConfig, tree_id: int, scene_path: Path | None) -> SimStationDevices:
+class RigFollowingPlatform:
+    """A real platform driving the simulated camera's rig (bench test: real turntable,
+    simulated Kinect). The rig takes the angle the platform reports after each move."""
+
+    def __init__(self, platform: Platform, rig: SimRig) -> None:
+        self.inner = platform
+        self.rig = rig
+
+    def connect(self) -> DeviceIdentity:
+        return self.inner.connect()
+
+    def home(self) -> None:
+        self.inner.home()
+        self._follow()
+
+    def move_to(self, angle_rad: float) -> None:
+        self.rig.set_motor(self.rig_motor_deg(), moving=True)
+        self.inner.move_to(angle_rad)
+        self._follow()
+
+    def position(self) -> float:
+        return self.inner.position()
+
+    def stop(self) -> None:
+        self.inner.stop()
+
+    def close(self) -> None:
+        self.inner.close()
+
+    @property
+    def warnings(self) -> list[str]:
+        return self.inner.warnings
+
+    def rig_motor_deg(self) -> float:
+        return math.degrees(self.rig.true_angle_rad())
+
+    def _follow(self) -> None:
+        self.rig.set_motor(math.degrees(self.inner.position()), moving=False)
+
+
+def sim_devices(
+    cfg: StationConfig, tree_id: int, scene_path: Path | None,
+    sim_platform: bool = True, sim_camera: bool = True,
+) -> SimStationDevices:
+    """The simulated pair, or one simulated device beside a real one (bench tests)."""
+    from station.device_wiring import real_camera, real_platform
+
     seed = sim_seed(cfg, tree_id)
-    mechanics = RigMechanics.seeded(seed, cfg.sim.angle_error_max_deg, cfg.sim.axis_offset_max_m)
+    if sim_platform:
+        mechanics = RigMechanics.seeded(seed, cfg.sim.angle_error_max_deg,
+                                        cfg.sim.axis_offset_max_m)
+    else:  # a real platform's errors are unknown: the rig follows what it reports
+        mechanics = RigMechanics(0.0, 0.0, (0.0, 0.0))
     pose = view0_camera_pose(cfg.rig.camera_position_m, math.radians(cfg.rig.camera_pitch_deg))
     rig = SimRig(mechanics, pose)
-    if scene_path is not None:
-        scene = load_mesh_scene(scene_path)
+    camera: Camera
+    truth: dict[str, Any] = {}
+    if sim_camera:
+        if scene_path is not None:
+            scene = load_mesh_scene(scene_path)
+        else:
+            # Balls are placed where the configured camera sees them from 0 and 180 deg.
+            x, y, z = cfg.rig.camera_position_m
+            scene = build_orchard_scene(tree_id, ball_radius=cfg.targets.ball_radius,
+                                        view_positions=((x, y, z), (-x, -y, z)))
+        camera = SimulatedKinect(
+            scene, rig,
+            SimKinectSettings(
+                seed=seed, frame_rate_hz=cfg.sim.frame_rate_hz, pace_frames=cfg.sim.pace_frames,
+                depth_noise_mm=tuple(cfg.sim.depth_noise_mm),
+            ),
+        )
+        truth = scene.ground_truth()
     else:
-        # Balls are placed where the configured camera sees them from 0 and 180 deg.
-        x, y, z = cfg.rig.camera_position_m
-        scene = build_orchard_scene(tree_id, ball_radius=cfg.targets.ball_radius,
-                                    view_positions=((x, y, z), (-x, -y, z)))
-    camera = SimulatedKinect(
-        scene, rig,
-        SimKinectSettings(
-            seed=seed, frame_rate_hz=cfg.sim.frame_rate_hz, pace_frames=cfg.sim.pace_frames,
-            depth_noise_mm=tuple(cfg.sim.depth_noise_mm),
-        ),
-    )
-    emulator = GrblEmulator(
-        rig=rig, axis=cfg.platform.axis, steps_per_degree=cfg.platform.steps_per_degree,
-        max_rate_deg_per_min=cfg.sim.max_rate_deg_per_min,
-        accel_deg_per_s2=cfg.sim.accel_deg_per_s2, homing_enabled=cfg.platform.homing,
-    )
-    port = emulator.start()
+        camera = real_camera(cfg)
+    emulator = None
+    platform: Platform
+    if sim_platform:
+        emulator = GrblEmulator(
+            rig=rig, axis=cfg.platform.axis, steps_per_degree=cfg.platform.steps_per_degree,
+            max_rate_deg_per_min=cfg.sim.max_rate_deg_per_min,
+            accel_deg_per_s2=cfg.sim.accel_deg_per_s2, homing_enabled=cfg.platform.homing,
+        )
+        platform = GrblPlatform(grbl_settings(cfg.platform, port=emulator.start()))
+    else:
+        platform = RigFollowingPlatform(real_platform(cfg), rig)
     return SimStationDevices(
-        platform=GrblPlatform(grbl_settings(cfg.platform, port=port)),
+        platform=platform,
         camera=camera,
         simulated=True,
-        manifest_extra={"sim_scene": str(scene_path) if scene_path else "procedural"},
+        manifest_extra={
+            "sim_platform": sim_platform, "sim_camera": sim_camera,
+            **({"sim_scene": str(scene_path) if scene_path else "procedural"}
+               if sim_camera else {}),
+        },
         emulator=emulator,
-        rig=rig,
-        scene_truth=scene.ground_truth(),
+        rig=rig if sim_camera else None,
+        scene_truth=truth,
     )
