@@ -15,6 +15,7 @@ import hashlib
 import json
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,13 @@ from station.session_manifest import (
 )
 
 LOCK_NAME = ".session.lock"
+_WRITER_THREADS = 2
+_FIELDS = {"color": "color_bgr", "depth": "depth_mm", "ir": "ir"}
+_ENCODERS = {
+    "color": (frame_codec.encode_color, "jpg"),
+    "depth": (frame_codec.encode_depth, "png"),
+    "ir": (frame_codec.encode_ir, "png"),
+}
 
 
 def new_session_dir(root: Path, tree_id: int, now: dt.datetime | None = None) -> Path:
@@ -178,25 +186,24 @@ class SessionWriter:
         view_dir = self.directory / "views" / label
         view_dir.mkdir(parents=True, exist_ok=True)
         started = time.perf_counter()
-        frames = []
-        for i, frame in enumerate(burst.frames):
-            stem = f"a{attempt}_f{i:02d}"
-            entry: dict[str, Any] = {
-                "index": i, "sequence": frame.sequence, "timestamp": frame.timestamp,
-            }
-            for kind, data, ext in (
-                ("color", frame_codec.encode_color(frame.color_bgr), "jpg"),
-                ("depth", frame_codec.encode_depth(frame.depth_mm), "png"),
-                ("ir", frame_codec.encode_ir(frame.ir), "png"),
-            ):
-                name = f"{stem}_{kind}.{ext}"
-                write_bytes_atomic(view_dir / name, data)
-                entry[kind] = {
-                    "file": f"views/{label}/{name}",
-                    "sha256": hashlib.sha256(data).hexdigest(),
-                    "bytes": len(data),
-                }
-            frames.append(entry)
+
+        def store(i: int, kind: str) -> tuple[int, str, dict[str, Any]]:
+            frame = burst.frames[i]
+            encode, ext = _ENCODERS[kind]
+            data = encode(getattr(frame, _FIELDS[kind]))
+            name = f"a{attempt}_f{i:02d}_{kind}.{ext}"
+            write_bytes_atomic(view_dir / name, data)
+            return i, kind, {"file": f"views/{label}/{name}",
+                             "sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
+
+        # Encoding (OpenCV) and hashing release the GIL: two threads halve the time.
+        jobs = [(i, kind) for i in range(len(burst.frames)) for kind in _FIELDS]
+        with ThreadPoolExecutor(max_workers=_WRITER_THREADS) as pool:
+            stored = list(pool.map(lambda job: store(*job), jobs))
+        frames = [{"index": i, "sequence": f.sequence, "timestamp": f.timestamp}
+                  for i, f in enumerate(burst.frames)]
+        for i, kind, entry in stored:
+            frames[i][kind] = entry
         timing_s = {**timing_s, "write": time.perf_counter() - started}
         accepted = all(c.passed for c in checks)
         record: dict[str, Any] = {
