@@ -23,19 +23,10 @@ from drivers.kinect.params import (
 from pipeline.depth_points import depth_to_points
 from pipeline.kinect_color_map import ColorMapping, map_depth_to_color, sample_colors
 from pipeline.kinect_undistort import KinectImageError
+from tests.pipeline.kinect_test_params import SECOND_IR
 
 FACTORY = CameraParams(ir=IrParams(), color=color_params_for_pinhole(IrParams()))
-_IR2 = IrParams(
-    fx=366.4,
-    fy=365.1,
-    cx=258.3,
-    cy=203.7,
-    k1=0.0921,
-    k2=-0.2713,
-    k3=0.0987,
-    p1=0.0013,
-    p2=-0.0009,
-)
+_IR2 = SECOND_IR
 _PIN2 = color_params_for_pinhole(_IR2, fx=1063.0, cx=951.2, cy=521.8)
 # Non-zero higher-order terms (a few pixels at the image edges), order of POLY_TERMS.
 _MX_EXTRA = (6e-4, 2e-5, 1e-4, 3e-4, -2e-4, 1e-4, 5e-5, 1e-3, 3e-4, 1e-3)

@@ -14,19 +14,10 @@ from pipeline.kinect_undistort import (
     undistort_depth,
     undistortion_map,
 )
+from tests.pipeline.kinect_test_params import FACTORY_IR, SECOND_IR
 
-FACTORY = IrParams()
-SECOND = IrParams(
-    fx=366.4,
-    fy=365.1,
-    cx=258.3,
-    cy=203.7,
-    k1=0.0921,
-    k2=-0.2713,
-    k3=0.0987,
-    p1=0.0013,
-    p2=-0.0009,
-)
+FACTORY = FACTORY_IR
+SECOND = SECOND_IR
 
 
 def reference_map(ir: IrParams) -> np.ndarray:
