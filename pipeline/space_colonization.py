@@ -30,6 +30,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from pipeline.skeleton_errors import CloudTooSmallError, InvalidCloudError
@@ -157,8 +159,26 @@ def choose_root(points: np.ndarray, config: SkeletonConfig) -> np.ndarray:
     if config.root_mode == "lowest_point":
         return points[int(np.argmin(points[:, 2]))].copy()
     slice_pts = points[points[:, 2] <= z0 + config.root_slice_height]
+    slice_pts = _largest_cluster(slice_pts, ROOT_CLUSTER_LINK)
     # At the slice's bottom, not its middle: nothing lies below, so no downward child.
-    return np.array([slice_pts[:, 0].mean(), slice_pts[:, 1].mean(), z0])
+    return np.array([slice_pts[:, 0].mean(), slice_pts[:, 1].mean(),
+                     float(slice_pts[:, 2].min())])
+
+
+# Points of the lowest slice closer than this belong to one object (the two views see
+# opposite halves of the trunk, a few cm apart at the flanks). The slice can also
+# hold the foot of a target-ball stand or a stray low twig; the trunk is the largest.
+ROOT_CLUSTER_LINK = 0.08
+
+
+def _largest_cluster(points: np.ndarray, link: float) -> np.ndarray:
+    if len(points) < 2:
+        return points
+    pairs = cKDTree(points).query_pairs(link, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                       shape=(len(points), len(points)))
+    _, labels = connected_components(graph, directed=False)
+    return points[labels == np.bincount(labels).argmax()]
 
 
 def _mean_shift_direction(unit: np.ndarray, start: np.ndarray, cos_window: float,

@@ -11,7 +11,6 @@ import open3d as o3d
 import pytest
 from typer.testing import CliRunner
 
-from benchmarks.sim_sessions import scan_tree
 from benchmarks.truth_metrics import registration_error, score_tree
 from station.cli import exit_codes
 from station.cli.app import app
@@ -29,8 +28,12 @@ def _digest(session: Path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def session(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return scan_tree(12, tmp_path_factory.mktemp("sessions"), frames=4)
+def session(sim_session_12: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    import shutil
+
+    copy = tmp_path_factory.mktemp("own") / "tree-0012" / sim_session_12.name
+    shutil.copytree(sim_session_12, copy)
+    return copy
 
 
 @pytest.fixture(scope="module")
