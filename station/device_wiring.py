@@ -3,11 +3,9 @@ station/cli/sim_wiring.py and is imported only when --sim is given)."""
 
 from __future__ import annotations
 
-import importlib.util
 from dataclasses import dataclass, field
 from typing import Any
 
-from drivers.errors import CameraUnavailableError
 from drivers.grbl.platform import GrblPlatform, GrblPlatformSettings
 from drivers.protocols import Camera, Platform
 from station.config import PlatformConfig, StationConfig
@@ -40,15 +38,15 @@ def grbl_settings(cfg: PlatformConfig, port: str | None = None) -> GrblPlatformS
 
 
 def real_camera(cfg: StationConfig) -> Camera:
-    """The Kinect V2 adapter is not written yet: say so clearly, and what to do."""
-    if importlib.util.find_spec("pylibfreenect2") is None:
-        raise CameraUnavailableError(
-            "no camera driver is available: pylibfreenect2 is not installed and this version "
-            "has no Kinect V2 adapter yet; run with --sim to use the simulated station"
-        )
-    raise CameraUnavailableError(
-        "no camera driver is available: the pylibfreenect2 Kinect V2 adapter is not part of "
-        "this version yet; run with --sim to use the simulated station"
+    """The Kinect V2 over pylibfreenect2; fails here, before any device is touched, when
+    the library is missing (the message says what to install)."""
+    from drivers.kinect.freenect2_camera import Freenect2Camera, Freenect2Settings, load_module
+
+    module = load_module()
+    return Freenect2Camera(
+        Freenect2Settings(serial=cfg.camera.serial, pipeline=cfg.camera.pipeline,
+                          frame_timeout_s=cfg.camera.frame_timeout_s),
+        module=module,
     )
 
 

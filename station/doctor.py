@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from drivers.errors import DeviceError, PortBusyError, PortNotFoundError
 from drivers.protocols import Camera, Platform
+from station.config import CameraConfig
 
 
 @dataclass(frozen=True)
@@ -38,17 +38,38 @@ def serial_port_findings() -> list[Finding]:
     return findings
 
 
-def camera_library_finding() -> Finding:
-    if importlib.util.find_spec("pylibfreenect2") is None:
-        return Finding(
-            "Kinect V2 library", False, "pylibfreenect2 is not installed",
-            "install libfreenect2, then pip install 'jujube-station[kinect]'; "
-            "until the Kinect adapter lands use --sim",
-        )
-    return Finding(
-        "Kinect V2 library", False, "pylibfreenect2 found, but this version has no adapter yet",
-        "use --sim until the Kinect V2 adapter lands",
+def camera_findings(cam_cfg: CameraConfig) -> list[Finding]:
+    """The Kinect library, the enumerated serials, and one frame from the chosen one."""
+    from drivers.errors import CameraUnavailableError
+    from drivers.kinect.freenect2_camera import (
+        Freenect2Camera,
+        Freenect2Settings,
+        available_pipelines,
+        list_kinects,
+        load_module,
     )
+
+    try:
+        module = load_module()
+    except CameraUnavailableError:
+        return [Finding("Kinect V2 library", False, "pylibfreenect2 cannot be imported",
+                        "build libfreenect2, then pip install 'jujube-station[kinect]' "
+                        "(docs/hardware.md); or use --sim")]
+    findings = [Finding("Kinect V2 library", True,
+                        "pylibfreenect2; pipelines " + ", ".join(available_pipelines(module)))]
+    serials = list_kinects(module)
+    if not serials:
+        findings.append(Finding("Kinect V2", False, "no Kinect V2 enumerated",
+                                "USB 3 port, udev rule 90-kinect2.rules then replug, "
+                                "permissions (docs/hardware.md)"))
+        return findings
+    findings.append(Finding("Kinect V2 serials", True, ", ".join(serials),
+                            "choose one with --set camera.serial=SERIAL"))
+    camera = Freenect2Camera(Freenect2Settings(
+        serial=cam_cfg.serial, pipeline=cam_cfg.pipeline,
+        frame_timeout_s=cam_cfg.frame_timeout_s), module=module)
+    findings.append(camera_finding(camera, f"Kinect V2 {cam_cfg.serial or serials[0]}"))
+    return findings
 
 
 def platform_finding(platform: Platform, label: str, try_move: bool) -> Finding:

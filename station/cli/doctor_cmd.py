@@ -52,7 +52,7 @@ def doctor(
             findings.append(checks.platform_finding(
                 GrblPlatform(grbl_settings(cfg.platform)),
                 f"platform at {cfg.platform.port}", False))
-            findings.append(checks.camera_library_finding())
+            findings += checks.camera_findings(cfg.camera)
     table = Table(title="station doctor" + (" (simulated)" if sim else ""),
                   title_justify="left")
     for column in ("item", "", "detail", "what to do"):

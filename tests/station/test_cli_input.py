@@ -58,8 +58,7 @@ def test_scene_without_sim_is_refused(tmp_path: Path) -> None:
 def test_real_station_without_camera_driver_says_so(tmp_path: Path) -> None:
     result = runner.invoke(app, ["scan", "--tree", "4", "--sessions", str(tmp_path)])
     assert result.exit_code == exit_codes.DEVICE
-    assert "no camera driver is available" in result.stderr
-    assert "--sim" in result.stderr
+    assert "pylibfreenect2" in result.stderr and "install" in result.stderr
     assert not any(tmp_path.iterdir())
 
 

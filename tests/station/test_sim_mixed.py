@@ -35,4 +35,4 @@ def test_simulated_platform_with_a_real_camera_says_no_camera(tmp_path: Path) ->
     result = runner.invoke(app, ["scan", "--tree", "6", "--sim-platform", "--no-process",
                                  "--sessions", str(tmp_path), *FAST])
     assert result.exit_code == exit_codes.DEVICE
-    assert "no camera driver is available" in result.stderr
+    assert "pylibfreenect2" in result.stderr and "docs/hardware.md" in result.stderr
