@@ -48,7 +48,7 @@ def main() -> None:
               f"{'along cm':>18} {'time s':>6}")
         for tree_id, session in sessions.items():
             t = time.perf_counter()
-            outcome = process_session(session)
+            outcome = process_session(session, overrides=["calibration.use=false"])
             elapsed = time.perf_counter() - t
             truth = json.loads((session / "ground_truth.json").read_text())
             res = session / "results"

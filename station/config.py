@@ -90,7 +90,7 @@ class RigConfig:
 
 @dataclass(frozen=True)
 class CalibrationConfig:
-    root: str = opt("calibration", "directory of the calibration files, one folder per serial")
+    root: str = opt("calibrations", "directory of the calibration files, one folder per serial")
     use: bool = opt(True, "use the stored calibration of the session's camera when present")
 
 

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from calibration.station_pose import view0_camera_pose
+from calibration.usage import resolve_view0_pose
 from pipeline.cleaning import clean_view, voxel_thin
 from pipeline.errors import PipelineError
 from pipeline.reconstruction import Reconstruction, ViewInput, reconstruct
@@ -93,7 +93,8 @@ def process_session(
     timings = {"load": time.perf_counter() - t0}
 
     progress("reconstruct")
-    pose = view0_camera_pose(cfg.rig.camera_position_m, math.radians(cfg.rig.camera_pitch_deg))
+    serial = (session.manifest.get("devices") or {}).get("camera", {}).get("serial")
+    pose, pose_source = resolve_view0_pose(cfg, serial)
     try:
         rec = reconstruct(views, params, pose, cfg.targets.ball_radius, cfg.fusion, cfg.cleaning,
                           cfg.registration, seed=cfg.processing.seed)
@@ -103,7 +104,7 @@ def process_session(
     out = Path(out_dir) if out_dir is not None else Path(session_dir) / "results"
     source = {"kind": "session", "path": str(session_dir), "tree_id": session.tree_id,
               "session_status": session.status, "views": labels,
-              "calibration": {"view0_pose": "configuration (rig.*)",
+              "calibration": {**pose_source,
                               "camera_params": "session manifest (device factory values)"}}
     return _finish(rec.points, rec.colors, rec, cfg, out, source, session.tree_id, timings,
                    progress)

@@ -24,3 +24,11 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(skip_kinect)
         if "platform" in item.keywords and not config.getoption("--platform"):
             item.add_marker(skip_platform)
+
+
+@pytest.fixture(autouse=True)
+def _hermetic_working_directory(tmp_path_factory: pytest.TempPathFactory,
+                                monkeypatch: pytest.MonkeyPatch) -> None:
+    """Relative defaults (sessions/, calibrations/) land in a fresh folder, never in the
+    checkout, and a developer's own calibrations never leak into a test."""
+    monkeypatch.chdir(tmp_path_factory.mktemp("cwd"))

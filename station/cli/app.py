@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import typer
 
+from station.cli.calibrate_cmd import calibrate_app
 from station.cli.doctor_cmd import doctor
 from station.cli.process_cmd import process
 from station.cli.scan_cmd import scan
@@ -20,6 +21,7 @@ app.command()(scan)
 app.command()(process)
 app.command()(doctor)
 app.command("sessions")(sessions)
+app.add_typer(calibrate_app, name="calibrate")
 
 
 def main() -> None:

@@ -32,8 +32,14 @@ from station.session_writer import SessionWriter
 
 
 def sim_seed(cfg: StationConfig, tree_id: int) -> int:
-    """One simulated station per (seed, tree): the same scan twice gives the same data."""
+    """Seed of one simulated scan (sensor noise): the same scan twice gives the same data."""
     return cfg.sim.seed * 100_003 + tree_id
+
+
+def rig_seed(cfg: StationConfig) -> int:
+    """Seed of the simulated station's mechanics: one platform for every tree, like a real
+    station, so a platform calibration made on one tree holds for all."""
+    return cfg.sim.seed * 100_003
 
 
 class TruthRecorder:
@@ -139,7 +145,7 @@ def sim_devices(
 
     seed = sim_seed(cfg, tree_id)
     if sim_platform:
-        mechanics = RigMechanics.seeded(seed, cfg.sim.angle_error_max_deg,
+        mechanics = RigMechanics.seeded(rig_seed(cfg), cfg.sim.angle_error_max_deg,
                                         cfg.sim.axis_offset_max_m)
     else:  # a real platform's errors are unknown: the rig follows what it reports
         mechanics = RigMechanics(0.0, 0.0, (0.0, 0.0))
