@@ -32,6 +32,9 @@ class AnalysisConfig:
                "than this has run up a steep primary and is cut back to the highest fork "
                "below it where a primary-length branch leaves, m; 0: no cap (paper)",
         "min": 0.0})
+    trunk_spur_length: float = field(default=0.10, metadata={
+        "doc": "the trunk does not follow a child whose subtree reaches less than this "
+               "(a noise spur or a stub), while a longer one exists, m", "min": 0.0})
     junction_reach: float = field(default=0.15, metadata={
         "doc": "beyond the trunk top, a fork this close (path length) where two "
                "primary-length branches part, in the trunk's direction, continues the trunk "
@@ -132,13 +135,22 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
     root = int(roots[np.argmin(nodes[roots, 2])])
     if len(children[root]) == 0:
         raise NoTrunkError("the skeleton's root has no child: it cannot hold a trunk")
+    reach = _subtree_reach(skel, children)
+
+    def followable(v: int) -> np.ndarray:
+        """Children worth following: spurs shorter than trunk_spur_length are not."""
+        kids = children[v]
+        long = [k for k in kids if reach[k] + float(np.linalg.norm(nodes[k] - nodes[v]))
+                >= cfg.trunk_spur_length]
+        return np.asarray(long, dtype=np.int64) if long else kids
+
     # The beginning edge: the root's most upward edge (the trunk is near vertical).
-    kids = children[root]
+    kids = followable(root)
     up = [float(_unit(nodes[k] - nodes[root])[2]) for k in kids]
     trunk = [root, int(kids[int(np.argmax(up))])]
     while True:
         cur = trunk[-1]
-        kids = children[cur]
+        kids = followable(cur)
         if len(kids) == 0:
             break
         # Chords over `turn_window` edges on each side: one node pulled toward a junction
