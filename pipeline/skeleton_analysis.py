@@ -350,6 +350,21 @@ def point_along(polyline: np.ndarray, s: float) -> tuple[np.ndarray, int, float]
     return polyline[i] + t * (polyline[i + 1] - polyline[i]), i, float(t)
 
 
+def _onto_local_axis(polyline: np.ndarray, s: float, pos: np.ndarray,
+                     half_window: float) -> np.ndarray:
+    """`pos` projected onto the line fitted to the polyline's nodes within half_window of
+    arc length s: one node pulled 2-3 cm sideways toward a lateral's junction would
+    otherwise carry the cut off the branch."""
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(polyline, axis=0),
+                                                          axis=1))])
+    near = polyline[np.abs(cum - s) <= half_window]
+    if len(near) < 4:
+        return pos
+    centre = near.mean(axis=0)
+    axis = np.linalg.svd(near - centre)[2][0]
+    return centre + float(np.dot(pos - centre, axis)) * axis
+
+
 def _pruning_point(pid: int, branch: Branch, cfg: AnalysisConfig) -> PruningPoint:
     s = cfg.pruning_fraction * branch.length
     pos, i, t = point_along(branch.polyline, s)
@@ -358,6 +373,7 @@ def _pruning_point(pid: int, branch: Branch, cfg: AnalysisConfig) -> PruningPoin
     direction = hi - lo
     if np.linalg.norm(direction) < 1e-9:
         direction = branch.polyline[i + 1] - branch.polyline[i]
+    pos = _onto_local_axis(branch.polyline, s, pos, 2.0 * cfg.tangent_half_window)
     return PruningPoint(id=pid, branch_id=branch.id, position=pos, direction=_unit(direction),
                         distance_from_branch_start=float(s), branch_length=branch.length,
                         branch_radius=None, edge=(branch.nodes[i], branch.nodes[i + 1]),
