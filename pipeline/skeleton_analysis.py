@@ -35,7 +35,7 @@ class AnalysisConfig:
     trunk_spur_length: float = field(default=0.10, metadata={
         "doc": "the trunk does not follow a child whose subtree reaches less than this "
                "(a noise spur or a stub), while a longer one exists, m", "min": 0.0})
-    junction_reach: float = field(default=0.15, metadata={
+    junction_reach: float = field(default=0.20, metadata={
         "doc": "beyond the trunk top, a fork this close (path length) where two "
                "primary-length branches part, in the trunk's direction, continues the trunk "
                "there (space colonization pulls nodes sideways at crowded junctions), m; "
