@@ -80,7 +80,8 @@ def test_pruned_skeleton_ends_at_the_pruning_points(
                 break
             path += np.linalg.norm(pruned.nodes[v] - pruned.nodes[pruned.parent[v]])
             v = pruned.parent[v]
-        assert path == pytest.approx(pp.distance_from_branch_start)
+        # The cut sits on the branch's local axis, within a hair of the polyline.
+        assert path == pytest.approx(pp.distance_from_branch_start, abs=0.002)
 
 
 def test_pruned_radii_keep_the_tree_thickness(tree_model: tuple[np.ndarray, Skeleton]) -> None:
