@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from calibration.platform_fit import PlatformFitConfig
 from pipeline.burst_fusion import FusionConfig
 from pipeline.cleaning import CleaningConfig
 from pipeline.cylinder_mesh import MeshConfig
@@ -142,6 +143,7 @@ class StationConfig:
     rig: RigConfig = field(default_factory=RigConfig)
     targets: TargetsConfig = field(default_factory=TargetsConfig)
     calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
+    platform_fit: PlatformFitConfig = field(default_factory=PlatformFitConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     processing: ProcessingConfig = field(default_factory=ProcessingConfig)
     fusion: FusionConfig = field(default_factory=FusionConfig)

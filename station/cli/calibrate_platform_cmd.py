@@ -88,7 +88,8 @@ def platform(
         from calibration.store import save_calibration
 
         with err_console.status("fitting the platform axis"):
-            result = calibrate_platform_from_session(session_dir, cfg.targets.ball_radius, cfg)
+            result = calibrate_platform_from_session(session_dir, cfg.targets.ball_radius, cfg,
+                                                     cfg.platform_fit)
         serial = str(result.source.get("camera_serial") or "")
         if not serial:
             fail(f"session {session_dir} does not record the camera's serial: the "
