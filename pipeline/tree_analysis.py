@@ -64,7 +64,8 @@ def analyse_tree(
     if skeleton.stop_reason != "converged":
         notes.append(f"skeleton growth ended by {skeleton.stop_reason}")
     if skeleton.unreached_points:
-        notes.append(f"{skeleton.unreached_points} points were never reached by the skeleton")
+        notes.append(f"{skeleton.unreached_points} points not connected to the tree were left "
+                     "out (neighbouring branches, clutter)")
 
     root = skeleton.nodes[int(skeleton.roots[0])]
     fit: RootRadiusFit | None = None
