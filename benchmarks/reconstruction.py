@@ -30,7 +30,7 @@ from benchmarks.sim_sessions import sessions_for  # noqa: E402
 from benchmarks.truth_metrics import registration_error  # noqa: E402
 from calibration.station_pose import view0_camera_pose  # noqa: E402
 from pipeline.reconstruction import ViewInput, reconstruct  # noqa: E402
-from station.config import load_config  # noqa: E402
+from station.config import capture_part, load_config  # noqa: E402
 from station.session_loader import load_session  # noqa: E402
 
 
@@ -50,7 +50,7 @@ def main() -> None:
         for tree_id, path in sessions.items():
             t = time.perf_counter()
             session = load_session(path, verify_checksums=False)
-            cfg = load_config(base=session.manifest["config"])
+            cfg = load_config(base=capture_part(session.manifest["config"]))
             views = []
             for label in sorted(session.accepted_views):
                 vf = session.read_view(label)

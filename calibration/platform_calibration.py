@@ -28,7 +28,7 @@ from pipeline.cleaning import clean_view
 from pipeline.errors import PipelineError
 from pipeline.sphere_detection import detect_balls
 from pipeline.view_cloud import build_view_cloud
-from station.config import StationConfig, load_config
+from station.config import StationConfig, capture_part, load_config
 from station.session_loader import load_session
 
 PAYLOAD_METHOD = "target balls at several platform angles (bundle adjustment of the axis)"
@@ -57,7 +57,9 @@ def calibrate_platform_from_session(
     seed; default: the configuration saved in the session. ball_radius default:
     config.targets.ball_radius."""
     session = load_session(Path(session_dir), verify_checksums=True)
-    cfg = config if config is not None else load_config(base=session.manifest["config"])
+    if config is None:
+        config = load_config(base=capture_part(session.manifest["config"]))
+    cfg = config
     radius = cfg.targets.ball_radius if ball_radius is None else float(ball_radius)
     nominal = view0_camera_pose(cfg.rig.camera_position_m,
                                 math.radians(cfg.rig.camera_pitch_deg))

@@ -158,6 +158,17 @@ class StationConfig:
         return config_schema.to_dict(self)
 
 
+# What describes the station at capture time: a session's saved values of these are the
+# base when it is reprocessed; every other section (the processing stages) takes today's
+# defaults, the TOML file and the overrides, so a reprocessing uses current methods.
+CAPTURE_SECTIONS = ("storage", "scan", "platform", "camera", "rig", "targets", "sim")
+
+
+def capture_part(saved: dict[str, Any]) -> dict[str, Any]:
+    """The capture sections of a saved resolved configuration."""
+    return {k: v for k, v in saved.items() if k in CAPTURE_SECTIONS}
+
+
 def config_from_dict(data: dict[str, Any]) -> StationConfig:
     return config_schema.build(StationConfig, data)
 

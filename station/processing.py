@@ -28,7 +28,7 @@ from pipeline.tree_analysis import TreeResult, analyse_tree
 from station import __version__
 from station.atomic_io import write_json_atomic
 from station.cloud_reader import read_cloud
-from station.config import StationConfig, load_config
+from station.config import StationConfig, capture_part, load_config
 from station.errors import StationError
 from station.result_writer import write_reconstruction, write_tree
 from station.session_loader import load_session
@@ -76,12 +76,14 @@ def process_session(
     overrides: list[str] | tuple[str, ...] = (),
     progress: Progress = _noop,
 ) -> ProcessOutcome:
-    """Reprocess a captured session; its saved configuration is the base, then the
-    TOML file and the overrides (researchers change parameters this way)."""
+    """Reprocess a captured session: its saved capture configuration (rig, targets...)
+    is the base, the processing stages take today's defaults, then the TOML file and the
+    overrides (researchers change parameters this way)."""
     t0 = time.perf_counter()
     progress("load session")
     session = load_session(session_dir, verify_checksums=True)
-    cfg = load_config(config_file, list(overrides), base=session.manifest["config"])
+    cfg = load_config(config_file, list(overrides),
+                      base=capture_part(session.manifest["config"]))
     labels = sorted(session.accepted_views)
     if not labels:
         raise ProcessingError(f"session {session_dir} has no accepted view to process")

@@ -67,13 +67,14 @@ def scan(
     if not outcome.ok:
         print_result_path(outcome.session_dir)
         raise typer.Exit(exit_codes.SCAN_INCOMPLETE)
-    code = _process(outcome.session_dir) if process else exit_codes.OK
+    code = _process(outcome.session_dir, config, set_) if process else exit_codes.OK
     print_result_path(outcome.session_dir)
     raise typer.Exit(code)
 
 
-def _process(session_dir: Path) -> int:
-    """Process the new session; the capture is kept whatever happens here."""
+def _process(session_dir: Path, config: Path | None, set_: list[str] | None) -> int:
+    """Process the new session (with the same --config/--set); the capture is kept
+    whatever happens here."""
     from drivers.errors import DeviceError
     from station.cli.verdict_display import show_verdict
     from station.errors import StationError
@@ -81,8 +82,8 @@ def _process(session_dir: Path) -> int:
 
     try:
         with err_console.status("processing") as status:
-            result = process_session(session_dir, progress=lambda s: status.update(
-                f"processing: {s}"))
+            result = process_session(session_dir, None, config, list(set_ or []),
+                                     progress=lambda s: status.update(f"processing: {s}"))
     except (StationError, DeviceError) as exc:
         err_console.print(f"[bold red]error:[/] processing failed: {exc}", soft_wrap=True)
         err_console.print(f"the capture is kept: station process {session_dir}")

@@ -155,3 +155,22 @@ def test_batch_of_sessions_in_parallel_with_one_failing(session: Path, tmp_path:
     assert "a1_f00_depth.png" in result.stderr  # the summary says why
     assert (good / "results" / "pruning_points.json").is_file()
     assert not (bad / "results").exists()
+
+
+def test_reprocessing_takes_todays_processing_defaults(session: Path, tmp_path: Path) -> None:
+    """The session's capture sections are the base; a processing value saved at capture
+    time does not pin later reprocessing (methods improve), an override does."""
+    import shutil
+
+    old = tmp_path / "old"
+    shutil.copytree(session, old, ignore=shutil.ignore_patterns("results"))
+    manifest_path = old / "manifest.json"
+    saved = json.loads(manifest_path.read_text())
+    saved["config"]["skeleton"]["search_radius"] = 0.3  # as an older version saved it
+    saved["config"]["rig"]["camera_pitch_deg"] = 0.0
+    manifest_path.write_text(json.dumps(saved))
+    process_session(old, tmp_path / "r")
+    result = json.loads((tmp_path / "r" / "result.json").read_text())
+    assert result["config"]["skeleton"]["search_radius"] == pytest.approx(0.082)
+    assert result["config"]["rig"] == saved["config"]["rig"]  # capture: from the session
+    assert result["config"]["targets"] == saved["config"]["targets"]
