@@ -42,6 +42,28 @@ SimOption = Annotated[
     bool, typer.Option("--sim", help="Use the simulated platform and camera.")
 ]
 
+CameraSerialOption = Annotated[
+    str | None,
+    typer.Option("--camera", help="Kinect serial to use when several are connected "
+                 "(camera.serial).", show_default=False),
+]
+PipelineOption = Annotated[
+    str | None,
+    typer.Option("--pipeline", help="libfreenect2 pipeline: auto, cuda, cl, gl or cpu "
+                 "(camera.pipeline).", show_default=False),
+]
+
+
+def device_overrides(camera: str | None, pipeline: str | None) -> list[str]:
+    """--camera / --pipeline as the configuration overrides they stand for."""
+    out = []
+    if camera is not None:
+        out.append(f"camera.serial={json.dumps(camera)}")
+    if pipeline is not None:
+        out.append(f"camera.pipeline={json.dumps(pipeline)}")
+    return out
+
+
 _TREE_ID = re.compile(r"[0-9]{1,6}")
 
 

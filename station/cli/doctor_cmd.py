@@ -8,9 +8,12 @@ import typer
 
 from station.cli import exit_codes
 from station.cli.common import (
+    CameraSerialOption,
     ConfigOption,
+    PipelineOption,
     SetOption,
     SimOption,
+    device_overrides,
     err_console,
     expected_errors,
     load_station_config,
@@ -22,6 +25,8 @@ def doctor(
     sim: SimOption = False,
     config: ConfigOption = None,
     set_: SetOption = None,
+    camera: CameraSerialOption = None,
+    pipeline: PipelineOption = None,
     verbose: Annotated[bool, typer.Option("--verbose", "-v")] = False,
 ) -> None:
     """Check the station's devices (or, with --sim, the simulated pair)."""
@@ -32,7 +37,7 @@ def doctor(
 
     setup_logging(verbose)
     with expected_errors():
-        cfg = load_station_config(config, set_)
+        cfg = load_station_config(config, [*(set_ or []), *device_overrides(camera, pipeline)])
         findings: list[checks.Finding] = []
         if sim:
             from station.cli.sim_wiring import sim_devices

@@ -13,10 +13,13 @@ if TYPE_CHECKING:
 
 from station.cli import exit_codes
 from station.cli.common import (
+    CameraSerialOption,
     ConfigOption,
+    PipelineOption,
     SessionsOption,
     SetOption,
     SimOption,
+    device_overrides,
     err_console,
     expected_errors,
     fail,
@@ -46,6 +49,8 @@ def scan(
     config: ConfigOption = None,
     set_: SetOption = None,
     sessions: SessionsOption = None,
+    camera: CameraSerialOption = None,
+    pipeline: PipelineOption = None,
     process: Annotated[bool, typer.Option(
         "--process/--no-process", help="Process the session once every view is in.")] = True,
     verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log device traffic.")] = False,
@@ -56,6 +61,7 @@ def scan(
     The session's path is the last line of stdout.
     """
     setup_logging(verbose)
+    set_ = [*(set_ or []), *device_overrides(camera, pipeline)]
     with expected_errors():
         outcome = _scan(tree, (sim or sim_platform, sim or sim_camera), scene, resume, config,
                         set_, sessions)

@@ -1,0 +1,50 @@
+"""The real camera path of `station scan`, end to end, on the pylibfreenect2 stand-in and
+the emulated platform: --camera picks the Kinect among several, --pipeline is checked."""
+
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from drivers.kinect import freenect2_camera
+from station.cli import exit_codes
+from station.cli.app import app
+from station.session_loader import load_session
+from tests.drivers.fake_pylibfreenect2 import make_module
+
+runner = CliRunner()
+FAST = ["--set", "sim.max_rate_deg_per_min=60000", "--set", "sim.accel_deg_per_s2=5000",
+        "--set", "scan.settle_s=0", "--set", "scan.burst_frames=3"]
+
+
+def test_scan_with_the_kinect_chosen_by_serial(tmp_path: Path,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    module = make_module(pipelines=("cpu", "cl"), serials=(b"000111", b"000222"))
+    monkeypatch.setattr(freenect2_camera, "load_module", lambda: module)
+    result = runner.invoke(app, ["scan", "--tree", "2", "--sim-platform", "--no-process",
+                                 "--camera", "000222", "--pipeline", "cpu",
+                                 "--sessions", str(tmp_path), *FAST])
+    assert result.exit_code == 0, result.stderr
+    m = load_session(Path(result.stdout.strip().splitlines()[-1])).manifest
+    assert m["devices"]["camera"]["serial"] == "000222"
+    assert m["devices"]["camera"]["extra"]["pipeline"] == "cpu"
+    assert m["config"]["camera"]["serial"] == "000222"
+    assert m["status"] == "complete"
+
+
+def test_unknown_serial_is_refused_with_the_ones_found(tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    module = make_module(serials=(b"000111",))
+    monkeypatch.setattr(freenect2_camera, "load_module", lambda: module)
+    result = runner.invoke(app, ["scan", "--tree", "2", "--sim-platform", "--no-process",
+                                 "--camera", "999", "--sessions", str(tmp_path), *FAST])
+    assert result.exit_code == exit_codes.SCAN_INCOMPLETE
+    assert "000111" in result.stderr and "Traceback" not in result.output
+
+
+def test_bad_pipeline_name_is_refused_before_any_device(tmp_path: Path) -> None:
+    result = runner.invoke(app, ["scan", "--tree", "2", "--pipeline", "fast",
+                                 "--sessions", str(tmp_path)])
+    assert result.exit_code == exit_codes.BAD_INPUT
+    assert "camera.pipeline is 'fast'" in result.stderr
+    assert not any(tmp_path.iterdir())
