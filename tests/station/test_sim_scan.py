@@ -118,3 +118,33 @@ def test_a_view_that_fails_its_checks_ends_incomplete_then_resumes(tmp_path: Pat
     assert [r["outcome"] for r in m["runs"]] == ["failed", "complete"]
     assert m["views"]["000"]["attempt"] == 2  # the failed burst's files are kept
     assert (session / "views" / "000" / "a1_f00_depth.png").is_file()
+
+
+def test_scene_from_a_mesh_file(tmp_path: Path) -> None:
+    """--scene renders any triangle mesh in the station frame (here: ground, a trunk-like
+    cylinder and three balls); the session's truth then has no branches."""
+    import open3d as o3d
+
+    parts = [o3d.geometry.TriangleMesh.create_box(4.0, 4.0, 0.01).translate((-2, -2, -0.01)),
+             o3d.geometry.TriangleMesh.create_cylinder(0.04, 1.5).translate((0, 0, 0.75))]
+    for centre in ((0.9, 0.1, 0.8), (-0.85, 0.3, 0.6), (0.7, -0.5, 1.0)):
+        parts.append(o3d.geometry.TriangleMesh.create_sphere(0.08).translate(centre))
+    mesh = parts[0]
+    for p in parts[1:]:
+        mesh += p
+    path = tmp_path / "scene.ply"
+    o3d.io.write_triangle_mesh(str(path), mesh)
+    code, out, err = _scan(tmp_path / "s", "--scene", str(path))
+    assert code == 0, err
+    session = Path(out.strip().splitlines()[-1])
+    m = load_session(session).manifest
+    assert m["simulation"]["sim_scene"] == str(path)
+    truth = json.loads((session / "ground_truth.json").read_text())
+    assert truth["branches"] == [] and set(truth["views"]) == {"000", "180"}
+    depth = load_session(session).read_view("000").depth_mm
+    assert (depth > 0).mean() > 0.2  # the ground and the objects are seen
+
+
+def test_missing_scene_file_is_refused(tmp_path: Path) -> None:
+    code, _, err = _scan(tmp_path, "--scene", str(tmp_path / "nope.ply"))
+    assert code == exit_codes.BAD_INPUT and "does not exist" in err
