@@ -4,9 +4,12 @@ station/cli/sim_wiring.py and is imported only when --sim is given)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
+from drivers.errors import PortNotFoundError
 from drivers.grbl.platform import GrblPlatform, GrblPlatformSettings
+from drivers.grbl.port_finder import USB_PREFIX, resolve_port
 from drivers.protocols import Camera, Platform
 from station.config import PlatformConfig, StationConfig
 from station.session_writer import SessionWriter
@@ -51,6 +54,15 @@ def real_camera(cfg: StationConfig) -> Camera:
 
 
 def real_platform(cfg: StationConfig) -> Platform:
+    """The GRBL platform; a port that is not there fails here, before a session exists."""
+    port = cfg.platform.port
+    if port.startswith(USB_PREFIX):
+        resolve_port(port)  # raises PortNotFoundError listing what is connected
+    elif "://" not in port and not Path(port).exists():
+        raise PortNotFoundError(
+            f"serial port {port} does not exist: plug the platform in, or set platform.port "
+            "(station doctor lists the ports)"
+        )
     return GrblPlatform(grbl_settings(cfg.platform))
 
 

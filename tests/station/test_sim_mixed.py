@@ -36,3 +36,12 @@ def test_simulated_platform_with_a_real_camera_says_no_camera(tmp_path: Path) ->
                                  "--sessions", str(tmp_path), *FAST])
     assert result.exit_code == exit_codes.DEVICE
     assert "pylibfreenect2" in result.stderr and "docs/hardware.md" in result.stderr
+
+
+def test_a_missing_platform_port_is_refused_before_a_session_exists(tmp_path: Path) -> None:
+    result = runner.invoke(app, ["scan", "--tree", "6", "--sim-camera", "--no-process",
+                                 "--sessions", str(tmp_path / "s"),
+                                 "--set", "platform.port=/dev/ttyNOPE9"])
+    assert result.exit_code == exit_codes.DEVICE
+    assert "serial port /dev/ttyNOPE9 does not exist" in result.stderr
+    assert not (tmp_path / "s").exists()
