@@ -60,7 +60,8 @@ def one_scan(tree: int, frames: int, root: Path) -> dict[str, float]:
     t_build = time.perf_counter() - t0
     platform = TimedPlatform(devices.platform)
     writer = SessionWriter.create(root, tree, cfg.to_dict(), list(cfg.scan.view_angles_deg),
-                                  simulated=True)
+                                  simulated=True,
+                                   simulation=devices.manifest_extra)
     devices.on_session(writer)
     t1 = time.perf_counter()
     try:

@@ -20,7 +20,8 @@ def scan_tree(tree_id: int, root: Path, frames: int = 10) -> Path:
                                  f"sim.seed={2022 + tree_id}"])
     devices = sim_devices(cfg, tree_id, None)
     writer = SessionWriter.create(root, tree_id, cfg.to_dict(), list(cfg.scan.view_angles_deg),
-                                  simulated=True)
+                                  simulated=True,
+                                   simulation=devices.manifest_extra)
     devices.on_session(writer)
     try:
         outcome = run_scan(devices.platform, devices.camera, writer, ScanPlan.from_config(cfg),

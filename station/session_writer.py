@@ -89,7 +89,7 @@ class SessionWriter:
     @classmethod
     def create(
         cls, root: Path, tree_id: int, config: dict[str, Any], planned_angles_deg: list[float],
-        simulated: bool,
+        simulated: bool, simulation: dict[str, Any] | None = None,
     ) -> SessionWriter:
         directory = new_session_dir(root, tree_id)
         manifest: dict[str, Any] = {
@@ -117,6 +117,8 @@ class SessionWriter:
             "runs": [],
             "status": STATUS_IN_PROGRESS,
         }
+        if simulation is not None:
+            manifest["simulation"] = copy.deepcopy(simulation)
         writer = cls(directory, manifest)
         writer.save()
         return writer

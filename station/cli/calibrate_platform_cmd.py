@@ -104,42 +104,15 @@ def platform(
 
 def _scan(cfg: StationConfig, sim: bool, tree_id: int) -> Path:
     """One calibration session with the normal scan machinery; its directory."""
-    from station.cli.scan_display import RichScanDisplay
-    from station.scan_controller import FanOut, ScanPlan, run_scan
-    from station.session_writer import SessionWriter
+    from station.cli.scan_runner import build_devices, new_session, run_with_display
 
-    if sim:
-        from station.cli.sim_wiring import sim_devices
-
-        devices = sim_devices(cfg, tree_id, None)
-    else:
-        from station.device_wiring import real_devices
-
-        devices = real_devices(cfg)
+    devices = build_devices(cfg, tree_id, None, sim, sim)
     try:
-        writer = SessionWriter.create(
-            Path(cfg.storage.sessions_root) / SESSIONS_SUBDIR, tree_id, cfg.to_dict(),
-            list(cfg.scan.view_angles_deg), simulated=devices.simulated,
-        )
-        if devices.simulated:
-            writer.manifest["simulation"] = devices.manifest_extra
-            writer.save()
-        devices.on_session(writer)
-        display = RichScanDisplay(err_console)
-        err_console.print(
-            f"[bold]platform calibration[/]: views "
-            f"{', '.join(lbl for lbl, _ in writer.missing_views())}"
-            f"{' (simulated station)' if devices.simulated else ''} -> {writer.directory}",
-            soft_wrap=True,
-        )
-        try:
-            outcome = run_scan(devices.platform, devices.camera, writer,
-                               ScanPlan.from_config(cfg), FanOut(display, *devices.observers))
-        finally:
-            writer.close()
+        writer = new_session(cfg, devices, tree_id,
+                             Path(cfg.storage.sessions_root) / SESSIONS_SUBDIR)
+        outcome = run_with_display(cfg, devices, writer, "platform calibration")
     finally:
         devices.shutdown()
-    display.outcome(outcome)
     if outcome.outcome == "interrupted":
         fail(f"calibration scan interrupted: {outcome.reason}", exit_codes.INTERRUPTED)
     if not outcome.ok:

@@ -107,8 +107,8 @@ def _scan(
     set_: list[str] | None,
     sessions: Path | None,
 ) -> ScanOutcome | None:
+    from station.cli.scan_runner import build_devices, new_session, run_with_display
     from station.config import load_config
-    from station.scan_controller import FanOut, ScanPlan, run_scan
     from station.session_loader import load_session
     from station.session_writer import SessionWriter
 
@@ -145,14 +145,7 @@ def _scan(
         cfg = load_station_config(config, set_, sessions)
     assert tree_id is not None
 
-    if sim:
-        from station.cli.sim_wiring import sim_devices
-
-        devices = sim_devices(cfg, tree_id, scene, sim_platform, sim_camera)
-    else:
-        from station.device_wiring import real_devices
-
-        devices = real_devices(cfg)
+    devices = build_devices(cfg, tree_id, scene, sim_platform, sim_camera)
     try:
         if existing is not None:
             writer = SessionWriter.resume(existing.directory)
@@ -162,30 +155,9 @@ def _scan(
                 print_result_path(existing.directory)
                 return None
         else:
-            writer = SessionWriter.create(
-                Path(cfg.storage.sessions_root), tree_id, cfg.to_dict(),
-                list(cfg.scan.view_angles_deg), simulated=devices.simulated,
-            )
-            if devices.simulated:
-                writer.manifest["simulation"] = devices.manifest_extra
-                writer.save()
-        devices.on_session(writer)
-        from station.cli.scan_display import RichScanDisplay
-
-        display = RichScanDisplay(err_console)
-        err_console.print(
-            f"[bold]tree {tree_id}[/]: views {', '.join(lbl for lbl, _ in writer.missing_views())}"
-            f"{' (simulated station)' if devices.simulated else ''} -> {writer.directory}",
-            soft_wrap=True,
-        )
-        try:
-            outcome = run_scan(
-                devices.platform, devices.camera, writer, ScanPlan.from_config(cfg),
-                FanOut(display, *devices.observers), resumed=existing is not None,
-            )
-        finally:
-            writer.close()
+            writer = new_session(cfg, devices, tree_id, Path(cfg.storage.sessions_root))
+        outcome = run_with_display(cfg, devices, writer, f"tree {tree_id}",
+                                   resumed=existing is not None)
     finally:
         devices.shutdown()
-    display.outcome(outcome)
     return outcome
