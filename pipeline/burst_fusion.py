@@ -71,7 +71,10 @@ def fuse_depth_burst(depths: np.ndarray, config: FusionConfig) -> np.ndarray:
     needed = max(1, int(np.ceil(config.min_valid_fraction * stack.shape[0] - 1e-9)))
     keep = count >= needed
     if config.max_spread_mm > 0.0:
-        deviation = np.where(valid, np.abs(stack - median[None]), inf)
+        # Invalid samples (NaN, inf) and empty pixels are masked out right here; their
+        # arithmetic is meaningless, so its warnings are too.
+        with np.errstate(invalid="ignore"):
+            deviation = np.where(valid, np.abs(stack - median[None]), inf)
         deviation.sort(axis=0)
         mad = _sorted_median(deviation, count)
         keep &= mad <= config.max_spread_mm

@@ -77,12 +77,8 @@ def reconstruct(
     clouds: dict[str, tuple[np.ndarray, np.ndarray, dict[str, int]]] = {}
     for view in views:
         t = time.perf_counter()
-        if not np.isfinite(view.depth_frames_mm).all():
-            # NaN/inf are no-data in the sensor's convention; make that explicit.
-            depth = np.where(np.isfinite(view.depth_frames_mm), view.depth_frames_mm, 0.0)
-        else:
-            depth = view.depth_frames_mm
-        vc = build_view_cloud(depth.astype(np.float32), view.color_bgr, params, fusion,
+        # NaN / inf depths are no data: the burst fusion drops them.
+        vc = build_view_cloud(view.depth_frames_mm, view.color_bgr, params, fusion,
                               view0_pose, fusion.undistortion)
         t = tick("view_cloud", t)
         if len(vc) == 0:
