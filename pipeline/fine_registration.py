@@ -125,21 +125,6 @@ class RegistrationChoice:
     reason: str
 
 
-def surface_cloud(points: np.ndarray, camera: np.ndarray, k: int,
-                  max_points: int | None = None, seed: int = 0) -> SurfaceCloud:
-    """Normals (toward `camera`) and curvature of a view, optionally on a random subset
-    (the neighbourhoods always use every point)."""
-    pts = as_points(points)
-    tree = cKDTree(pts)
-    sel = pts
-    if max_points is not None and pts.shape[0] > max_points:
-        rng = np.random.default_rng(seed)
-        sel = pts[np.sort(rng.choice(pts.shape[0], max_points, replace=False))]
-    surf = local_surface(pts, k, tree=tree, query=sel)
-    normals = orient_towards(sel, surf.normals, np.asarray(camera, dtype=float))
-    return SurfaceCloud(sel, normals, surf.curvature)
-
-
 def _pairs(src_pts: np.ndarray, src_normals: np.ndarray, src_curv: np.ndarray,
            target: SurfaceCloud, tree: cKDTree, gate: float,
            cfg: FineRegistrationConfig) -> tuple[np.ndarray, np.ndarray]:

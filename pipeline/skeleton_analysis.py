@@ -278,20 +278,6 @@ def _descendants_at(children: list[np.ndarray], start: int, depth: int) -> list[
     return level
 
 
-def _ahead(nodes: np.ndarray, children: list[np.ndarray], cur: int, child: int,
-           steps: int) -> int:
-    """The node `steps` edges below cur through child, going straight on at forks."""
-    prev, node = cur, child
-    for _ in range(steps - 1):
-        kids = children[node]
-        if len(kids) == 0:
-            break
-        edge = nodes[node] - nodes[prev]
-        prev, node = node, int(kids[int(np.argmin([_angle(edge, nodes[k] - nodes[node])
-                                                   for k in kids]))])
-    return node
-
-
 def _subtree_leaves(children: list[np.ndarray], start: int) -> list[int]:
     leaves, stack = [], [start]
     while stack:  # iterative DFS: deep skeletons must not hit the recursion limit

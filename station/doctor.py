@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 from drivers.errors import DeviceError, PortBusyError, PortNotFoundError
@@ -110,10 +109,3 @@ def camera_finding(camera: Camera, label: str) -> Finding:
     finally:
         with contextlib.suppress(DeviceError):
             camera.close()
-
-
-def run_checks(checks: list[Callable[[], list[Finding]]]) -> list[Finding]:
-    out: list[Finding] = []
-    for check in checks:
-        out.extend(check())
-    return out

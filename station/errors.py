@@ -21,11 +21,3 @@ class SessionError(StationError):
 
 class SessionCorruptError(SessionError):
     """A session fails validation; the message names the damaged file."""
-
-
-class ScanFailedError(StationError):
-    """A scan ended without all its views (device fault or failed checks)."""
-
-
-class ScanInterruptedError(StationError):
-    """The operator interrupted the scan (Ctrl-C)."""
