@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 
 from benchmarks.sim_sessions import sessions_for  # noqa: E402
 from benchmarks.truth_metrics import registration_error  # noqa: E402
-from calibration.station_pose import view0_camera_pose  # noqa: E402
+from geometry.station_pose import view0_camera_pose  # noqa: E402
 from pipeline.reconstruction import ViewInput, reconstruct  # noqa: E402
 from station.config import capture_part, load_config  # noqa: E402
 from station.session_loader import load_session  # noqa: E402

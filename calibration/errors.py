@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from station.errors import StationError
 
+class CalibrationError(Exception):
+    """A calibration cannot be computed, read or stored; the message says which and why.
 
-class CalibrationError(StationError):
-    """A calibration cannot be computed, read or stored; the message says which and why."""
+    Its own root (not a station error): calibration sits below the station layer. The CLI
+    treats it as bad input, as it does a StationError.
+    """

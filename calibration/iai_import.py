@@ -23,7 +23,7 @@ import numpy as np
 from calibration.errors import CalibrationError
 from calibration.intrinsics import camera_payload
 from calibration.store import save_calibration
-from drivers.kinect.params import COLOR_HEIGHT, COLOR_WIDTH, IR_HEIGHT, IR_WIDTH
+from geometry.kinect_params import COLOR_HEIGHT, COLOR_WIDTH, IR_HEIGHT, IR_WIDTH
 
 COLOR_FILE = "calib_color.yaml"
 IR_FILE = "calib_ir.yaml"

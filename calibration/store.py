@@ -14,12 +14,12 @@ import json
 import logging
 import re
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 from calibration.errors import CalibrationError
-from station import __version__
-from station.atomic_io import is_temporary, write_bytes_atomic
+from fileio.atomic_io import is_temporary, write_bytes_atomic
 
 __all__ = [
     "CALIBRATION_SCHEMA_VERSION",
@@ -38,6 +38,15 @@ SOFTWARE_NAME = "jujube-station"
 KINDS = ("intrinsics_ir", "intrinsics_color", "depth_offset", "ir_to_color", "platform")
 
 log = logging.getLogger(__name__)
+
+
+def _software_version() -> str:
+    """The installed package's version (pyproject.toml), as the station reports it."""
+    try:
+        return metadata.version(SOFTWARE_NAME)
+    except metadata.PackageNotFoundError:  # a source tree that was never installed
+        return "0+unknown"
+
 
 # A kind names a file and must not contain "-": that separates the history stamp.
 _KIND = re.compile(r"[a-z][a-z0-9_]{0,63}")
@@ -81,7 +90,7 @@ def save_calibration(root: Path, serial: str, kind: str, payload: dict) -> Path:
         "kind": kind,
         "serial": str(serial).strip(),
         "created_utc": _utc_now(),
-        "software": {"name": SOFTWARE_NAME, "version": __version__},
+        "software": {"name": SOFTWARE_NAME, "version": _software_version()},
         "payload": payload,
     }
     try:

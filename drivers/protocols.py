@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 from drivers.kinect.frames import Burst
-from drivers.kinect.params import CameraParams
+from geometry.kinect_params import CameraParams
 
 
 @dataclass(frozen=True)

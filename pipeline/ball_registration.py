@@ -13,7 +13,7 @@ from itertools import combinations, permutations
 
 import numpy as np
 
-from calibration.station_pose import rotation_about_vertical_axis
+from geometry.station_pose import rotation_about_vertical_axis
 
 
 @dataclass(frozen=True)

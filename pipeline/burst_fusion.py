@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.kinect_undistort import KinectImageError
+from geometry.kinect_undistort import KinectImageError
 
 
 @dataclass(frozen=True)

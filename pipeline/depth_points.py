@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from drivers.kinect.params import IrParams
-from pipeline.kinect_undistort import KinectImageError, check_depth_image, raw_pixel_coordinates
+from geometry.kinect_params import IrParams
+from geometry.kinect_undistort import KinectImageError, check_depth_image, raw_pixel_coordinates
 
 MIN_DEPTH_MM = 1.0  # libfreenect2 getPointXYZ: no point at z <= 1 mm
 

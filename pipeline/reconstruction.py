@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.kinect.params import CameraParams
+from geometry.kinect_params import CameraParams
 from pipeline.burst_fusion import FusionConfig
 from pipeline.cleaning import CleaningConfig, clean_view, target_mask
 from pipeline.errors import ReconstructionError

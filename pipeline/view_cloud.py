@@ -13,16 +13,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drivers.kinect.params import CameraParams
-from pipeline.burst_fusion import FusionConfig, fuse_depth_burst
-from pipeline.depth_points import depth_to_points, raw_depth_to_points
-from pipeline.kinect_color_map import (
+from geometry.kinect_color_map import (
     map_depth_to_color,
     map_points_to_color,
     rays_at,
     sample_colors,
 )
-from pipeline.kinect_undistort import KinectImageError, undistort_depth
+from geometry.kinect_params import CameraParams
+from geometry.kinect_undistort import KinectImageError, undistort_depth
+from pipeline.burst_fusion import FusionConfig, fuse_depth_burst
+from pipeline.depth_points import depth_to_points, raw_depth_to_points
 
 NO_COLOR_RGB = (128, 128, 128)  # display colour of points the colour camera cannot see
 

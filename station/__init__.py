@@ -1,3 +1,8 @@
 """Jujube Station: controller, session store, configuration and CLI."""
 
-__version__ = "0.1.0"
+from importlib import metadata
+
+try:
+    __version__ = metadata.version("jujube-station")  # pyproject.toml's, once installed
+except metadata.PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "0+unknown"

@@ -13,7 +13,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from drivers.kinect.params import COLOR_HEIGHT, COLOR_WIDTH, IR_HEIGHT, IR_WIDTH
+from geometry.kinect_params import COLOR_HEIGHT, COLOR_WIDTH, IR_HEIGHT, IR_WIDTH
 
 DEPTH_COUNTS_PER_MM = 10.0
 JPEG_QUALITY = 95

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from station.atomic_io import write_bytes_atomic
+from fileio.atomic_io import write_bytes_atomic
 
 
 def cloud_ply_bytes(points: np.ndarray, colors: np.ndarray | None = None) -> bytes:

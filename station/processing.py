@@ -13,23 +13,24 @@ import shutil
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from calibration.usage import resolve_view0_pose
+from fileio.atomic_io import write_json_atomic
+from geometry.errors import GeometryError
 from pipeline.cleaning import clean_view, voxel_thin
 from pipeline.errors import PipelineError
 from pipeline.reconstruction import Reconstruction, ViewInput, reconstruct
 from pipeline.skeleton_errors import NoTrunkError
 from pipeline.tree_analysis import TreeResult, analyse_tree
 from station import __version__
-from station.atomic_io import write_json_atomic
+from station.calibration_usage import resolve_view0_pose
 from station.cloud_reader import read_cloud
 from station.config import StationConfig, capture_part, load_config
 from station.errors import StationError
+from station.process_outcome import ProcessOutcome
 from station.result_writer import write_reconstruction, write_tree
 from station.session_loader import load_session
 
@@ -39,30 +40,6 @@ Progress = Callable[[str], None]
 
 class ProcessingError(StationError):
     """The pipeline could not give a result for this input (the message says why)."""
-
-
-@dataclass
-class ProcessOutcome:
-    source: str
-    out_dir: Path
-    tree_id: int | None
-    verdict_level: str  # ok / check / fail
-    verdict: str
-    primaries: int = 0
-    pruning_points: int = 0
-    registration: str = "none"
-    max_ball_residual_m: float | None = None
-    timings_s: dict[str, float] = field(default_factory=dict)
-    notes: list[str] = field(default_factory=list)
-
-    @property
-    def ok(self) -> bool:
-        return self.verdict_level != "fail"
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["out_dir"] = str(self.out_dir)
-        return d
 
 
 def _noop(_: str) -> None:
@@ -100,7 +77,7 @@ def process_session(
     try:
         rec = reconstruct(views, params, pose, cfg.targets.ball_radius, cfg.fusion, cfg.cleaning,
                           cfg.registration, seed=cfg.processing.seed)
-    except PipelineError as exc:
+    except (PipelineError, GeometryError) as exc:
         raise ProcessingError(f"session {session_dir}: {exc}") from None
     timings.update({f"reconstruction.{k}": v for k, v in rec.timings_s.items()})
     out = Path(out_dir) if out_dir is not None else Path(session_dir) / "results"
@@ -135,7 +112,7 @@ def process_cloud(
                      f"(voxel {voxel * 1000:.1f} mm)")
     try:
         cleaned = clean_view(points, colors, cfg.cleaning, seed=cfg.processing.seed)
-    except PipelineError as exc:
+    except (PipelineError, GeometryError) as exc:
         raise ProcessingError(f"cloud {cloud_file}: {exc}") from None
     idx = cleaned.kept_indices
     if colors is None:
@@ -173,7 +150,7 @@ def _finish(
             f"{label}: no tree found: the skeleton could not grow from the lowest points "
             "(is there a tree in the cloud, upright in the station frame, z up, metres?)"
         ) from None
-    except PipelineError as exc:
+    except (PipelineError, GeometryError) as exc:
         raise ProcessingError(f"{label}: {exc}") from None
     timings.update({f"tree.{k}": v for k, v in tree.timings_s.items()})
     timings["tree"] = time.perf_counter() - t
@@ -288,8 +265,8 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
 def _write_report(out: Path, outcome: ProcessOutcome, points: np.ndarray, colors: np.ndarray,
                   tree: TreeResult, cfg: StationConfig) -> None:
     """The operator's page; see station/report/."""
+    from station.report.report_builder import build_report_data
     from station.report.write_report import write_report
-    from station.report_builder import build_report_data
 
     write_report(out, build_report_data(outcome, points, colors, tree, cfg))
 

@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
+from fileio.atomic_io import write_json_atomic, write_text_atomic
 from pipeline.reconstruction import Reconstruction
 from pipeline.tree_analysis import TreeResult
-from station.atomic_io import write_json_atomic, write_text_atomic
 from station.ply_io import write_cloud_ply, write_mesh_ply
 
 SCHEMA_VERSION = 1

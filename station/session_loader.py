@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from drivers.kinect.params import CameraParams
+from geometry.kinect_params import CameraParams
 from station import frame_codec
 from station.errors import SessionCorruptError, SessionError
 from station.session_manifest import FRAME_KINDS, MANIFEST_NAME, validate_manifest

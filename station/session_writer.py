@@ -22,8 +22,8 @@ from typing import Any
 
 from drivers.kinect.frames import Burst
 from drivers.protocols import DeviceIdentity
+from fileio.atomic_io import write_bytes_atomic, write_json_atomic
 from station import __version__, frame_codec
-from station.atomic_io import write_bytes_atomic, write_json_atomic
 from station.burst_checks import CheckResult
 from station.errors import SessionError
 from station.session_manifest import (

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drivers.kinect.params import COLOR_HEIGHT, COLOR_WIDTH, IR_HEIGHT, IR_WIDTH
+from geometry.kinect_params import COLOR_HEIGHT, COLOR_WIDTH, IR_HEIGHT, IR_WIDTH
 
 TIMESTAMP_TICK_S = 0.000125  # libfreenect2 Frame.timestamp unit
 DEPTH_MIN_MM = 500.0

@@ -36,7 +36,8 @@ import numpy as np
 
 from drivers.errors import CameraError, CameraUnavailableError, DeviceTimeoutError
 from drivers.kinect.frames import Burst, Frame, FrameFormatError, RawFrame, normalise_raw
-from drivers.kinect.params import (
+from drivers.protocols import DeviceIdentity
+from geometry.kinect_params import (
     COLOR_WIDTH,
     IR_WIDTH,
     POLY_TERMS,
@@ -44,7 +45,6 @@ from drivers.kinect.params import (
     ColorParams,
     IrParams,
 )
-from drivers.protocols import DeviceIdentity
 
 logger = logging.getLogger(__name__)
 

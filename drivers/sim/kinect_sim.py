@@ -25,7 +25,12 @@ import numpy as np
 
 from drivers.errors import CameraError
 from drivers.kinect.frames import TIMESTAMP_TICK_S, Burst, Frame, RawFrame, normalise_raw
-from drivers.kinect.params import (
+from drivers.protocols import DeviceIdentity
+from drivers.sim import tof_noise
+from drivers.sim.orchard_scene import SimScene
+from drivers.sim.rig import SimRig
+from drivers.sim.tof_noise import ToFNoiseSettings
+from geometry.kinect_params import (
     COLOR_HEIGHT,
     COLOR_WIDTH,
     IR_HEIGHT,
@@ -35,11 +40,6 @@ from drivers.kinect.params import (
     IrParams,
     default_camera_params,
 )
-from drivers.protocols import DeviceIdentity
-from drivers.sim import tof_noise
-from drivers.sim.orchard_scene import SimScene
-from drivers.sim.rig import SimRig
-from drivers.sim.tof_noise import ToFNoiseSettings
 
 logger = logging.getLogger(__name__)
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calibration.station_pose import rotation_about_vertical_axis
+from geometry.station_pose import rotation_about_vertical_axis
 
 
 @dataclass(frozen=True)

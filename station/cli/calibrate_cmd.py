@@ -251,8 +251,8 @@ def _from_camera(
     cfg: StationConfig, which: str, spec: PatternSpec, n_views: int, serial: str | None
 ) -> tuple[IntrinsicsResult, list[str], str, dict[str, Any]]:
     from calibration.intrinsics import calibrate
-    from calibration.live_capture import collect_views
     from station.device_wiring import real_camera
+    from station.live_capture import collect_views
 
     camera = real_camera(cfg)
     identity = camera.open()

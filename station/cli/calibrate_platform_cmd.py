@@ -81,11 +81,11 @@ def platform(
         sets = [*(set_ or []), f"scan.view_angles_deg={json.dumps(angle_list)}"]
         cfg = load_station_config(config, sets, sessions)
         session_dir = _scan(cfg, sim, tree_id)
-        from calibration.platform_calibration import (
+        from calibration.store import save_calibration
+        from station.platform_calibration import (
             calibrate_platform_from_session,
             platform_payload,
         )
-        from calibration.store import save_calibration
 
         with err_console.status("fitting the platform axis"):
             result = calibrate_platform_from_session(session_dir, cfg.targets.ball_radius, cfg,

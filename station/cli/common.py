@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Annotated, NoReturn
 import typer
 from rich.console import Console
 
+from calibration.errors import CalibrationError
 from station.cli import exit_codes
 from station.errors import ConfigError, InvalidTreeIdError, StationError
 
@@ -86,7 +87,7 @@ def exit_code_for(exc: BaseException) -> int:
 
     if isinstance(exc, DeviceError):
         return exit_codes.DEVICE
-    if isinstance(exc, (ConfigError, InvalidTreeIdError, StationError)):
+    if isinstance(exc, (ConfigError, InvalidTreeIdError, StationError, CalibrationError)):
         return exit_codes.BAD_INPUT
     return exit_codes.INTERNAL
 
@@ -98,7 +99,7 @@ def expected_errors() -> Iterator[None]:
 
     try:
         yield
-    except (StationError, DeviceError) as exc:
+    except (StationError, CalibrationError, DeviceError) as exc:
         fail(str(exc), exit_code_for(exc))
     except KeyboardInterrupt:
         fail("interrupted", exit_codes.INTERRUPTED)

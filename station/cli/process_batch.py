@@ -19,13 +19,14 @@ from station.cli.common import err_console
 
 def _one(session: Path, config: Path | None, overrides: list[str]) -> dict[str, Any]:
     """Runs in a worker: never raises for an expected failure, returns what happened."""
+    from calibration.errors import CalibrationError
     from drivers.errors import DeviceError
     from station.errors import StationError
     from station.processing import process_session
 
     try:
         outcome = process_session(session, None, config, overrides)
-    except (StationError, DeviceError) as exc:
+    except (StationError, CalibrationError, DeviceError) as exc:
         return {"session": str(session), "level": "error", "verdict": str(exc), "out": ""}
     return {"session": str(session), "level": outcome.verdict_level,
             "verdict": outcome.verdict, "out": str(outcome.out_dir)}

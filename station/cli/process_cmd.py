@@ -19,7 +19,7 @@ from station.cli.common import (
 )
 
 if TYPE_CHECKING:
-    from station.processing import ProcessOutcome
+    from station.process_outcome import ProcessOutcome
 
 
 def process(

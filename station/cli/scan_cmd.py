@@ -81,6 +81,7 @@ def scan(
 def _process(session_dir: Path, config: Path | None, set_: list[str] | None) -> int:
     """Process the new session (with the same --config/--set); the capture is kept
     whatever happens here."""
+    from calibration.errors import CalibrationError
     from drivers.errors import DeviceError
     from station.cli.verdict_display import show_verdict
     from station.errors import StationError
@@ -90,7 +91,7 @@ def _process(session_dir: Path, config: Path | None, set_: list[str] | None) -> 
         with err_console.status("processing") as status:
             result = process_session(session_dir, None, config, list(set_ or []),
                                      progress=lambda s: status.update(f"processing: {s}"))
-    except (StationError, DeviceError) as exc:
+    except (StationError, CalibrationError, DeviceError) as exc:
         err_console.print(f"[bold red]error:[/] processing failed: {exc}", soft_wrap=True)
         err_console.print(f"the capture is kept: station process {session_dir}")
         return exit_codes.QUALITY

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from calibration.station_pose import view0_camera_pose
 from drivers.grbl.platform import GrblPlatform
 from drivers.protocols import Camera, DeviceIdentity, Platform
 from drivers.sim.grbl_emulator import GrblEmulator
@@ -24,6 +23,7 @@ from drivers.sim.kinect_sim import SimKinectSettings, SimulatedKinect
 from drivers.sim.mesh_scene import load_mesh_scene
 from drivers.sim.orchard_scene import build_orchard_scene
 from drivers.sim.rig import RigMechanics, SimRig
+from geometry.station_pose import view0_camera_pose
 from station.burst_checks import CheckResult
 from station.config import StationConfig
 from station.device_wiring import StationDevices, grbl_settings

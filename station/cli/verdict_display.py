@@ -8,7 +8,7 @@ from rich.console import Console
 from rich.panel import Panel
 
 if TYPE_CHECKING:
-    from station.processing import ProcessOutcome
+    from station.process_outcome import ProcessOutcome
 
 STYLE = {"ok": "green", "check": "yellow", "fail": "red"}
 WORD = {"ok": "OK", "check": "CHECK", "fail": "FAIL"}

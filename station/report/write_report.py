@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from station.atomic_io import write_bytes_atomic, write_text_atomic
+from fileio.atomic_io import write_bytes_atomic, write_text_atomic
 from station.report.html_report import render_report_html
 from station.report.report_data import ReportData
 from station.report.static_views import render_static_png

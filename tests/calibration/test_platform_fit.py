@@ -16,7 +16,7 @@ from calibration.platform_fit import (
     rotation_about,
     station_pose_from_axis,
 )
-from calibration.station_pose import rotation_about_vertical_axis
+from geometry.station_pose import rotation_about_vertical_axis
 
 ANGLES = (0.0, 60.0, 120.0, 180.0, 240.0, 300.0)
 BALLS = np.array([[0.95, 0.10, 0.62], [-0.90, 0.30, 0.95], [-1.02, -0.25, 0.55]])

@@ -16,7 +16,8 @@ from calibration.store import (
     scan_calibrations,
 )
 from station import __version__
-from station.errors import StationError
+from station.cli import exit_codes
+from station.cli.common import exit_code_for
 
 SERIAL = "003726143247"
 PAYLOAD = {"fx": 366.2, "fy": 366.5, "cx": 255.1, "cy": 206.0, "image_size": [512, 424]}
@@ -67,7 +68,7 @@ def test_damaged_file_is_named(tmp_path: Path) -> None:
     with pytest.raises(CalibrationError, match=re.escape(str(path))) as info:
         load_calibration(tmp_path, SERIAL, "ir_to_color")
     assert "damaged" in str(info.value)
-    assert isinstance(info.value, StationError)  # the CLI maps it to exit code 2
+    assert exit_code_for(info.value) == exit_codes.BAD_INPUT  # the CLI's one line, exit 2
 
 
 def test_missing_field_is_named(tmp_path: Path) -> None:

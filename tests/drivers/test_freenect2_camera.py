@@ -25,10 +25,10 @@ from drivers.kinect.freenect2_camera import (
     raw_params,
     true_view_params,
 )
-from drivers.kinect.params import COLOR_Q, DEPTH_Q, POLY_TERMS, CameraParams
 from drivers.protocols import Camera
-from pipeline.kinect_color_map import rays_at
-from pipeline.kinect_undistort import distort
+from geometry.kinect_color_map import rays_at
+from geometry.kinect_params import COLOR_Q, DEPTH_Q, POLY_TERMS, CameraParams
+from geometry.kinect_undistort import distort
 from tests.drivers import fake_pylibfreenect2 as fake
 
 FAST = Freenect2Settings(frame_timeout_s=0.2, watchdog_margin_s=0.2)

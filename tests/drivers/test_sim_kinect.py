@@ -14,9 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calibration.station_pose import view0_camera_pose
 from drivers.errors import CameraError, DeviceError
-from drivers.kinect.params import ColorParams, IrParams
 from drivers.protocols import Camera
 from drivers.sim import kinect_sim
 from drivers.sim.errors import SceneError
@@ -25,6 +23,8 @@ from drivers.sim.mesh_scene import load_mesh_scene
 from drivers.sim.orchard_scene import ScenePart, SimScene, build_orchard_scene, sphere_mesh
 from drivers.sim.rig import RigMechanics, SimRig
 from drivers.sim.tof_noise import ToFNoiseSettings
+from geometry.kinect_params import ColorParams, IrParams
+from geometry.station_pose import view0_camera_pose
 
 CAMERA_AT = (0.0, -2.0, 0.9)  # view-0 camera, looking +y
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calibration.station_pose import rotation_about_vertical_axis
+from geometry.station_pose import rotation_about_vertical_axis
 
 PIXEL_RAD = np.radians(70.6) / 512.0
 CAMERA0 = np.array([0.0, -2.0, 0.9])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calibration.station_pose import rotation_about_vertical_axis
+from geometry.station_pose import rotation_about_vertical_axis
 from pipeline.ball_registration import (
     ball_residuals,
     kabsch,

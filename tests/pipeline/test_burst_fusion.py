@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from geometry.kinect_undistort import KinectImageError
 from pipeline.burst_fusion import FusionConfig, fuse_depth_burst
-from pipeline.kinect_undistort import KinectImageError
 
 
 def reference_fusion(depths: np.ndarray, config: FusionConfig) -> np.ndarray:

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.kinect.params import IR_HEIGHT, IR_WIDTH, IrParams
+from geometry.kinect_params import IR_HEIGHT, IR_WIDTH, IrParams
+from geometry.kinect_undistort import KinectImageError, undistort_depth
 from pipeline.depth_points import depth_to_points
-from pipeline.kinect_undistort import KinectImageError, undistort_depth
-from tests.pipeline.kinect_test_params import FACTORY_IR, SECOND_IR
+from tests.geometry.kinect_test_params import FACTORY_IR, SECOND_IR
 
 FACTORY = FACTORY_IR
 SECOND = SECOND_IR
@@ -119,9 +119,9 @@ def test_sphere_is_recovered(ir: IrParams) -> None:
 def test_raw_depth_points_lie_on_their_own_pixel_rays() -> None:
     """A raw pixel sees the ray of the undistorted point that distorts onto it: points of a
     plane rebuilt from raw depth land on the plane along exactly those rays."""
-    from drivers.kinect.params import IrParams
+    from geometry.kinect_params import IrParams
+    from geometry.kinect_undistort import distort
     from pipeline.depth_points import raw_depth_to_points
-    from pipeline.kinect_undistort import distort
 
     ir = IrParams()
     raw = np.full((424, 512), 1800.0, np.float32)

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calibration.station_pose import view0_camera_pose
-from drivers.kinect.params import COLOR_HEIGHT, COLOR_WIDTH, IR_HEIGHT, IR_WIDTH, IrParams
-from drivers.kinect.params import default_camera_params as camera_params
+from geometry.kinect_params import COLOR_HEIGHT, COLOR_WIDTH, IR_HEIGHT, IR_WIDTH, IrParams
+from geometry.kinect_params import default_camera_params as camera_params
+from geometry.kinect_undistort import KinectImageError, raw_pixel_coordinates, undistortion_map
+from geometry.station_pose import view0_camera_pose
 from pipeline.burst_fusion import FusionConfig
-from pipeline.kinect_undistort import KinectImageError, raw_pixel_coordinates, undistortion_map
 from pipeline.view_cloud import NO_COLOR_RGB, ViewCloud, build_view_cloud
 
 BGR = (10, 120, 230)

@@ -8,8 +8,8 @@ import numpy as np
 
 from drivers.errors import PlatformError
 from drivers.kinect.frames import Burst, Frame
-from drivers.kinect.params import CameraParams, default_camera_params
 from drivers.protocols import DeviceIdentity
+from geometry.kinect_params import CameraParams, default_camera_params
 
 
 class FakePlatform:

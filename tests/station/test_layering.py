@@ -4,7 +4,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-PRODUCTION = ("station", "pipeline", "drivers", "calibration")
+PRODUCTION = ("station", "pipeline", "drivers", "calibration", "geometry", "fileio")
 SIM_WIRING = ROOT / "station" / "cli" / "sim_wiring.py"
 
 

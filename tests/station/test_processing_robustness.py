@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from calibration.station_pose import view0_camera_pose
+from geometry.station_pose import view0_camera_pose
 from pipeline.burst_fusion import FusionConfig
 from pipeline.cleaning import CleaningConfig
 from pipeline.errors import ReconstructionError

@@ -5,10 +5,10 @@ import pytest
 
 from calibration.errors import CalibrationError
 from calibration.intrinsics import PatternSpec
-from calibration.live_capture import collect_views
 from drivers.kinect.frames import Burst, Frame
-from drivers.kinect.params import CameraParams
 from drivers.protocols import Camera, DeviceIdentity
+from geometry.kinect_params import CameraParams
+from station.live_capture import collect_views
 from tests.calibration.synthetic_boards import IR_CAMERA, as_ir, render_views
 
 SPEC = PatternSpec("chessboard", 9, 6, 0.03)

@@ -23,7 +23,8 @@ from calibration.platform_fit import (
     ViewBalls,
     fit_platform,
 )
-from calibration.station_pose import view0_camera_pose
+from geometry.errors import GeometryError
+from geometry.station_pose import view0_camera_pose
 from pipeline.cleaning import clean_view
 from pipeline.errors import PipelineError
 from pipeline.sphere_detection import detect_balls
@@ -82,7 +83,7 @@ def calibrate_platform_from_session(
             cleaned = clean_view(pts, None, cfg.cleaning, keep_mask_for_balls=True, seed=seed)
             search = pts[cleaned.target_search_indices]
             balls = detect_balls(search, radius, cfg.registration.spheres, seed + n)
-        except PipelineError as exc:
+        except (PipelineError, GeometryError) as exc:
             raise CalibrationError(f"session {session_dir} view {label}: {exc}") from None
         centres = np.array([b.centre for b in balls]).reshape(-1, 3)
         views.append(ViewBalls(label, vf.angle_deg,

@@ -12,13 +12,13 @@ import pytest
 from typer.testing import CliRunner
 
 from calibration.errors import CalibrationError
-from calibration.platform_calibration import calibrate_platform_from_session
-from calibration.station_pose import rotation_about_vertical_axis, view0_camera_pose
-from calibration.usage import resolve_view0_pose
 from drivers.sim.rig import RigMechanics
+from geometry.station_pose import rotation_about_vertical_axis, view0_camera_pose
+from station.calibration_usage import resolve_view0_pose
 from station.cli.calibrate_cmd import calibrate_app
 from station.cli.sim_wiring import rig_seed
 from station.config import load_config
+from station.platform_calibration import calibrate_platform_from_session
 
 FAST = ["scan.burst_frames=2", "sim.max_rate_deg_per_min=100000", "sim.accel_deg_per_s2=20000",
         "scan.settle_s=0", "sim.pace_frames=false"]

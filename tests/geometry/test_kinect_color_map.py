@@ -9,7 +9,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from drivers.kinect.params import (
+from geometry.kinect_color_map import ColorMapping, map_depth_to_color, sample_colors
+from geometry.kinect_params import (
     COLOR_HEIGHT,
     COLOR_Q,
     COLOR_WIDTH,
@@ -20,10 +21,9 @@ from drivers.kinect.params import (
     IrParams,
     color_params_for_pinhole,
 )
+from geometry.kinect_undistort import KinectImageError
 from pipeline.depth_points import depth_to_points
-from pipeline.kinect_color_map import ColorMapping, map_depth_to_color, sample_colors
-from pipeline.kinect_undistort import KinectImageError
-from tests.pipeline.kinect_test_params import SECOND_IR
+from tests.geometry.kinect_test_params import SECOND_IR
 
 FACTORY = CameraParams(ir=IrParams(), color=color_params_for_pinhole(IrParams()))
 _IR2 = SECOND_IR

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from pipeline.tree_analysis import TreeResult
 from station.config import StationConfig
+from station.process_outcome import ProcessOutcome
 from station.report.report_data import ReportData
 from station.result_writer import pruning_records
-
-if TYPE_CHECKING:
-    from station.processing import ProcessOutcome
 
 
 def build_report_data(outcome: ProcessOutcome, points: np.ndarray, colors: np.ndarray,

@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from drivers.kinect.params import IR_HEIGHT, IR_WIDTH, IrParams
-from pipeline.kinect_undistort import (
+from geometry.kinect_params import IR_HEIGHT, IR_WIDTH, IrParams
+from geometry.kinect_undistort import (
     KinectImageError,
     distort,
     undistort_depth,
     undistortion_map,
 )
-from tests.pipeline.kinect_test_params import FACTORY_IR, SECOND_IR
+from tests.geometry.kinect_test_params import FACTORY_IR, SECOND_IR
 
 FACTORY = FACTORY_IR
 SECOND = SECOND_IR
@@ -100,7 +100,7 @@ def test_wrong_shape_is_rejected() -> None:
 
 
 def test_raw_pixel_coordinates_invert_the_distortion_exactly() -> None:
-    from pipeline.kinect_undistort import raw_pixel_coordinates
+    from geometry.kinect_undistort import raw_pixel_coordinates
 
     for ir in (IrParams(), IrParams(p1=0.002, p2=-0.0015, k1=0.11)):
         x, y = raw_pixel_coordinates(ir)

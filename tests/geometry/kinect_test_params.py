@@ -1,7 +1,7 @@
 """Parameter sets the Kinect pipeline tests share: the factory IR values of kinect-v2.md
 and a second unit with tangential distortion."""
 
-from drivers.kinect.params import IrParams
+from geometry.kinect_params import IrParams
 
 FACTORY_IR = IrParams()
 SECOND_IR = IrParams(

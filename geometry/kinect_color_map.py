@@ -12,7 +12,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from drivers.kinect.params import (
+from geometry.kinect_params import (
     COLOR_HEIGHT,
     COLOR_Q,
     COLOR_WIDTH,
@@ -24,7 +24,7 @@ from drivers.kinect.params import (
     ColorParams,
     IrParams,
 )
-from pipeline.kinect_undistort import KinectImageError, check_depth_image
+from geometry.kinect_undistort import KinectImageError, check_depth_image
 
 OCCLUSION_HALF_WIDTH = 2  # window of 5 colour columns
 OCCLUSION_HALF_HEIGHT = 1  # and 3 colour rows

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from calibration.errors import CalibrationError
-from calibration.station_pose import rotation_about_vertical_axis, view0_camera_pose
 from calibration.store import save_calibration
-from calibration.usage import CONFIG_SOURCE, resolve_view0_pose
+from geometry.station_pose import rotation_about_vertical_axis, view0_camera_pose
+from station.calibration_usage import CONFIG_SOURCE, resolve_view0_pose
 from station.config import StationConfig, load_config
 
 SERIAL = "012345678912"

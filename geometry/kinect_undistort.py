@@ -10,11 +10,11 @@ from functools import lru_cache
 
 import numpy as np
 
-from drivers.kinect.params import IR_HEIGHT, IR_WIDTH, IrParams
-from pipeline.errors import PipelineError
+from geometry.errors import GeometryError
+from geometry.kinect_params import IR_HEIGHT, IR_WIDTH, IrParams
 
 
-class KinectImageError(PipelineError):
+class KinectImageError(GeometryError):
     """An image given to the depth stage has the wrong shape or dtype."""
 
 

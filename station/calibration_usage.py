@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from calibration.errors import CalibrationError
-from calibration.station_pose import view0_camera_pose
 from calibration.store import load_calibration
+from geometry.station_pose import view0_camera_pose
 from station.config import StationConfig
 
 PLATFORM_KIND = "platform"
