@@ -105,6 +105,11 @@ class SimConfig:
     """The simulated station (`--sim`). Hidden errors derive from the seed."""
 
     seed: int = opt(2022, "base seed of the simulator (mixed with the tree id)", min=0)
+    scene_set: str = opt(
+        "standard", "procedural orchard: 'standard' (the original trees) or 'hard' (young, "
+        "old, central-leader trees, varied ball placement, occlusion, leaves, clutter)",
+        choices=["standard", "hard"],
+    )
     max_rate_deg_per_min: float = opt(
         3600.0, "simulated platform top speed ($110), degrees/min", min=1.0
     )

@@ -8,18 +8,20 @@ row, three target balls on stands and the ground.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from drivers.sim.errors import SceneError
+from drivers.sim.scene_truth import scene_set_truth
 from drivers.sim.tree_model import TreeModel, generate_tree
 from drivers.sim.tube_mesh import concatenate_meshes, tube_mesh
 
 GROUND_TRUTH_SCHEMA_VERSION = 1
-PART_KINDS = ("tree", "neighbour", "ball", "stand", "ground", "mesh")
+PART_KINDS = ("tree", "neighbour", "ball", "stand", "ground", "mesh", "leaves", "clutter")
+SCENE_SETS = ("standard", "hard")
 
 ROW_SPACING_M = 1.5  # plant spacing along the row (x)
 NOMINAL_VIEW_POSITIONS = ((0.0, -2.0, 0.9), (0.0, 2.0, 0.9))  # cameras at 0 and 180 deg
@@ -30,7 +32,7 @@ BALL_ALBEDO = (0.95, 0.85, 0.10)  # bright yellow: unlike bark, soil or sky
 STAND_ALBEDO = (0.55, 0.55, 0.57)
 SOIL_ALBEDO = (0.47, 0.38, 0.29)
 REFLECTIVITY = {"tree": 0.35, "neighbour": 0.35, "ball": 0.85, "stand": 0.5, "ground": 0.25,
-                "mesh": 0.4}
+                "mesh": 0.4, "leaves": 0.45, "clutter": 0.4}
 
 _STAND_RADIUS_M = 0.012
 _TUBE_SIDES = 12
@@ -64,10 +66,14 @@ class SimScene:
     tree: TreeModel | None = None
     balls: tuple[BallTruth, ...] = ()
     source: str = "procedural"
+    extra_truth: dict[str, Any] | None = None  # scene set, categories, visibility, clutter
 
     def ground_truth(self) -> dict[str, Any]:
         """The hidden truth, JSON-ready (lists of floats, metres, station frame)."""
         tree = self.tree
+        return {**self._base_truth(tree), **(self.extra_truth or {})}
+
+    def _base_truth(self, tree: TreeModel | None) -> dict[str, Any]:
         return {
             "schema_version": GROUND_TRUTH_SCHEMA_VERSION,
             "frame": "station",
@@ -86,11 +92,19 @@ def build_orchard_scene(
     tree_id: int,
     ball_radius: float = 0.08,
     view_positions: tuple[tuple[float, float, float], ...] = NOMINAL_VIEW_POSITIONS,
+    scene_set: str = "standard",
 ) -> SimScene:
     """The procedural orchard of `tree_id` (deterministic). `view_positions` are the camera
-    centres the balls must be visible from."""
+    centres the balls must be visible from (0 and 180 degrees). `scene_set` "standard" is
+    the original orchard; "hard" widens it (drivers/sim/hard_scene.py)."""
     if not 0.01 <= ball_radius <= 0.25:
         raise SceneError(f"target ball radius {ball_radius} m is outside 0.01-0.25 m")
+    if scene_set not in SCENE_SETS:
+        raise SceneError(f"unknown scene set {scene_set!r} (one of {', '.join(SCENE_SETS)})")
+    if scene_set == "hard":
+        from drivers.sim.hard_scene import build_hard_scene  # it builds on this module
+
+        return build_hard_scene(tree_id, ball_radius, view_positions)
     tree = generate_tree(tree_id)
     # The row's neighbours are the trees of the adjacent ids (their own seeds).
     neighbours = [
@@ -111,7 +125,11 @@ def build_orchard_scene(
         parts.append(ScenePart(f"stand_{k}", "stand", v, t, STAND_ALBEDO, REFLECTIVITY["stand"]))
     parts.append(_ground_part(rng))
     balls = tuple(BallTruth(c, float(ball_radius)) for c in centres)
-    return SimScene(tuple(parts), tree=tree, balls=balls, source=f"procedural tree {tree_id}")
+    scene = SimScene(tuple(parts), tree=tree, balls=balls, source=f"procedural tree {tree_id}")
+    standard = {"placement": "scalene", "occlusion": "open", "age": "mature",
+                "form": "open_center", "lean": False, "dead_leaves": False, "clutter": False}
+    return replace(scene, extra_truth=scene_set_truth(scene, "standard", standard,
+                                                      view_positions))
 
 
 def place_balls(
@@ -157,19 +175,24 @@ def _placement_score(
     cams: np.ndarray,
     ball_radius: float,
     placed: list[np.ndarray],
+    clearance: float = 0.06,
+    sight_clearance: float = 1.0,
+    spacing: float = 0.35,
 ) -> np.ndarray:
     """Smallest margin of every requirement (m, or cosine for the field of view); >= 0
     means the candidate is acceptable."""
-    margin = _cheap_margin(cand, cams, placed)
-    margin = np.minimum(margin, _clearance(cand, obstacles, axis_r) - (ball_radius + 0.06))
+    margin = _cheap_margin(cand, cams, placed, spacing)
+    margin = np.minimum(margin, _clearance(cand, obstacles, axis_r) - (ball_radius + clearance))
     if not (margin >= 0.0).any():
         return margin
     keep = margin >= 0.0
-    margin[keep] = _sight_margin(cand[keep], obstacles, axis_r, cams, ball_radius, placed)
+    margin[keep] = _sight_margin(cand[keep], obstacles, axis_r, cams, ball_radius, placed,
+                                 sight_clearance)
     return margin
 
 
-def _cheap_margin(cand: np.ndarray, cams: np.ndarray, placed: list[np.ndarray]) -> np.ndarray:
+def _cheap_margin(cand: np.ndarray, cams: np.ndarray, placed: list[np.ndarray],
+                  spacing: float = 0.35) -> np.ndarray:
     """Field of view of every camera and spacing between the balls."""
     margin = np.full(len(cand), np.inf)
     for cam in cams:
@@ -178,7 +201,7 @@ def _cheap_margin(cand: np.ndarray, cams: np.ndarray, placed: list[np.ndarray]) 
         cos_h = (view[:, :2] @ toward_axis) / np.linalg.norm(view[:, :2], axis=1)
         margin = np.minimum(margin, cos_h - math.cos(_FIELD_HALF_ANGLE))
     for other in placed:
-        margin = np.minimum(margin, np.linalg.norm(cand - other, axis=1) - 0.35)
+        margin = np.minimum(margin, np.linalg.norm(cand - other, axis=1) - spacing)
     return margin
 
 
@@ -189,8 +212,10 @@ def _sight_margin(
     cams: np.ndarray,
     ball_radius: float,
     placed: list[np.ndarray],
+    sight_clearance: float = 1.0,
 ) -> np.ndarray:
-    """The stand clear of branches; every camera's view of the ball unobstructed."""
+    """The stand clear of branches; every camera's view of the ball unobstructed (the
+    sight line clear by `sight_clearance` ball radii)."""
     # The stand must not touch a branch either.
     heights = np.linspace(0.05, 1.0, 12)
     stand = cand[:, None, :] * np.array([1.0, 1.0, 0.0]) + (
@@ -206,7 +231,7 @@ def _sight_margin(
         stop = 1.0 - (ball_radius * 1.2) / dist  # do not test inside the ball itself
         line_clear = _clearance(ray.reshape(-1, 3), obstacles, axis_r).reshape(len(cand), -1)
         line_clear = np.where(u[None, :] <= stop[:, None], line_clear, np.inf)
-        margin = np.minimum(margin, line_clear.min(axis=1) - ball_radius)
+        margin = np.minimum(margin, line_clear.min(axis=1) - sight_clearance * ball_radius)
         for other in placed:
             # Neither ball may stand in front of the other.
             hides_new = _segment_distance(other, cam, cand)

@@ -28,7 +28,6 @@ BRANCH_KINDS = ("trunk", "primary", "lateral", "dead")
 
 _STEP_M = 0.02  # spacing of polyline points before scaling
 _MAX_ATTEMPTS = 400
-_LATERAL_TIP_MARGIN_M = 0.12  # a lateral ends this much short of its primary's length
 
 
 def _opt(default: Any, doc: str, **meta: Any) -> Any:
@@ -49,6 +48,10 @@ class TreeShape:
         (0.034, 0.041), "trunk radius at the ground", length=2, min=0.005
     )
     trunk_lean_max_deg: float = _opt(6.0, "largest trunk lean from vertical", min=0.0, max=30.0)
+    trunk_lean_min_deg: float = _opt(0.0, "smallest trunk lean from vertical", min=0.0, max=30.0)
+    form: str = _opt(
+        "open_center", "training form", choices=["open_center", "central_leader"]
+    )
     primary_count: tuple[int, int] = _opt((3, 4), "number of primaries (min, max)", length=2)
     two_at_top_probability: float = _opt(
         0.35, "chance that two primaries start at the trunk top", min=0.0, max=1.0
@@ -81,6 +84,13 @@ class TreeShape:
     )
     dead_length_m: tuple[float, float] = _opt(
         (0.08, 0.35), "dead branch length range (stays under 0.4 m)", length=2, min=0.02
+    )
+    lateral_tip_margin_m: float = _opt(
+        0.12, "a lateral ends this much short of its primary's length from the lateral's "
+        "start on the primary (negative: it may reach beyond the primary's tip)"
+    )
+    mirror_pair: bool = _opt(
+        False, "two primaries mirrored across the x axis: one hides the other from a camera"
     )
 
 
@@ -218,16 +228,10 @@ def _try_tree(rng: np.random.Generator, tree_id: int, shape: TreeShape) -> TreeM
     """One attempt: build at natural size, scale to the drawn height, check the ranges."""
     target_height = rng.uniform(*shape.height_m)
     root_radius = rng.uniform(*shape.root_radius_m)
-    trunk_pts, trunk_r = _trunk_axis(rng, shape, root_radius)
-    drafts = [_Draft("trunk", -1, trunk_pts, trunk_r, -1)]
-
-    starts = _primary_starts(rng, shape, len(trunk_pts))
-    azimuths = _spread_azimuths(rng, len(starts), math.radians(shape.primary_min_separation_deg))
-    # The leader (a top primary) is long and steep: it sets the tree's height.
-    leader = len(starts) - 1
-    for k, (idx, az) in enumerate(zip(starts, azimuths, strict=True)):
-        pts, radii = _primary_axis(rng, shape, trunk_pts[idx], trunk_r[idx], az, k == leader)
-        drafts.append(_Draft("primary", 0, pts, radii, idx))
+    if shape.form == "central_leader":
+        drafts, starts, azimuths = _central_leader_drafts(rng, shape, root_radius)
+    else:
+        drafts, starts, azimuths = _open_center_drafts(rng, shape, root_radius)
     for p in range(1, len(drafts)):
         drafts.extend(_laterals(rng, shape, drafts[p], p))
     if rng.random() < shape.dead_branch_probability:
@@ -242,11 +246,87 @@ def _try_tree(rng: np.random.Generator, tree_id: int, shape: TreeShape) -> TreeM
     return _assemble(tree_id, drafts, root_radius, target_height)
 
 
+def _open_center_drafts(
+    rng: np.random.Generator, shape: TreeShape, root_radius: float
+) -> tuple[list[_Draft], list[int], np.ndarray]:
+    """A short trunk, 3-4 primaries at inner trunk points and at its top."""
+    trunk_pts, trunk_r = _trunk_axis(rng, shape, root_radius)
+    drafts = [_Draft("trunk", -1, trunk_pts, trunk_r, -1)]
+    starts = _primary_starts(rng, shape, len(trunk_pts))
+    azimuths = _spread_azimuths(rng, len(starts), math.radians(shape.primary_min_separation_deg))
+    if shape.mirror_pair:
+        azimuths = _mirrored_azimuths(rng, len(starts))
+    # The leader (a top primary) is long and steep: it sets the tree's height.
+    leader = len(starts) - 1
+    elevation_of_first = None
+    for k, (idx, az) in enumerate(zip(starts, azimuths, strict=True)):
+        pts, radii = _primary_axis(rng, shape, trunk_pts[idx], trunk_r[idx], az, k == leader,
+                                   elevation_of_first if k == 1 else None)
+        if k == 0 and shape.mirror_pair:
+            d = pts[-1] - pts[0]
+            elevation_of_first = math.atan2(d[2], math.hypot(d[0], d[1]))
+        drafts.append(_Draft("primary", 0, pts, radii, idx))
+    return drafts, starts, azimuths
+
+
+def _mirrored_azimuths(rng: np.random.Generator, n: int) -> np.ndarray:
+    """The first primary toward the 0-degree camera (-y), the second its mirror image
+    across the x axis (so each hides the other from one camera), the rest toward +-x."""
+    first = math.radians(rng.uniform(-125.0, -55.0))
+    out = [first, -first + math.radians(rng.uniform(-5.0, 5.0))]
+    for side in (0.0, math.pi)[: max(0, n - 2)]:
+        out.append(side + math.radians(rng.uniform(-20.0, 20.0)))
+    return np.asarray(out[:n])
+
+
+def _central_leader_drafts(
+    rng: np.random.Generator, shape: TreeShape, root_radius: float
+) -> tuple[list[_Draft], list[int], np.ndarray]:
+    """A spindle: the trunk continues as a straight leader to the top; scaffold branches
+    (the primaries) leave it in a spiral, the lower ones longer and the upper shorter."""
+    leader_h = rng.uniform(1.2, 1.9)
+    lean = math.radians(rng.uniform(shape.trunk_lean_min_deg, shape.trunk_lean_max_deg))
+    lean_dir = _horizontal(rng.uniform(0.0, 2.0 * math.pi))
+    n = max(10, math.ceil(leader_h / _STEP_M)) + 1
+    t = np.linspace(0.0, 1.0, n)
+    pts = np.zeros((n, 3))
+    pts[:, 2] = leader_h * t
+    pts += (math.tan(lean) * leader_h * t)[:, None] * lean_dir
+    radii = shape.tip_radius_m + (root_radius - shape.tip_radius_m) * (1.0 - 0.85 * t)
+    drafts = [_Draft("trunk", -1, pts, radii, -1)]
+    lo, hi = shape.primary_count
+    k = int(rng.integers(lo, hi + 1))
+    first = rng.uniform(*shape.trunk_height_m) / leader_h
+    fractions = np.sort(first + (0.78 - first) * rng.uniform(0.0, 1.0, k))
+    fractions[0] = first
+    golden = math.radians(137.5)
+    az0 = rng.uniform(0.0, 2.0 * math.pi)
+    azimuths = az0 + golden * np.arange(k) + np.radians(rng.uniform(-12.0, 12.0, k))
+    starts = []
+    l_lo, l_hi = shape.primary_length_m
+    for j, f in enumerate(fractions):
+        idx = min(round(f * (n - 1)), n - 3)
+        starts.append(idx)
+        # Lower scaffolds longer, upper shorter (the spindle's cone).
+        rank = j / max(1, k - 1)
+        length = rng.uniform(l_lo, l_hi - 0.6 * rank * (l_hi - l_lo))
+        elevation = math.radians(rng.uniform(15.0, 45.0))
+        spts = _curved_axis(rng, pts[idx], length, float(azimuths[j]), elevation,
+                            bend=math.radians(rng.uniform(-12.0, 4.0)),
+                            turn=math.radians(rng.uniform(-10.0, 10.0)),
+                            wiggle=math.radians(rng.uniform(1.0, 3.0)))
+        r0 = radii[idx] * rng.uniform(*shape.primary_radius_ratio)
+        tt = np.linspace(0.0, 1.0, len(spts))
+        drafts.append(_Draft("primary", 0, spts, shape.tip_radius_m
+                             + (r0 - shape.tip_radius_m) * (1.0 - tt), idx))
+    return drafts, starts, np.asarray(azimuths)
+
+
 def _trunk_axis(
     rng: np.random.Generator, shape: TreeShape, root_radius: float
 ) -> tuple[np.ndarray, np.ndarray]:
     h = rng.uniform(*shape.trunk_height_m)
-    lean = math.radians(rng.uniform(0.0, shape.trunk_lean_max_deg))
+    lean = math.radians(rng.uniform(shape.trunk_lean_min_deg, shape.trunk_lean_max_deg))
     lean_dir = _horizontal(rng.uniform(0.0, 2.0 * math.pi))
     bow = rng.uniform(0.0, 0.012)  # a slight bend, as trunks are rarely straight
     bow_dir = _horizontal(rng.uniform(0.0, 2.0 * math.pi))
@@ -288,6 +368,7 @@ def _primary_axis(
     trunk_radius: float,
     azimuth: float,
     leader: bool,
+    copy_elevation: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     l_lo, l_hi = shape.primary_length_m
     e_lo, e_hi = (math.radians(a) for a in shape.primary_elevation_deg)
@@ -302,6 +383,8 @@ def _primary_axis(
     # Open-center: long primaries rise more steeply so the crown stays within the row.
     e_lo = min(max(e_lo, math.acos(min(1.0, shape.crown_radius_max_m / length))), e_hi)
     elevation = rng.uniform(e_lo, e_hi)
+    if copy_elevation is not None:  # the mirrored twin of the first primary
+        elevation = copy_elevation + math.radians(rng.uniform(-4.0, 4.0))
     pts = _curved_axis(
         rng, start, length, azimuth, elevation,
         bend=bend,
@@ -344,13 +427,15 @@ def _laterals(
     step = length / (n_pts - 1)
     lo, hi = shape.lateral_count
     k = int(rng.integers(lo, hi + 1))
+    if k == 0:
+        return []
     edges = np.linspace(0.2, 0.85, k + 1)
     fractions = edges[:-1] + (edges[1] - edges[0]) * rng.uniform(0.15, 0.85, k)
     out = []
     for f in fractions:
         i = round(f * (n_pts - 1))
         # Keep the primary the longest path from its beginning point.
-        room = min(shape.lateral_length_m[1], length - i * step - _LATERAL_TIP_MARGIN_M)
+        room = min(shape.lateral_length_m[1], length - i * step - shape.lateral_tip_margin_m)
         if room < shape.lateral_length_m[0]:
             continue
         lat_len = rng.uniform(shape.lateral_length_m[0], room)
@@ -444,7 +529,8 @@ def _draft_length(d: _Draft) -> float:
 
 def _within_ranges(drafts: list[_Draft], shape: TreeShape) -> bool:
     trunk_top = float(drafts[0].points[-1, 2])
-    if not shape.trunk_height_m[0] <= trunk_top <= shape.trunk_height_m[1]:
+    open_center = shape.form == "open_center"
+    if open_center and not shape.trunk_height_m[0] <= trunk_top <= shape.trunk_height_m[1]:
         return False
     limits = {
         "primary": shape.primary_length_m,

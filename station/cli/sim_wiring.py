@@ -160,7 +160,8 @@ def sim_devices(
             # Balls are placed where the configured camera sees them from 0 and 180 deg.
             x, y, z = cfg.rig.camera_position_m
             scene = build_orchard_scene(tree_id, ball_radius=cfg.targets.ball_radius,
-                                        view_positions=((x, y, z), (-x, -y, z)))
+                                        view_positions=((x, y, z), (-x, -y, z)),
+                                        scene_set=cfg.sim.scene_set)
         camera = SimulatedKinect(
             scene, rig,
             SimKinectSettings(
