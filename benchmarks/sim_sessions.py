@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from station.cli.sim_wiring import sim_devices
@@ -14,10 +15,10 @@ FAST = ("sim.max_rate_deg_per_min=100000", "sim.accel_deg_per_s2=20000", "scan.s
         "sim.pace_frames=false")
 
 
-def scan_tree(tree_id: int, root: Path, frames: int = 10) -> Path:
+def scan_tree(tree_id: int, root: Path, frames: int = 10, scene_set: str = "standard") -> Path:
     # One simulated station per tree (sim.seed): the platform's hidden errors vary too.
     cfg = load_config(overrides=[*FAST, f"scan.burst_frames={frames}",
-                                 f"sim.seed={2022 + tree_id}"])
+                                 f"sim.seed={2022 + tree_id}", f"sim.scene_set={scene_set}"])
     devices = sim_devices(cfg, tree_id, None)
     writer = SessionWriter.create(root, tree_id, cfg.to_dict(), list(cfg.scan.view_angles_deg),
                                   simulated=True,
@@ -34,10 +35,18 @@ def scan_tree(tree_id: int, root: Path, frames: int = 10) -> Path:
     return writer.directory
 
 
-def sessions_for(tree_ids: list[int], root: Path, frames: int = 10) -> dict[int, Path]:
+def session_for(tree_id: int, root: Path, frames: int = 10, scene_set: str = "standard") -> Path:
+    """The session of one tree under `root` (the hard set under `root`/hard), reusing a
+    complete one from an earlier run."""
+    if scene_set != "standard":
+        root = root / scene_set
+    existing = sorted((root / f"tree-{tree_id:04d}").glob("*/ground_truth.json"))
+    complete = [p.parent for p in existing
+                if len(json.loads(p.read_text()).get("views", {})) >= 2]
+    return complete[-1] if complete else scan_tree(tree_id, root, frames, scene_set)
+
+
+def sessions_for(tree_ids: list[int], root: Path, frames: int = 10,
+                 scene_set: str = "standard") -> dict[int, Path]:
     """One session per tree under `root`, reusing complete ones from an earlier run."""
-    out: dict[int, Path] = {}
-    for tree_id in tree_ids:
-        existing = sorted((root / f"tree-{tree_id:04d}").glob("*/ground_truth.json"))
-        out[tree_id] = existing[-1].parent if existing else scan_tree(tree_id, root, frames)
-    return out
+    return {t: session_for(t, root, frames, scene_set) for t in tree_ids}

@@ -148,3 +148,167 @@ def score_tree(truth: dict[str, Any], skeleton: dict[str, Any],
         matched_primaries=len(matches), pruning_on_primary=on_primary,
         pruning_points=len(pruning["points"]), along_errors=along,
     )
+
+
+# --- the hard-set benchmark's figures ----------------------------------------------------
+
+WOOD_KINDS = ("trunk", "primary", "lateral", "dead")
+
+
+def axis_samples(branches: list[dict[str, Any]], step: float = 0.005
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Every branch axis resampled at `step` with its radius: (N, 3) points, (N,) radii."""
+    pts, radii = [], []
+    for b in branches:
+        p = np.asarray(b["polyline"], float)
+        r = np.asarray(b["radii"], float)
+        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        q = np.linspace(0.0, s[-1], max(2, int(s[-1] / step) + 1))
+        pts.append(np.stack([np.interp(q, s, p[:, k]) for k in range(3)], axis=1))
+        radii.append(np.interp(q, s, r))
+    return np.vstack(pts), np.concatenate(radii)
+
+
+def surface_distance(points: np.ndarray, axis_pts: np.ndarray, axis_r: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Distance of each point to the wood surface (axis distance minus the radius, from
+    the nearest few axis samples) and the radius of the nearest axis sample."""
+    from scipy.spatial import cKDTree
+
+    d, i = cKDTree(axis_pts).query(np.asarray(points, float).reshape(-1, 3), k=4)
+    surf = d - axis_r[i]
+    best = surf.argmin(axis=1)
+    rows = np.arange(len(surf))
+    return surf[rows, best], axis_r[i[rows, best]]
+
+
+def skeleton_samples(skeleton: dict[str, Any], step: float = 0.005) -> np.ndarray:
+    """Points along every skeleton edge, `step` apart (the nodes alone if no edges)."""
+    nodes = np.asarray(skeleton.get("nodes", []), float).reshape(-1, 3)
+    parent = np.asarray(skeleton.get("parent", []), int)
+    out = [nodes]
+    for i, p in enumerate(parent):
+        if p < 0:
+            continue
+        a, b = nodes[p], nodes[i]
+        n = max(1, int(np.linalg.norm(b - a) / step))
+        t = np.linspace(0.0, 1.0, n + 1)[1:-1, None]
+        out.append(a + t * (b - a))
+    return np.vstack(out) if out else np.zeros((0, 3))
+
+
+@dataclass
+class WoodScore:
+    seen_wood_points: int
+    completeness: float  # seen wood within tol (+ its radius) of the skeleton
+    precision: float  # skeleton within tol of the wood surface
+
+
+def wood_score(truth: dict[str, Any], cloud: np.ndarray, skeleton: dict[str, Any],
+               tol: float = 0.03, seen_band: float = 0.015) -> WoodScore:
+    """Skeleton completeness and precision against the wood the cloud shows.
+
+    Seen wood: the cloud's points within `seen_band` of the true wood surface of the
+    scanned tree. A seen point is covered when the skeleton passes within `tol` of the
+    branch axis there, i.e. within radius + tol of the point (a skeleton runs along the
+    axis, so a thick trunk's surface is a radius away from it). Precision: the share of
+    the skeleton (sampled every 5 mm) within `tol` of the true wood surface."""
+    from scipy.spatial import cKDTree
+
+    branches = [b for b in truth["branches"] if b["kind"] in WOOD_KINDS]
+    axis_pts, axis_r = axis_samples(branches)
+    sd, radius = surface_distance(cloud, axis_pts, axis_r)
+    seen = np.abs(sd) <= seen_band
+    samples = skeleton_samples(skeleton)
+    if len(samples) == 0 or not seen.any():
+        return WoodScore(int(seen.sum()), 0.0, 0.0)
+    d, _ = cKDTree(samples).query(cloud[seen])
+    completeness = float((d <= radius[seen] + tol).mean())
+    skel_d, _ = surface_distance(samples, axis_pts, axis_r)
+    return WoodScore(int(seen.sum()), completeness, float((skel_d <= tol).mean()))
+
+
+@dataclass
+class CutRecord:
+    on_primary: bool  # within the true primary's radius + 1 cm
+    along_error: float | None  # m along the matched true primary (None: not matched)
+    cut_distance: float  # m to the nearest true cut point
+    flagged: bool  # the pruning point carries flags
+
+
+def cut_records(truth: dict[str, Any], pruning: dict[str, Any],
+                match_tol: float = 0.04) -> list[CutRecord]:
+    """One record per pruning point. Points of pruning_points.json may carry a `flags`
+    list (absent in older results: unflagged)."""
+    true_primaries = [x for x in truth["branches"] if x["kind"] == "primary"]
+    cuts = np.array([p["position"] for p in truth.get("pruning_points", [])], float)
+    matches = _primary_matches(true_primaries, pruning, match_tol)
+    out = []
+    for pp in pruning["points"]:
+        pos = np.asarray(pp["position"], float)
+        on = False
+        for tp in true_primaries:
+            poly = np.asarray(tp["polyline"], float)
+            s, d = arc_length_of(pos, poly)
+            seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+            k = np.searchsorted(np.concatenate([[0.0], np.cumsum(seg)]), s) - 1
+            radius = float(np.asarray(tp["radii"])[int(np.clip(k, 0, len(seg) - 1))])
+            on |= d <= radius + 0.01
+        along = None
+        j = matches.get(pp["branch_id"])
+        if j is not None:
+            poly = np.asarray(true_primaries[j]["polyline"], float)
+            s, _ = arc_length_of(pos, poly)
+            length = float(np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
+            along = abs(s - 2.0 / 3.0 * length)
+        dist = float(np.linalg.norm(cuts - pos, axis=1).min()) if len(cuts) else float("inf")
+        out.append(CutRecord(bool(on), along, dist, bool(pp.get("flags"))))
+    return out
+
+
+def _primary_matches(true_primaries: list[dict[str, Any]], pruning: dict[str, Any],
+                     match_tol: float) -> dict[int, int]:
+    """Found primary id -> index of the true primary most of its polyline follows."""
+    matches: dict[int, int] = {}
+    for br in pruning["branches"]:
+        if br["kind"] != "primary":
+            continue
+        pts = resample(np.asarray(br["polyline"], float), 0.01)
+        best, best_share = -1, 0.0
+        for j, tp in enumerate(true_primaries):
+            ta, tb = _segments([np.asarray(tp["polyline"], float)])
+            d, _ = point_to_segments(pts, ta, tb)
+            share = float((d < match_tol).mean())
+            if share > best_share:
+                best, best_share = j, share
+        if best >= 0 and best_share >= 0.6 and best not in matches.values():
+            matches[br["id"]] = best
+    return matches
+
+
+def view_registration_error(estimated: np.ndarray, true: np.ndarray,
+                            points_station: np.ndarray) -> tuple[float, float]:
+    """(mean, max) m: `registration_error` on a view's points (empty view: 0, 0)."""
+    if len(points_station) == 0:
+        return 0.0, 0.0
+    return registration_error(estimated, true, points_station)
+
+
+def reference_skeleton_score(reference: np.ndarray, cloud: np.ndarray,
+                             skeleton: dict[str, Any], tol: float = 0.03,
+                             seen_distance: float = 0.05) -> tuple[float, float, int]:
+    """Against a reference skeleton (real clouds): (completeness, precision, reference
+    samples seen). Completeness: the share of the reference centreline the cloud shows
+    (a cloud point within `seen_distance`) that lies within `tol` of the skeleton;
+    precision: the share of the skeleton within `tol` of the reference."""
+    from scipy.spatial import cKDTree
+
+    samples = skeleton_samples(skeleton)
+    ref = np.asarray(reference, float)
+    seen = cKDTree(cloud).query(ref, distance_upper_bound=seen_distance)[0] <= seen_distance
+    if len(samples) == 0 or not seen.any():
+        return 0.0, 0.0, int(seen.sum())
+    d_ref, _ = cKDTree(samples).query(ref[seen])
+    d_skel, _ = cKDTree(ref).query(samples)
+    return float((d_ref <= tol).mean()), float((d_skel <= tol).mean()), int(seen.sum())
