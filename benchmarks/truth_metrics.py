@@ -173,14 +173,16 @@ def axis_samples(branches: list[dict[str, Any]], step: float = 0.005
 def surface_distance(points: np.ndarray, axis_pts: np.ndarray, axis_r: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
     """Distance of each point to the wood surface (axis distance minus the radius, from
-    the nearest few axis samples) and the radius of the nearest axis sample."""
+    the nearest axis samples) and the index of the axis sample it lies on."""
     from scipy.spatial import cKDTree
 
-    d, i = cKDTree(axis_pts).query(np.asarray(points, float).reshape(-1, 3), k=4)
+    # Enough neighbours that a thick branch is not crowded out by a thin one starting
+    # on its axis.
+    d, i = cKDTree(axis_pts).query(np.asarray(points, float).reshape(-1, 3), k=24)
     surf = d - axis_r[i]
     best = surf.argmin(axis=1)
     rows = np.arange(len(surf))
-    return surf[rows, best], axis_r[i[rows, best]]
+    return surf[rows, best], i[rows, best]
 
 
 def skeleton_samples(skeleton: dict[str, Any], step: float = 0.005) -> np.ndarray:
@@ -211,20 +213,20 @@ def wood_score(truth: dict[str, Any], cloud: np.ndarray, skeleton: dict[str, Any
 
     Seen wood: the cloud's points within `seen_band` of the true wood surface of the
     scanned tree. A seen point is covered when the skeleton passes within `tol` of the
-    branch axis there, i.e. within radius + tol of the point (a skeleton runs along the
-    axis, so a thick trunk's surface is a radius away from it). Precision: the share of
+    branch axis where the point lies (a skeleton runs along the axis: a thick trunk's
+    surface is a radius away from it). Precision: the share of
     the skeleton (sampled every 5 mm) within `tol` of the true wood surface."""
     from scipy.spatial import cKDTree
 
     branches = [b for b in truth["branches"] if b["kind"] in WOOD_KINDS]
     axis_pts, axis_r = axis_samples(branches)
-    sd, radius = surface_distance(cloud, axis_pts, axis_r)
+    sd, on_axis = surface_distance(cloud, axis_pts, axis_r)
     seen = np.abs(sd) <= seen_band
     samples = skeleton_samples(skeleton)
     if len(samples) == 0 or not seen.any():
         return WoodScore(int(seen.sum()), 0.0, 0.0)
-    d, _ = cKDTree(samples).query(cloud[seen])
-    completeness = float((d <= radius[seen] + tol).mean())
+    d, _ = cKDTree(samples).query(axis_pts[on_axis[seen]])
+    completeness = float((d <= tol).mean())
     skel_d, _ = surface_distance(samples, axis_pts, axis_r)
     return WoodScore(int(seen.sum()), completeness, float((skel_d <= tol).mean()))
 
