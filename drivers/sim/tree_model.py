@@ -1,4 +1,4 @@
-"""Procedural open-center jujube trees: the simulator's hidden ground truth.
+"""Procedural jujube trees (open-center, or central-leader): the simulator's hidden truth.
 
 The same tree id always gives the same tree (numpy `default_rng` seeded from the id).
 Shape (Fu et al. 2022, dwarf densely planted trees): a short vertical trunk from
@@ -7,9 +7,13 @@ trunk points and at the top (one or two there), growing outward and upward with 
 azimuths spread around the tree, lateral branches along the primaries and sometimes a
 short dead branch. The whole tree is scaled to a drawn total height.
 
-Every primary is the longest path from its beginning point (laterals end well before
-the primary's tip) and longer than 0.7 m, so the paper's 50 cm rule and its longest-path
-rule both recover it. Nothing in processing may read these values.
+With the default `TreeShape` (the 'standard' scene set) every primary is the longest
+path from its beginning point (laterals end well before the primary's tip) and longer
+than 0.7 m, so the paper's 50 cm rule and its longest-path rule both recover it. The
+'hard' set (drivers/sim/hard_set.py) widens the shape: young trees with primaries under
+50 cm, laterals past the primary's tip, leaning and thick trunks, and central-leader
+trees (`form`), whose trunk runs on as the leader with scaffold primaries along it.
+Nothing in processing may read these values.
 """
 
 from __future__ import annotations

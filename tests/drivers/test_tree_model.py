@@ -175,3 +175,30 @@ def test_tube_mesh_rejects_bad_input() -> None:
         tube_mesh(np.zeros((3, 3)), np.ones(3))
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         tube_mesh(np.zeros((3, 2)), np.ones(3))
+
+
+def test_shape_variants_young_central_leader_and_no_laterals() -> None:
+    from dataclasses import replace
+
+    from drivers.sim.tree_model import TreeShape
+
+    bare = generate_tree(5, replace(TreeShape(), lateral_count=(0, 0),
+                                    dead_branch_probability=0.0))
+    assert {b.kind for b in bare.branches} == {"trunk", "primary"}
+    leader = generate_tree(5, replace(TreeShape(), form="central_leader", primary_count=(4, 6),
+                                      primary_length_m=(0.4, 1.0)))
+    trunk = leader.trunk.polyline
+    assert trunk[-1, 2] >= 0.8 * leader.height  # the leader is the trunk's continuation
+    assert 4 <= len(leader.primaries) <= 6
+    assert all(p.start_on_parent_index < len(trunk) - 1 for p in leader.primaries)
+    # Laterals allowed past the primary's tip: some lateral then reaches farther from the
+    # primary's start than the primary's own tip does, on some tree.
+    long_laterals = False
+    for i in range(1, 16):
+        t = generate_tree(i, replace(TreeShape(), lateral_tip_margin_m=-0.08))
+        for lat in t.of_kind("lateral"):
+            parent = t.branches[lat.parent_id]
+            along = np.linalg.norm(np.diff(parent.polyline[:lat.start_on_parent_index + 1],
+                                           axis=0), axis=1).sum()
+            long_laterals |= along + lat.length > parent.length
+    assert long_laterals
