@@ -46,6 +46,7 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 
 CATEGORIES = ("placement", "occlusion", "age", "form")
+EXTRAS = ("lean", "dead_leaves", "clutter", "post")  # printed after the categories
 OFF_CUT_M = 0.10
 
 
@@ -57,7 +58,10 @@ def evaluate_tree(tree_id: int, scene_set: str, root: Path, frames: int) -> dict
 
     session = session_for(tree_id, root, frames, scene_set)
     truth = json.loads((session / "ground_truth.json").read_text())
-    row: dict[str, Any] = {"tree": tree_id, "categories": truth.get("categories", {})}
+    categories = dict(truth.get("categories", {}))
+    # The trellis post is the clutter item that matters most: its own row in the report.
+    categories["post"] = any(c.get("kind") == "post" for c in truth.get("clutter", []))
+    row: dict[str, Any] = {"tree": tree_id, "categories": categories}
     t = time.perf_counter()
     try:
         outcome = process_session(session, overrides=["calibration.use=false"])
@@ -174,10 +178,10 @@ def format_row(name: str, s: dict[str, Any]) -> str:
 
 def print_report(rows: list[dict[str, Any]]) -> None:
     print(HEADER)
-    for cat in CATEGORIES:
-        values = sorted({r["categories"].get(cat, "?") for r in rows})
+    for cat in CATEGORIES + EXTRAS:
+        values = sorted({str(r["categories"].get(cat, "?")) for r in rows})
         for value in values:
-            group = [r for r in rows if r["categories"].get(cat, "?") == value]
+            group = [r for r in rows if str(r["categories"].get(cat, "?")) == value]
             print(format_row(f"{cat}={value}", summarise(group)))
     overall = summarise(rows)
     print(format_row("overall", overall))
