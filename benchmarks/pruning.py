@@ -53,7 +53,12 @@ OFF_CUT_M = 0.10
 def evaluate_tree(tree_id: int, scene_set: str, root: Path, frames: int) -> dict[str, Any]:
     """Scan (or reuse), process and score one tree; a JSON-ready row."""
     from benchmarks.sim_sessions import session_for
-    from benchmarks.truth_metrics import cut_records, score_tree, wood_score
+    from benchmarks.truth_metrics import (
+        cut_records,
+        primary_recall_over_rule,
+        score_tree,
+        wood_score,
+    )
     from station.processing import process_session
 
     session = session_for(tree_id, root, frames, scene_set)
@@ -80,6 +85,8 @@ def evaluate_tree(tree_id: int, scene_set: str, root: Path, frames: int) -> dict
                matched_primaries=score.matched_primaries,
                skeleton_mean_distance=score.skeleton_mean_distance,
                axis_coverage=score.axis_coverage)
+    row["true_primaries_50"], row["matched_primaries_50"] = primary_recall_over_rule(
+        truth, pruning)
     row["cuts"] = [[c.on_primary, c.along_error, c.cut_distance, c.flagged]
                    for c in cut_records(truth, pruning)]
     row["registration"] = _registration_rows(truth, res)
@@ -142,6 +149,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "views": len(regs),
         "precision": matched / found if found else float("nan"),
         "recall": matched / true if true else float("nan"),
+        "recall_50": (sum(r["matched_primaries_50"] for r in ok)
+                      / max(1, sum(r["true_primaries_50"] for r in ok))),
         "on_primary": sum(bool(c[0]) for c in cuts), "points": len(cuts),
         "along_med_cm": 100 * _median(along),
         "along_max_cm": 100 * max(along) if along else float("nan"),
@@ -161,7 +170,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 HEADER = (f"{'group':26} {'n':>3} {'reg cm':>11} {'fb':>5} {'prec':>5} {'rec':>5} "
-          f"{'pp on':>7} {'along cm':>11} {'unfl':>5} {'>10@OK':>6} {'compl':>5} {'sprec':>5} "
+          f"{'rec50':>5} {'pp on':>7} {'along cm':>11} {'unfl':>5} {'>10@OK':>6} "
+          f"{'compl':>5} {'sprec':>5} "
           f"{'ok/chk/fail/err':>15} {'t s':>5}")
 
 
@@ -169,6 +179,7 @@ def format_row(name: str, s: dict[str, Any]) -> str:
     v = s["verdicts"]
     return (f"{name:26} {s['trees']:3d} {s['reg_mean_cm']:5.2f}/{s['reg_max_cm']:<5.2f} "
             f"{s['fallbacks']:2d}/{s['views']:<2d} {s['precision']:5.0%} {s['recall']:5.0%} "
+            f"{s['recall_50']:5.0%} "
             f"{s['on_primary']:3d}/{s['points']:<3d} {s['along_med_cm']:5.1f}/"
             f"{s['along_max_cm']:<5.1f} {s['along_med_unflagged_cm']:5.1f} "
             f"{s['off_under_ok']:6d} {s['completeness']:5.0%} {s['skeleton_precision']:5.0%} "
@@ -186,7 +197,8 @@ def print_report(rows: list[dict[str, Any]]) -> None:
     overall = summarise(rows)
     print(format_row("overall", overall))
     print("\ncolumns: reg cm = registration error mean/max over the non-reference views; fb ="
-          " views that fell back from the balls; prec/rec = primary precision/recall; pp on ="
+          " views that fell back from the balls; prec/rec = primary precision/recall; rec50 ="
+          " recall of the true primaries of 50 cm or more (the 50 cm rule keeps those); pp on ="
           " pruning points on a true primary; along cm = along-branch error median/max of"
           " matched points; unfl = median over points without flags; >10@OK = cuts over 10 cm"
           " from every true cut in OK trees; compl/sprec = skeleton completeness/precision"

@@ -269,6 +269,18 @@ def cut_records(truth: dict[str, Any], pruning: dict[str, Any],
     return out
 
 
+def primary_recall_over_rule(truth: dict[str, Any], pruning: dict[str, Any],
+                             min_length: float = 0.5) -> tuple[int, int]:
+    """(true primaries at least `min_length` long, how many of them were found): recall
+    over the primaries the paper's 50 cm rule keeps."""
+    true_primaries = [x for x in truth["branches"] if x["kind"] == "primary"]
+    long = {j for j, tp in enumerate(true_primaries)
+            if np.linalg.norm(np.diff(np.asarray(tp["polyline"], float), axis=0),
+                              axis=1).sum() >= min_length}
+    found = set(_primary_matches(true_primaries, pruning, 0.04).values())
+    return len(long), len(long & found)
+
+
 def _primary_matches(true_primaries: list[dict[str, Any]], pruning: dict[str, Any],
                      match_tol: float) -> dict[int, int]:
     """Found primary id -> index of the true primary most of its polyline follows."""
