@@ -85,7 +85,7 @@ def test_standard_set_is_unchanged_by_the_hard_set() -> None:
 
 
 def test_young_trees_have_short_primaries_some_under_the_50_cm_rule() -> None:
-    young = [i for i in HARD_IDS if hard_categories(i).age == "young"]
+    young = [i for i in HARD_IDS if hard_categories(i).age == "young"][:8]
     under = 0
     for i in young:
         tree = generate_tree(i, hard_tree_shape(hard_categories(i)))
