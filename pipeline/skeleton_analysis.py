@@ -5,10 +5,17 @@ The skeleton's parent -> child edges form the directed graph G(C, E). The trunk 
 at the root's edge and follows, at each vertex, the out-edge that turns least, while the
 turn stays within `trunk_max_turn_rad`. Beginning points are trunk vertices with several
 out-edges, and the trunk top. Each non-trunk successor of a beginning point starts one
-candidate primary: the longest path (from the beginning point) through its subtree, or,
-optionally, the best path by a length / fork-turn score. Candidates shorter than
-`min_primary_length` are rejected (spurs near forks, short dead branches); every node
-that is neither trunk nor primary is lateral.
+candidate primary. By default (`primary_selection = "continuation"`, the paper's future
+work) the path goes on at each fork into the child with the least change of direction,
+weighed with the length that child leads on; the paper's rule ("longest") takes the
+longest path through the subtree. Candidates shorter than `min_primary_length` are
+rejected (spurs near forks, short dead branches); every node that is neither trunk nor
+primary is lateral. A fork where two continuations score within `fork_ambiguity_margin`
+is recorded on the branch (the pruning point's `fork_ambiguous` flag).
+
+`form = "central-leader"`: the trunk goes on through the whole leader (the trunk's
+continuation to its top) and the scaffold branches parting from it are the primaries;
+the leader carries no cut.
 """
 
 from __future__ import annotations
@@ -49,9 +56,26 @@ class AnalysisConfig:
     pruning_fraction: float = field(default=2.0 / 3.0, metadata={
         "doc": "pruning point at this fraction of the primary's length from its start",
         "min": 0.0, "max": 1.0})
-    primary_selection: str = field(default="longest", metadata={
-        "doc": "path chosen from a candidate start: longest (paper) or scored by length "
-               "and turn at forks", "choices": ["longest", "scored"]})
+    form: str = field(default="open-center", metadata={
+        "doc": "tree form: open-center (a short trunk, every branch parting at its top is "
+               "a primary) or central-leader (the trunk goes on as the leader, the scaffold "
+               "branches parting from it are the primaries, no cut on the leader)",
+        "choices": ["open-center", "central-leader"]})
+    primary_selection: str = field(default="continuation", metadata={
+        "doc": "path chosen from a candidate start: at each fork the least change of "
+               "direction weighed with length (continuation), the longest path (paper), or "
+               "the whole path scored by length and summed fork turns (scored)",
+        "choices": ["continuation", "longest", "scored"]})
+    continuation_turn_weight: float = field(default=1.0, metadata={
+        "doc": "continuation selection: a child's score is the length it leads on "
+               "(relative to the longest child) minus this times its turn (in units of pi)",
+        "min": 0.0})
+    fork_ambiguity_margin: float = field(default=0.10, metadata={
+        "doc": "a fork on a primary where another continuation scores within this of the "
+               "one taken is ambiguous (flag fork_ambiguous)", "min": 0.0, "max": 1.0})
+    fork_ambiguity_min_length: float = field(default=0.15, metadata={
+        "doc": "only a continuation leading on at least this far can make a fork "
+               "ambiguous (spurs and short laterals do not), m", "min": 0.0})
     length_weight: float = field(default=1.0, metadata={
         "doc": "scored selection: weight of the path length (relative to the longest)",
         "min": 0.0})
@@ -61,6 +85,18 @@ class AnalysisConfig:
     turn_window: int = field(default=2, metadata={
         "doc": "edges on each side of a vertex used to measure a turn (noise of short "
                "edges averages out)", "min": 1, "max": 10})
+    flag_box_margin: float = field(default=0.03, metadata={
+        "doc": "a primary whose tip is this close to a pass-through box face is flagged "
+               "far_end_unseen, m", "min": 0.0})
+    flag_tip_reach: float = field(default=0.15, metadata={
+        "doc": "unreached points this close beyond a primary's tip count toward "
+               "far_end_unseen, m", "min": 0.0})
+    flag_tip_unreached_points: int = field(default=10, metadata={
+        "doc": "this many unreached points beyond a primary's tip flag it far_end_unseen",
+        "min": 1})
+    flag_min_taper_ratio: float = field(default=0.9, metadata={
+        "doc": "a primary whose measured tip radius is at least this fraction of its start "
+               "radius does not taper: far_end_unseen", "min": 0.0})
     tangent_half_window: float = field(default=0.04, metadata={
         "doc": "pruning direction: chord of the polyline this far either side, m",
         "min": 0.0})
@@ -73,6 +109,7 @@ class Branch:
     nodes: tuple[int, ...]  # skeleton node indices from the beginning point to the end
     length: float
     polyline: np.ndarray  # (K, 3)
+    ambiguous_forks: tuple[int, ...] = ()  # nodes where two continuations scored close
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,6 +123,9 @@ class PruningPoint:
     branch_radius: float | None  # None until model radii are attached
     edge: tuple[int, int]  # skeleton nodes (parent, child) of the segment holding it
     edge_fraction: float  # position along that edge, 0 at the parent
+    flags: tuple[str, ...] = ()  # doubts about this cut (pipeline/pruning_flags.py)
+    flag_reasons: tuple[str, ...] = ()  # the flags in words, for the operator
+    confidence: float = 1.0  # 0..1, lowered by each flag
 
 
 @dataclass(frozen=True)
@@ -166,6 +206,10 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         if turns[best] > cfg.trunk_max_turn_rad:
             break
         trunk.append(int(kids[best]))
+    if cfg.form == "central-leader":
+        # The leader is the trunk's continuation: follow it to its top, however it bends.
+        path, _ = _continuation_path(nodes, children, reach, trunk, cfg)
+        return path
     if cfg.trunk_max_length > 0:
         trunk = _cap_trunk(skel, children, trunk, cfg)
     if cfg.junction_reach > 0:
@@ -303,8 +347,79 @@ def _fork_turn(nodes: np.ndarray, path: list[int], children: list[np.ndarray],
     return total
 
 
+def _continuation_scores(nodes: np.ndarray, children: list[np.ndarray], reach: np.ndarray,
+                         path: list[int], cfg: AnalysisConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Score and lead length of each child of the path's last node: the length the child
+    leads on (relative to the longest child) minus continuation_turn_weight times its
+    change of direction from the path's incoming chord (in units of pi)."""
+    cur = path[-1]
+    kids = children[cur]
+    incoming = nodes[cur] - nodes[path[max(0, len(path) - 1 - cfg.turn_window)]]
+    lead = np.array([reach[k] + float(np.linalg.norm(nodes[k] - nodes[cur])) for k in kids])
+    if float(np.linalg.norm(incoming)) < 1e-9:
+        return lead / max(float(lead.max()), 1e-12), lead
+    # The least turn over the paths `turn_window` edges down: a node pulled sideways at a
+    # junction must not hide a straight continuation (as in the trunk walk).
+    turns = np.array([min(_angle(incoming, nodes[far] - nodes[cur])
+                          for far in _descendants_at(children, int(k), cfg.turn_window - 1))
+                      for k in kids])
+    score = lead / max(float(lead.max()), 1e-12) - cfg.continuation_turn_weight * turns / math.pi
+    return score, lead
+
+
+def _continuation_path(nodes: np.ndarray, children: list[np.ndarray], reach: np.ndarray,
+                       path: list[int], cfg: AnalysisConfig) -> tuple[list[int], list[int]]:
+    """Extend `path` to a leaf, at each fork into the best-scoring child. Returns the path
+    and the forks where another child leading on at least fork_ambiguity_min_length
+    scored within fork_ambiguity_margin of the one taken."""
+    path = list(path)
+    ambiguous: list[int] = []
+    while len(children[path[-1]]):
+        kids = children[path[-1]]
+        if len(kids) == 1:
+            path.append(int(kids[0]))
+            continue
+        score, lead = _continuation_scores(nodes, children, reach, path, cfg)
+        best = int(np.argmax(score))  # first of equals: deterministic
+        if _is_ambiguous(score, lead, best, cfg):
+            ambiguous.append(path[-1])
+        path.append(int(kids[best]))
+    return path, ambiguous
+
+
+def _is_ambiguous(score: np.ndarray, lead: np.ndarray, taken: int, cfg: AnalysisConfig) -> bool:
+    if lead[taken] < cfg.fork_ambiguity_min_length:
+        return False
+    rivals = [i for i in range(len(score)) if i != taken
+              and lead[i] >= cfg.fork_ambiguity_min_length]
+    return any(score[i] >= score[taken] - cfg.fork_ambiguity_margin for i in rivals)
+
+
+def _ambiguous_forks(nodes: np.ndarray, children: list[np.ndarray], reach: np.ndarray,
+                     path: list[int], cfg: AnalysisConfig) -> list[int]:
+    """Forks on a path chosen by another rule where the continuation score finds another
+    child about as good as (or better than) the one the path takes."""
+    out = []
+    for i in range(1, len(path) - 1):
+        kids = children[path[i]]
+        if len(kids) < 2:
+            continue
+        score, lead = _continuation_scores(nodes, children, reach, path[: i + 1], cfg)
+        taken = int(np.flatnonzero(kids == path[i + 1])[0])
+        if _is_ambiguous(score, lead, taken, cfg):
+            out.append(path[i])
+    return out
+
+
 def _best_path(skel: Skeleton, children: list[np.ndarray], depth: np.ndarray, pb: int,
-               start: int, cfg: AnalysisConfig) -> tuple[list[int], float]:
+               start: int, cfg: AnalysisConfig,
+               reach: np.ndarray | None = None) -> tuple[list[int], float, list[int]]:
+    """The candidate primary from beginning point pb through `start`: its nodes, its
+    length and its ambiguous forks."""
+    reach = _subtree_reach(skel, children) if reach is None else reach
+    if cfg.primary_selection == "continuation":
+        path, ambiguous = _continuation_path(skel.nodes, children, reach, [pb, start], cfg)
+        return path, float(depth[path[-1]] - depth[pb]), ambiguous
     leaves = _subtree_leaves(children, start)
     lengths = depth[leaves] - depth[pb]
     if cfg.primary_selection == "longest" or len(leaves) == 1:
@@ -323,7 +438,7 @@ def _best_path(skel: Skeleton, children: list[np.ndarray], depth: np.ndarray, pb
         leaf = leaves[k]
     up = _path_to_root(skel.parent, leaf)
     path = up[: up.index(pb) + 1][::-1]
-    return path, float(lengths[k])
+    return path, float(lengths[k]), _ambiguous_forks(skel.nodes, children, reach, path, cfg)
 
 
 def point_along(polyline: np.ndarray, s: float) -> tuple[np.ndarray, int, float]:
@@ -388,18 +503,20 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
     trunk_branch = Branch(0, "trunk", tuple(trunk), float(depth[trunk[-1]] - depth[trunk[0]]),
                           nodes[trunk].copy())
     branches, rejected = [trunk_branch], []
+    reach = _subtree_reach(skeleton, children)
     for pb in beginnings:
         for start in (int(k) for k in children[pb] if int(k) not in on_trunk):
-            path, length = _best_path(skeleton, children, depth, pb, start, cfg)
+            path, length, ambiguous = _best_path(skeleton, children, depth, pb, start, cfg,
+                                                 reach)
             if length < cfg.min_primary_length:
                 rejected.append(RejectedCandidate(pb, start, length))
                 continue
             branches.append(Branch(len(branches), "primary", tuple(path), length,
-                                   nodes[path].copy()))
+                                   nodes[path].copy(), tuple(ambiguous)))
             for v in path[1:]:
                 labels[v] = "primary"
     if cfg.junction_reach > 0:
-        _promote_junction_primaries(skeleton, children, depth, branches, labels, cfg)
+        _promote_junction_primaries(skeleton, children, depth, branches, labels, cfg, reach)
     points = tuple(_pruning_point(i, b, cfg)
                    for i, b in enumerate(b for b in branches if b.kind == "primary"))
     structure = TreeStructure(tuple(labels), tuple(trunk), tuple(beginnings), tuple(branches),
@@ -409,7 +526,7 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
 
 def _promote_junction_primaries(skeleton: Skeleton, children: list[np.ndarray],
                                 depth: np.ndarray, branches: list[Branch], labels: list[str],
-                                cfg: AnalysisConfig) -> None:
+                                cfg: AnalysisConfig, reach: np.ndarray) -> None:
     """Primaries that part from another primary within junction_reach of its beginning
     point: at a crowded junction two primaries can share their first skeleton nodes, and
     the second would otherwise be labelled lateral. Only a side path that is itself of
@@ -424,12 +541,14 @@ def _promote_junction_primaries(skeleton: Skeleton, children: list[np.ndarray],
             for k in (int(c) for c in children[v]):
                 if labels[k] != "lateral":
                     continue
-                side, side_length = _best_path(skeleton, children, depth, v, k, cfg)
+                side, side_length, ambiguous = _best_path(skeleton, children, depth, v, k,
+                                                          cfg, reach)
                 if side_length < cfg.min_primary_length:
                     continue
                 path = [*branch.nodes[:i], *side]
                 new = Branch(len(branches), "primary", tuple(path),
-                             float(depth[path[-1]] - depth[pb]), skeleton.nodes[path].copy())
+                             float(depth[path[-1]] - depth[pb]), skeleton.nodes[path].copy(),
+                             tuple(ambiguous))
                 branches.append(new)
                 queue.append(new)
                 for node in side[1:]:

@@ -101,6 +101,7 @@ class Skeleton:
     stop_reason: str = "given"  # converged | stalled | iteration_cap | node_cap | given
     unreached_points: int = 0  # points left at the end that no node ever influenced
     retired_points: int = 0  # points that asked for a duplicate child
+    bridged: np.ndarray | None = None  # (N,) bool: node reached across an occlusion gap
 
     def __post_init__(self) -> None:
         nodes = np.asarray(self.nodes, dtype=float).reshape(-1, 3)

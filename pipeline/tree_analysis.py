@@ -2,7 +2,9 @@
 
 The steps of the paper's sections 3-5 in order: space colonization, skeleton analysis,
 pipe-model radii from the root radius (configured, or estimated from the lowest trunk
-slice), the cone model before and after the cut, and the alpha-shape surface. Pure.
+slice), the cone model before and after the cut, and the alpha-shape surface; then how
+the cloud sits around the skeleton: the tree-likeness cues, the unreached fraction and
+each pruning point's flags. Pure.
 """
 
 from __future__ import annotations
@@ -14,9 +16,12 @@ import numpy as np
 
 from pipeline.cylinder_mesh import MeshConfig, alpha_shape_mesh, cone_mesh, prune_with_radii
 from pipeline.pipe_model import ModelConfig, RootRadiusFit, estimate_root_radius, pipe_radii
+from pipeline.pruning_flags import Box, flag_pruning_points
 from pipeline.skeleton_analysis import AnalysisConfig, TreeStructure, analyse_skeleton
 from pipeline.skeleton_errors import RootRadiusError
+from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
+from pipeline.tree_likeness import TreeLikeness, TreeLikenessConfig, tree_likeness
 
 # Mean of the three hand-measured root radii in the paper (4.1, 3.4, 4.0 cm): used only
 # when the trunk slice cannot give an estimate, and said so in the notes.
@@ -38,6 +43,8 @@ class TreeResult:
     pruned_radii: np.ndarray
     pruned_model: Mesh
     surface: Mesh | None
+    likeness: TreeLikeness | None = None
+    unreached_fraction: float = 0.0  # of the cloud's points, no node ever reached them
     timings_s: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -48,7 +55,12 @@ def analyse_tree(
     analysis_cfg: AnalysisConfig,
     model_cfg: ModelConfig,
     mesh_cfg: MeshConfig,
+    likeness_cfg: TreeLikenessConfig | None = None,
+    crop_box: Box | None = None,
+    seed: int = 0,
 ) -> TreeResult:
+    """`crop_box`: the pass-through box the cloud was cut to (tips at its faces are
+    flagged far_end_unseen), None when the cloud was not cut."""
     timings: dict[str, float] = {}
     notes: list[str] = []
     t = time.perf_counter()
@@ -81,6 +93,10 @@ def analyse_tree(
                          "measure it and set model.root_radius")
     radii = pipe_radii(skeleton, root_radius, model_cfg)
     structure = analyse_skeleton(skeleton, analysis_cfg, radii)
+    fit = fit_points(skeleton, points)
+    structure = flag_pruning_points(structure, skeleton, points, fit,
+                                    skeleton_cfg.search_radius, crop_box, analysis_cfg)
+    likeness = tree_likeness(skeleton, points, fit, likeness_cfg, seed)
     tick("analysis")
     model = cone_mesh(skeleton, radii, mesh_cfg)
     pruned, pruned_radii = prune_with_radii(skeleton, structure, radii)
@@ -92,5 +108,6 @@ def analyse_tree(
         skeleton=skeleton, structure=structure, radii=radii, root_radius=root_radius,
         root_radius_source=source, root_fit=fit, model=model, pruned_skeleton=pruned,
         pruned_radii=pruned_radii, pruned_model=pruned_model, surface=surface,
+        likeness=likeness, unreached_fraction=skeleton.unreached_points / max(len(points), 1),
         timings_s=timings, notes=notes,
     )

@@ -19,6 +19,7 @@ from pipeline.pipe_model import ModelConfig
 from pipeline.registration import RegistrationConfig
 from pipeline.skeleton_analysis import AnalysisConfig
 from pipeline.space_colonization import SkeletonConfig
+from pipeline.tree_likeness import TreeLikenessConfig
 from station import config_schema
 from station.errors import ConfigError
 
@@ -137,6 +138,18 @@ class ProcessingConfig:
     max_ball_residual_ok: float = opt(
         0.005, "ball residual (m) above which the verdict is 'check'", min=0.0
     )
+    max_unreached_ok: float = opt(
+        0.20, "fraction of the cloud no skeleton node reached above which the verdict is "
+        "'check' (8 simulated trees: 0.02-0.14)", min=0.0, max=1.0
+    )
+    max_unreached_tree: float = opt(
+        0.50, "fraction unreached above which no tree grew from the cloud's base: 'fail'",
+        min=0.0, max=1.0
+    )
+    max_cleaning_share_ok: float = opt(
+        0.50, "one cleaning step removing more than this fraction of a given cloud makes "
+        "the verdict 'check'", min=0.0, max=1.0
+    )
 
 
 @dataclass(frozen=True)
@@ -156,6 +169,7 @@ class StationConfig:
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
     skeleton: SkeletonConfig = field(default_factory=SkeletonConfig)
     analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
+    likeness: TreeLikenessConfig = field(default_factory=TreeLikenessConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
     mesh: MeshConfig = field(default_factory=MeshConfig)
 

@@ -16,6 +16,9 @@ class ProcessOutcome:
     verdict: str
     primaries: int = 0
     pruning_points: int = 0
+    flagged_points: int = 0  # pruning points with a flag: not for unattended cutting
+    unreached_fraction: float = 0.0  # of the cloud, never reached by the skeleton
+    checks: list[str] = field(default_factory=list)  # each reason for CHECK / FAIL
     registration: str = "none"
     max_ball_residual_m: float | None = None
     timings_s: dict[str, float] = field(default_factory=dict)

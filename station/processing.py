@@ -13,6 +13,7 @@ import shutil
 import time
 import uuid
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +24,7 @@ from geometry.errors import GeometryError
 from pipeline.cleaning import clean_view, voxel_thin
 from pipeline.errors import PipelineError
 from pipeline.reconstruction import Reconstruction, ViewInput, reconstruct
-from pipeline.skeleton_errors import NoTrunkError
+from pipeline.skeleton_errors import CloudTooSmallError, NoTrunkError
 from pipeline.tree_analysis import TreeResult, analyse_tree
 from station import __version__
 from station.calibration_usage import resolve_view0_pose
@@ -31,7 +32,7 @@ from station.cloud_reader import read_cloud
 from station.config import StationConfig, capture_part, load_config
 from station.errors import StationError
 from station.process_outcome import ProcessOutcome
-from station.result_writer import write_reconstruction, write_tree
+from station.result_writer import tree_record, write_reconstruction, write_tree
 from station.session_loader import load_session
 
 RESULT_NAME = "result.json"
@@ -40,6 +41,12 @@ Progress = Callable[[str], None]
 
 class ProcessingError(StationError):
     """The pipeline could not give a result for this input (the message says why)."""
+
+
+class NoTreeError(ProcessingError):
+    """The input holds no tree (nothing left after cleaning, no trunk): a FAIL verdict."""
+
+    exit_code = 5  # station/cli/exit_codes.QUALITY: processing ran, the check failed
 
 
 def _noop(_: str) -> None:
@@ -64,6 +71,7 @@ def process_session(
     labels = sorted(session.accepted_views)
     if not labels:
         raise ProcessingError(f"session {session_dir} has no accepted view to process")
+    incomplete = _incompleteness(session.manifest, labels)
     views = []
     for label in labels:
         vf = session.read_view(label)
@@ -86,7 +94,24 @@ def process_session(
               "calibration": {**pose_source,
                               "camera_params": "session manifest (device factory values)"}}
     return _finish(rec.points, rec.colors, rec, cfg, out, source, session.tree_id, timings,
-                   progress)
+                   progress, checks=incomplete,
+                   crop_box=(cfg.cleaning.box_min, cfg.cleaning.box_max))
+
+
+def _incompleteness(manifest: dict[str, Any], accepted: list[str]) -> list[str]:
+    """Why a session is not a complete scan, in words (empty when it is)."""
+    planned = [str(v.get("label")) for v in manifest.get("planned_views", [])]
+    missing = [label for label in planned if label not in accepted]
+    out = []
+    if missing:
+        views = ", ".join(missing)
+        out.append(f"incomplete session: view{'s' if len(missing) > 1 else ''} {views} missing")
+    status = manifest.get("status")
+    if status == "in_progress":
+        out.append("session still in progress (the scan may not have finished)")
+    elif status != "complete" and not missing:
+        out.append(f"session status is {status!r}, not complete")
+    return out
 
 
 def process_cloud(
@@ -110,31 +135,78 @@ def process_cloud(
         points, colors, voxel = _thin(points, colors, cfg.processing.max_points)
         notes.append(f"cloud of {read} points thinned to {len(points)} "
                      f"(voxel {voxel * 1000:.1f} mm)")
+    cleaning = cfg.cleaning
+    box_source = "configured"
+    crop_box: tuple[tuple[float, ...], tuple[float, ...]] | None = (cleaning.box_min,
+                                                                    cleaning.box_max)
+    if not _box_given(config_file, overrides) and len(points):
+        # A cloud from elsewhere is not cut to the station's 2 m box: the whole cloud.
+        lo = tuple(float(v) - 0.01 for v in points.min(axis=0))
+        hi = tuple(float(v) + 0.01 for v in points.max(axis=0))
+        cleaning = replace(cleaning, box_min=lo, box_max=hi)
+        box_source, crop_box = "whole cloud", None
     try:
-        cleaned = clean_view(points, colors, cfg.cleaning, seed=cfg.processing.seed)
+        cleaned = clean_view(points, colors, cleaning, seed=cfg.processing.seed)
     except (PipelineError, GeometryError) as exc:
         raise ProcessingError(f"cloud {cloud_file}: {exc}") from None
     idx = cleaned.kept_indices
     if colors is None:
         colors = np.full((len(points), 3), 128, np.uint8)
     timings["cleaning"] = time.perf_counter() - t
+    removed = {k: int(v) for k, v in cleaned.removed.items()}
     source = {"kind": "cloud", "path": str(cloud_file), "points_read": read,
-              "points_after_cleaning": int(idx.size)}
+              "points_cleaned": len(points), "points_after_cleaning": int(idx.size),
+              "cleaning_removed": removed,
+              "pass_through_box": {"min": list(cleaning.box_min), "max": list(cleaning.box_max),
+                                   "source": box_source}}
+    checks = _cleaning_checks(removed, len(points), cfg.processing.max_cleaning_share_ok)
+    notes.append("cleaning removed " + _removed_words(removed, len(points))
+                 + f" (pass-through box: {box_source})")
     if idx.size < cfg.skeleton.min_points:
-        raise ProcessingError(
-            f"cloud {cloud_file}: {idx.size} of {read} points remain after cleaning "
-            f"(pass-through box, ground, outliers); a tree needs at least "
-            f"{cfg.skeleton.min_points} (check cleaning.box_min/box_max: the cloud must be "
-            "in the station frame, z up, metres)"
+        raise NoTreeError(
+            f"cloud {cloud_file}: no tree: {idx.size} of {read} points remain after cleaning "
+            f"({_removed_words(removed, len(points))}); a tree needs at least "
+            f"{cfg.skeleton.min_points} (the cloud must be in the station frame, z up, metres)"
         )
     return _finish(points[idx], colors[idx], None, cfg, Path(out_dir), source, None, timings,
-                   progress, notes)
+                   progress, notes, checks=checks, crop_box=crop_box)
+
+
+def _box_given(config_file: Path | None, overrides: list[str] | tuple[str, ...]) -> bool:
+    """Whether the user chose the pass-through box (a --set or the TOML file)."""
+    keys = ("cleaning.box_min", "cleaning.box_max")
+    if any(o.split("=", 1)[0].strip() in keys for o in overrides):
+        return True
+    if config_file is None:
+        return False
+    from station.config_schema import read_toml
+
+    section = read_toml(config_file).get("cleaning", {})
+    return isinstance(section, dict) and ("box_min" in section or "box_max" in section)
+
+
+def _removed_words(removed: dict[str, int], total: int) -> str:
+    if not any(removed.values()):
+        return f"none of {total} points"
+    steps = ", ".join(f"{v} by {k.replace('_', '-')}" for k, v in removed.items() if v)
+    return f"{steps} of {total} points"
+
+
+def _cleaning_checks(removed: dict[str, int], total: int, share: float) -> list[str]:
+    out = []
+    for step, count in removed.items():
+        if total and count > share * total:
+            out.append(f"cleaning step {step.replace('_', '-')} removed {count} of {total} "
+                       f"points ({count / total:.0%}): is the cloud in the station frame, "
+                       "and is that step's setting right for it?")
+    return out
 
 
 def _finish(
     points: np.ndarray, colors: np.ndarray, rec: Reconstruction | None, cfg: StationConfig,
     out: Path, source: dict[str, Any], tree_id: int | None, timings: dict[str, float],
-    progress: Progress, notes: list[str] | None = None,
+    progress: Progress, notes: list[str] | None = None, checks: list[str] | None = None,
+    crop_box: tuple[Any, Any] | None = None,
 ) -> ProcessOutcome:
     notes = (list(rec.notes) if rec is not None else []) + list(notes or [])
     label = source["path"]
@@ -144,9 +216,10 @@ def _finish(
     progress("skeleton and model")
     t = time.perf_counter()
     try:
-        tree = analyse_tree(points, cfg.skeleton, cfg.analysis, cfg.model, cfg.mesh)
-    except NoTrunkError:
-        raise ProcessingError(
+        tree = analyse_tree(points, cfg.skeleton, cfg.analysis, cfg.model, cfg.mesh,
+                            cfg.likeness, crop_box, cfg.processing.seed)
+    except (NoTrunkError, CloudTooSmallError):
+        raise NoTreeError(
             f"{label}: no tree found: the skeleton could not grow from the lowest points "
             "(is there a tree in the cloud, upright in the station frame, z up, metres?)"
         ) from None
@@ -155,7 +228,7 @@ def _finish(
     timings.update({f"tree.{k}": v for k, v in tree.timings_s.items()})
     timings["tree"] = time.perf_counter() - t
     notes += tree.notes
-    outcome = _verdict(rec, tree, cfg, label, out, tree_id, notes)
+    outcome = _verdict(rec, tree, cfg, label, out, tree_id, notes, list(checks or []))
     progress("write results")
     t = time.perf_counter()
     staging = _staging_dir(out)
@@ -172,7 +245,8 @@ def _finish(
         outcome.timings_s = {k: round(v, 4) for k, v in timings.items()}
         write_json_atomic(staging / RESULT_NAME, {
             "schema_version": 1, "software": {"name": "jujube-station", "version": __version__},
-            "source": source, "outcome": outcome.to_dict(), "config": cfg.to_dict(),
+            "source": source, "outcome": outcome.to_dict(), "tree": tree_record(tree),
+            "config": cfg.to_dict(),
         })
         _replace_dir(staging, out)
     except BaseException:
@@ -216,11 +290,24 @@ def _flatness(tree: TreeResult) -> str | None:
     return None
 
 
+def _flag_checks(tree: TreeResult) -> list[str]:
+    """One reason per flagged pruning point, in words."""
+    out = []
+    for p in tree.structure.pruning_points:
+        if p.flags:
+            out.append(f"pruning point {p.id} (branch {p.branch_id}, confidence "
+                       f"{p.confidence:.2f}): " + "; ".join(p.flag_reasons or p.flags))
+    return out
+
+
 def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, label: str,
-             out: Path, tree_id: int | None, notes: list[str]) -> ProcessOutcome:
+             out: Path, tree_id: int | None, notes: list[str],
+             checks: list[str]) -> ProcessOutcome:
+    """OK only when nothing is in doubt: a complete session, every pruning point without
+    a flag, the cloud reached by the skeleton; FAIL when the cloud is not a tree."""
     primaries = len(tree.structure.primaries)
     points = len(tree.structure.pruning_points)
-    checks: list[str] = []
+    flagged = sum(1 for p in tree.structure.pruning_points if p.flags)
     method, worst = "none (cloud given)", None
     if rec is not None:
         methods = sorted({r.method for r in rec.registrations.values()})
@@ -233,23 +320,41 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
             checks.append(f"ball residual {worst * 1000:.1f} mm is high")
     if tree.root_radius_source == "fallback":
         checks.append("root radius not measured")
+    unreached = tree.unreached_fraction
+    if cfg.processing.max_unreached_ok < unreached <= cfg.processing.max_unreached_tree:
+        checks.append(f"{unreached:.0%} of the cloud was not reached by the skeleton "
+                      f"(above {cfg.processing.max_unreached_ok:.0%}): parts of the tree may "
+                      "be missing")
+    checks += _flag_checks(tree)
     summary = (f"{primaries} primary branch{'es' if primaries != 1 else ''}, "
                f"{points} pruning point{'s' if points != 1 else ''}")
+    if flagged:
+        summary += f" ({flagged} flagged)"
+    summary += f"; {unreached:.1%} of the cloud unreached"
     if rec is not None:
         summary += f"; registration: {method}"
         if worst is not None:
             summary += f" (max ball residual {worst * 1000:.2f} mm)"
     lean = _trunk_lean_deg(tree)
     flat = _flatness(tree)
+    likeness = tree.likeness
+    fails: list[str] = []
+    if unreached > cfg.processing.max_unreached_tree:
+        fails.append(f"no tree: the skeleton grew through only {1 - unreached:.0%} of the "
+                     "cloud from its lowest points")
+    if likeness is not None and not likeness.is_tree:
+        fails.append("not a tree: " + "; ".join(likeness.failed))
     if flat is not None:
-        level = "fail"
-        verdict = f"{flat}: the tree is lying on its side or the cloud is not z-up; {summary}"
+        fails.append(f"{flat}: the tree is lying on its side or the cloud is not z-up")
     elif lean is not None and lean > MAX_TRUNK_LEAN_DEG:
+        fails.append(f"the trunk leans {lean:.0f}° from vertical: the tree is lying on its "
+                     "side or the cloud is not z-up")
+    if not fails and primaries == 0:
+        fails.append("no primary branch found")
+    if fails:
         level = "fail"
-        verdict = (f"the trunk leans {lean:.0f}° from vertical: the tree is lying on its side "
-                   f"or the cloud is not z-up; {summary}")
-    elif primaries == 0:
-        level, verdict = "fail", f"no primary branch found: {summary}"
+        verdict = "; ".join(fails) + f"; {summary}"
+        checks = fails + checks
     else:
         if primaries < cfg.processing.min_primaries_ok:
             checks.append(f"only {primaries} primary branch found")
@@ -257,7 +362,8 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
         verdict = summary + ("; CHECK: " + "; ".join(checks) if checks else "")
     return ProcessOutcome(
         source=label, out_dir=out, tree_id=tree_id, verdict_level=level, verdict=verdict,
-        primaries=primaries, pruning_points=points, registration=method,
+        primaries=primaries, pruning_points=points, flagged_points=flagged,
+        unreached_fraction=round(unreached, 4), checks=checks, registration=method,
         max_ball_residual_m=worst, notes=notes,
     )
 

@@ -66,12 +66,27 @@ def pruning_records(tree: TreeResult) -> tuple[list[dict[str, Any]], list[dict[s
         "branch_radius": None if p.branch_radius is None else round(p.branch_radius, 6),
         "distance_from_branch_start": round(p.distance_from_branch_start, 6),
         "branch_length": round(p.branch_length, 6),
+        "flags": list(p.flags),
+        "confidence": round(p.confidence, 3),
+        "flag_reasons": list(p.flag_reasons),
     } for p in tree.structure.pruning_points]
     branches = [{
         "id": b.id, "kind": b.kind, "length": round(b.length, 6),
         "polyline": [_vec(v) for v in b.polyline],
     } for b in tree.structure.branches]
     return points, branches
+
+
+def tree_record(tree: TreeResult) -> dict[str, Any]:
+    """What result.json says about the skeleton's hold on the cloud."""
+    sk = tree.skeleton
+    return {
+        "unreached_fraction": round(tree.unreached_fraction, 4),
+        "unreached_points": int(sk.unreached_points),
+        "bridged_nodes": None if sk.bridged is None else int(np.count_nonzero(sk.bridged)),
+        "tree_likeness": None if tree.likeness is None else tree.likeness.as_record(),
+        "flagged_points": sum(1 for p in tree.structure.pruning_points if p.flags),
+    }
 
 
 def write_tree(out: Path, tree: TreeResult) -> None:
@@ -96,11 +111,13 @@ def write_tree(out: Path, tree: TreeResult) -> None:
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(["id", "branch_id", "x", "y", "z", "direction_x", "direction_y",
                      "direction_z", "branch_radius", "distance_from_branch_start",
-                     "branch_length"])
+                     "branch_length", "flags", "confidence"])
     for p in points:
+        # Flags joined by ";" in one column: empty when nothing is in doubt.
         writer.writerow([p["id"], p["branch_id"], *p["position"], *p["direction"],
                          "" if p["branch_radius"] is None else p["branch_radius"],
-                         p["distance_from_branch_start"], p["branch_length"]])
+                         p["distance_from_branch_start"], p["branch_length"],
+                         ";".join(p["flags"]), p["confidence"]])
     write_text_atomic(out / "pruning_points.csv", buf.getvalue())
     write_mesh_ply(out / "model.ply", *tree.model, MODEL_COLOR)
     write_mesh_ply(out / "model_pruned.ply", *tree.pruned_model, PRUNED_COLOR)

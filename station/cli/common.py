@@ -87,6 +87,8 @@ def exit_code_for(exc: BaseException) -> int:
 
     if isinstance(exc, DeviceError):
         return exit_codes.DEVICE
+    if getattr(exc, "exit_code", None) is not None:  # e.g. no tree in the cloud: QUALITY
+        return int(exc.exit_code)  # type: ignore[attr-defined]
     if isinstance(exc, (ConfigError, InvalidTreeIdError, StationError, CalibrationError)):
         return exit_codes.BAD_INPUT
     return exit_codes.INTERNAL

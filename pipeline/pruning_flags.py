@@ -1,0 +1,111 @@
+"""Doubts about each pruning point, as flags a robot can act on (contracts.md).
+
+- `far_end_unseen`: the primary's far part is not in the cloud, so its length (and the
+  cut at 2/3 of it) is a lower bound: its tip lies at the pass-through box's face, or
+  unreached cloud points lie just beyond its tip (the skeleton stopped at a gap), or it
+  does not taper (the measured radius near the tip is about that near its start: a
+  branch cut off by occlusion, not its natural tip).
+- `gap_bridged`: the branch, up to its tip, crosses nodes grown across an occlusion gap.
+- `fork_ambiguous`: at a fork on the branch two continuations scored close.
+A robot cuts unattended only where a point has no flag. The confidence is 1 with no
+flag and each flag multiplies it by its factor below. Pure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from pipeline.skeleton_analysis import AnalysisConfig, Branch, PruningPoint, TreeStructure
+from pipeline.skeleton_fit import SkeletonFit
+from pipeline.space_colonization import Skeleton
+
+Box = tuple[Sequence[float], Sequence[float]]
+
+FAR_END_UNSEEN = "far_end_unseen"
+GAP_BRIDGED = "gap_bridged"
+FORK_AMBIGUOUS = "fork_ambiguous"
+CONFIDENCE_FACTOR = {FAR_END_UNSEEN: 0.4, GAP_BRIDGED: 0.6, FORK_AMBIGUOUS: 0.6}
+
+
+def _arc(polyline: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(polyline, axis=0), axis=1))])
+
+
+def taper_ratio(branch: Branch, fit: SkeletonFit) -> float | None:
+    """Measured radius near the tip (last fifth) over that near the start (10-30 % of the
+    length, past the fork's crotch), from the cloud; None when either is not measured."""
+    arc = _arc(branch.polyline) / max(branch.length, 1e-12)
+    nodes = np.asarray(branch.nodes)
+    base = fit.node_radius[nodes[(arc >= 0.1) & (arc <= 0.3)]]
+    tip = fit.node_radius[nodes[arc >= 0.8]]
+    base, tip = base[np.isfinite(base)], tip[np.isfinite(tip)]
+    if len(base) < 2 or len(tip) < 2:
+        return None
+    return float(np.median(tip) / max(float(np.median(base)), 1e-6))
+
+
+def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
+                     fit: SkeletonFit, unreached: np.ndarray, crop_box: Box | None,
+                     cfg: AnalysisConfig) -> list[str]:
+    reasons = []
+    tip = branch.polyline[-1]
+    if crop_box is not None:
+        lo, hi = np.asarray(crop_box[0], float), np.asarray(crop_box[1], float)
+        gap = float(min((tip - lo).min(), (hi - tip).min()))
+        if gap <= cfg.flag_box_margin:
+            reasons.append("its tip is at the pass-through box's face (the cloud was cut "
+                           "there)")
+    back = branch.polyline[max(0, len(branch.polyline) - 1 - 2 * cfg.turn_window)]
+    ahead = tip - back
+    norm = float(np.linalg.norm(ahead))
+    if norm > 1e-9 and unreached.any():
+        rel = points[unreached] - tip
+        dist = np.linalg.norm(rel, axis=1)
+        beyond = int(np.count_nonzero((dist <= cfg.flag_tip_reach) & (rel @ (ahead / norm) > 0)))
+        if beyond >= cfg.flag_tip_unreached_points:
+            reasons.append(f"{beyond} unreached points lie just beyond its tip (the skeleton "
+                           "stopped at a gap)")
+    ratio = taper_ratio(branch, fit)
+    if ratio is not None and ratio >= cfg.flag_min_taper_ratio:
+        reasons.append(f"it does not taper (tip radius {ratio:.0%} of its start's): cut off "
+                       "from view, not its natural tip")
+    return reasons
+
+
+def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np.ndarray,
+                        fit: SkeletonFit, search_radius: float,
+                        crop_box: Box | None = None,
+                        config: AnalysisConfig | None = None) -> TreeStructure:
+    """The structure with every pruning point's flags, reasons and confidence set.
+
+    `fit` places the cloud around the skeleton (pipeline/skeleton_fit.py); points farther
+    than `search_radius` from every node count as unreached. `crop_box` is the
+    pass-through box the cloud was cut to (None: not cut)."""
+    cfg = config or AnalysisConfig()
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    unreached = fit.distance > search_radius
+    bridged = skeleton.bridged
+    out: list[PruningPoint] = []
+    for p in structure.pruning_points:
+        branch = structure.branches[p.branch_id]
+        flags: list[str] = []
+        reasons: list[str] = []
+        far = _far_end_reasons(branch, skeleton, pts, fit, unreached, crop_box, cfg)
+        if far:
+            flags.append(FAR_END_UNSEEN)
+            reasons.append("far end not in the cloud: " + "; ".join(far))
+        if bridged is not None and bool(np.any(np.asarray(bridged)[list(branch.nodes[1:])])):
+            flags.append(GAP_BRIDGED)
+            reasons.append("the skeleton crosses an occlusion gap on this branch")
+        if branch.ambiguous_forks:
+            flags.append(FORK_AMBIGUOUS)
+            n = len(branch.ambiguous_forks)
+            reasons.append(f"{n} fork{'s' if n > 1 else ''} where two continuations scored "
+                           "close: the branch may go the other way")
+        confidence = float(np.prod([CONFIDENCE_FACTOR[f] for f in flags])) if flags else 1.0
+        out.append(replace(p, flags=tuple(flags), flag_reasons=tuple(reasons),
+                           confidence=round(confidence, 3)))
+    return replace(structure, pruning_points=tuple(out))

@@ -1,0 +1,191 @@
+"""Is this cloud a tree? Cues measured on the grown skeleton and the points around it.
+
+A tree's points lie on the surface of its branches: at a consistent distance from the
+skeleton's axis, which runs in fairly straight segments, forks a few times per metre,
+and whose measured radius shrinks from the root to the tips. Space colonization grows a
+skeleton through anything (uniform noise, a wall, a bush), but there the points fill
+the space around the nodes, the chains wander and fork everywhere, and the radius does
+not fall toward the tips. A fifth cue is measured on the cloud alone: a surface (bark,
+a wall, the ground) or a thin twig has one direction in which its neighbourhood hardly
+spreads, while noise fills a volume; that cue alone decides (it is the same for noise
+of any size or density). The others decide together: the cloud is not a tree when
+`min_failed_cues` of them fail. The cues' distributions on simulated and real trees and on
+non-trees, and the thresholds chosen from them, are in docs/pipeline-skeleton.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from pipeline.skeleton_fit import SkeletonFit
+from pipeline.space_colonization import Skeleton
+
+
+@dataclass(frozen=True)
+class TreeLikenessConfig:
+    enabled: bool = field(default=True, metadata={
+        "doc": "test whether the skeleton and cloud look like a tree (not: verdict never "
+               "FAIL for it)"})
+    max_volume_scatter: float = field(default=0.12, metadata={
+        "doc": "median over sampled points of the smallest / summed eigenvalue of their "
+               "neighbourhood's covariance above this: the points fill a volume (noise), "
+               "not a tree's surfaces", "min": 0.0, "max": 1.0 / 3.0})
+    scatter_neighbours: int = field(default=16, metadata={
+        "doc": "neighbours of a sampled point for the volume-scatter cue", "min": 4})
+    scatter_samples: int = field(default=4000, metadata={
+        "doc": "points sampled (seeded) for the volume-scatter cue", "min": 100})
+    min_shell_fraction: float = field(default=0.52, metadata={
+        "doc": "at least this fraction of the points must lie on a shell around their node's "
+               "axis (within shell_tolerance of the node's median radius)",
+        "min": 0.0, "max": 1.0})
+    shell_tolerance: float = field(default=0.35, metadata={
+        "doc": "shell: |radial distance - node's median| within this fraction of the median "
+               "(at least shell_min_width)", "min": 0.0, "max": 2.0})
+    shell_min_width: float = field(default=0.004, metadata={
+        "doc": "shell: the least half-width accepted, for thin branches and sensor noise, m",
+        "min": 0.0})
+    min_straightness: float = field(default=0.87, metadata={
+        "doc": "length-weighted mean chord / arc ratio of the skeleton's chains between "
+               "forks must reach this", "min": 0.0, "max": 1.0})
+    max_forks_per_metre: float = field(default=5.0, metadata={
+        "doc": "more forks per metre of skeleton than this is not a tree", "min": 0.0})
+    max_taper_correlation: float = field(default=-0.2, metadata={
+        "doc": "the rank correlation of measured radius with distance from the root must be "
+               "below this (radii decrease toward the tips)", "min": -1.0, "max": 1.0})
+    min_failed_cues: int = field(default=2, metadata={
+        "doc": "the cloud is not a tree when at least this many cues fail", "min": 1,
+        "max": 4})
+
+
+@dataclass(frozen=True)
+class TreeLikeness:
+    volume_scatter: float
+    shell_fraction: float
+    straightness: float
+    forks_per_metre: float
+    taper_correlation: float  # Spearman, radius vs path distance from the root
+    skeleton_length: float
+    failed: tuple[str, ...]  # cue names that fail their threshold, in words
+    is_tree: bool
+
+    def as_record(self) -> dict[str, object]:
+        return {"volume_scatter": round(self.volume_scatter, 4),
+                "shell_fraction": round(self.shell_fraction, 4),
+                "straightness": round(self.straightness, 4),
+                "forks_per_metre": round(self.forks_per_metre, 3),
+                "taper_correlation": round(self.taper_correlation, 4),
+                "skeleton_length_m": round(self.skeleton_length, 3),
+                "failed": list(self.failed), "is_tree": self.is_tree}
+
+
+def volume_scatter(points: np.ndarray, neighbours: int = 16, samples: int = 4000,
+                   seed: int = 0) -> float:
+    """Median, over sampled points, of the smallest eigenvalue of their k-neighbourhood's
+    covariance over the eigenvalues' sum: about 0.18 for uniform noise (any density),
+    0.01-0.08 for tree clouds (docs/pipeline-skeleton.md)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    k = min(neighbours, len(pts))
+    if k < 4:
+        return 0.0
+    rng = np.random.default_rng(seed)
+    query = pts if len(pts) <= samples else pts[rng.choice(len(pts), samples, replace=False)]
+    _, idx = cKDTree(pts).query(query, k=k)
+    nb = pts[idx]
+    nb = nb - nb.mean(axis=1, keepdims=True)
+    eig = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", nb, nb) / k)
+    return float(np.median(eig[:, 0] / np.maximum(eig.sum(axis=1), 1e-18)))
+
+
+def _shell_fraction(fit: SkeletonFit, cfg: TreeLikenessConfig) -> float:
+    med = fit.node_radius[fit.nearest]
+    ok = np.isfinite(med)
+    if not np.any(ok):
+        return 0.0
+    width = np.maximum(cfg.shell_tolerance * med[ok], cfg.shell_min_width)
+    return float(np.mean(np.abs(fit.radial[ok] - med[ok]) <= width))
+
+
+def _chains(skeleton: Skeleton, children: list[np.ndarray]) -> list[list[int]]:
+    """Node chains from a fork (or the root) to the next fork or leaf."""
+    chains = []
+    starts = [int(r) for r in skeleton.roots]
+    starts += [int(v) for v in range(skeleton.size) if len(children[v]) > 1]
+    for s in starts:
+        for k in children[s]:
+            chain = [s, int(k)]
+            while len(children[chain[-1]]) == 1:
+                chain.append(int(children[chain[-1]][0]))
+            chains.append(chain)
+    return chains
+
+
+def _straightness(skeleton: Skeleton, chains: list[list[int]]) -> float:
+    nodes = skeleton.nodes
+    arcs, chords = [], []
+    for chain in chains:
+        if len(chain) < 3:
+            continue
+        arcs.append(float(np.linalg.norm(np.diff(nodes[chain], axis=0), axis=1).sum()))
+        chords.append(float(np.linalg.norm(nodes[chain[-1]] - nodes[chain[0]])))
+    if not arcs:
+        return 1.0
+    return float(np.sum(chords) / max(np.sum(arcs), 1e-12))
+
+
+def _rank(x: np.ndarray) -> np.ndarray:
+    order = np.argsort(x, kind="stable")
+    r = np.empty(len(x))
+    r[order] = np.arange(len(x))
+    return r
+
+
+def _taper_correlation(skeleton: Skeleton, fit: SkeletonFit) -> float:
+    """Spearman correlation of measured node radius with path distance from the root."""
+    depth = np.zeros(skeleton.size)
+    for v in range(skeleton.size):  # grown skeletons list parents before children
+        p = skeleton.parent[v]
+        if p >= 0:
+            depth[v] = depth[p] + float(np.linalg.norm(skeleton.nodes[v] - skeleton.nodes[p]))
+    ok = np.isfinite(fit.node_radius)
+    if ok.sum() < 5:
+        return 0.0
+    a, b = _rank(depth[ok]), _rank(fit.node_radius[ok])
+    sa, sb = a.std(), b.std()
+    if sa < 1e-12 or sb < 1e-12:
+        return 0.0
+    return float(np.mean((a - a.mean()) * (b - b.mean())) / (sa * sb))
+
+
+def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
+                  config: TreeLikenessConfig | None = None, seed: int = 0) -> TreeLikeness:
+    cfg = config or TreeLikenessConfig()
+    scatter = volume_scatter(points, cfg.scatter_neighbours, cfg.scatter_samples, seed)
+    children = skeleton.children()
+    length = float(skeleton.edge_lengths().sum())
+    forks = sum(1 for c in children if len(c) > 1)
+    shell = _shell_fraction(fit, cfg)
+    straight = _straightness(skeleton, _chains(skeleton, children))
+    per_metre = forks / length if length > 0 else 0.0
+    taper = _taper_correlation(skeleton, fit)
+    failed = []
+    if shell < cfg.min_shell_fraction:
+        failed.append(f"only {shell:.0%} of the points lie on a branch surface "
+                      f"(a tree: >= {cfg.min_shell_fraction:.0%})")
+    if straight < cfg.min_straightness:
+        failed.append(f"the skeleton's segments wander (straightness {straight:.2f}, a tree: "
+                      f">= {cfg.min_straightness:.2f})")
+    if per_metre > cfg.max_forks_per_metre:
+        failed.append(f"{per_metre:.1f} forks per metre of skeleton (a tree: <= "
+                      f"{cfg.max_forks_per_metre:.0f})")
+    if taper >= cfg.max_taper_correlation:
+        failed.append(f"the radius does not decrease toward the tips (rank correlation "
+                      f"{taper:+.2f})")
+    is_tree = not cfg.enabled or len(failed) < cfg.min_failed_cues
+    if scatter > cfg.max_volume_scatter:
+        failed.insert(0, f"the points fill a volume like noise (scatter {scatter:.2f}, a tree: "
+                         f"<= {cfg.max_volume_scatter:.2f})")
+        is_tree = not cfg.enabled
+    return TreeLikeness(scatter, shell, straight, per_metre, taper, length, tuple(failed), is_tree)
