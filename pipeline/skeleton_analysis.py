@@ -66,7 +66,7 @@ class AnalysisConfig:
                "direction weighed with length (continuation), the longest path (paper), or "
                "the whole path scored by length and summed fork turns (scored)",
         "choices": ["continuation", "longest", "scored"]})
-    continuation_turn_weight: float = field(default=1.0, metadata={
+    continuation_turn_weight: float = field(default=2.0, metadata={
         "doc": "continuation selection: a child's score is the length it leads on "
                "(relative to the longest child) minus this times its turn (in units of pi)",
         "min": 0.0})
@@ -88,13 +88,13 @@ class AnalysisConfig:
     flag_box_margin: float = field(default=0.03, metadata={
         "doc": "a primary whose tip is this close to a pass-through box face is flagged "
                "far_end_unseen, m", "min": 0.0})
-    flag_tip_reach: float = field(default=0.15, metadata={
+    flag_tip_reach: float = field(default=0.30, metadata={
         "doc": "unreached points this close beyond a primary's tip count toward "
                "far_end_unseen, m", "min": 0.0})
     flag_tip_unreached_points: int = field(default=10, metadata={
         "doc": "this many unreached points beyond a primary's tip flag it far_end_unseen",
         "min": 1})
-    flag_min_taper_ratio: float = field(default=0.9, metadata={
+    flag_min_taper_ratio: float = field(default=0.75, metadata={
         "doc": "a primary whose measured tip radius is at least this fraction of its start "
                "radius does not taper: far_end_unseen", "min": 0.0})
     tangent_half_window: float = field(default=0.04, metadata={

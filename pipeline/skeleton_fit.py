@@ -20,8 +20,9 @@ class SkeletonFit:
     distance: np.ndarray  # (N,) distance to that node, m
     radial: np.ndarray  # (N,) distance across the node's axis (its local tangent), m
     node_radius: np.ndarray  # (M,) median radial distance of the node's points, NaN if few
-    node_points: np.ndarray  # (M,) number of points nearest to each node
+    node_points: np.ndarray  # (M,) points nearest to each node within max_distance
     node_tree: cKDTree
+    near: np.ndarray  # (N,) bool: within max_distance of the nearest node
 
 
 def node_tangents(skeleton: Skeleton) -> np.ndarray:
@@ -39,7 +40,10 @@ def node_tangents(skeleton: Skeleton) -> np.ndarray:
     return t / np.maximum(norm, 1e-12)[:, None]
 
 
-def fit_points(skeleton: Skeleton, points: np.ndarray) -> SkeletonFit:
+def fit_points(skeleton: Skeleton, points: np.ndarray,
+               max_distance: float = np.inf) -> SkeletonFit:
+    """Only points within `max_distance` of their node (the search radius: points the node
+    could have reached) measure its radius; a neighbour's points would inflate it."""
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     tree = cKDTree(skeleton.nodes)
     distance, nearest = tree.query(pts)
@@ -48,11 +52,12 @@ def fit_points(skeleton: Skeleton, points: np.ndarray) -> SkeletonFit:
     offset = pts - skeleton.nodes[nearest]
     along = np.einsum("ij,ij->i", offset, tangent)
     radial = np.linalg.norm(offset - along[:, None] * tangent, axis=1)
-    counts = np.bincount(nearest, minlength=skeleton.size)
+    near = distance <= max_distance
+    counts = np.bincount(nearest[near], minlength=skeleton.size)
     radius = np.full(skeleton.size, np.nan)
-    order = np.argsort(nearest, kind="stable")
+    order = np.argsort(nearest[near], kind="stable")
     starts = np.concatenate([[0], np.cumsum(counts)])
-    sorted_radial = radial[order]
+    sorted_radial = radial[near][order]
     for node in np.flatnonzero(counts >= MIN_POINTS_PER_NODE):
         radius[node] = float(np.median(sorted_radial[starts[node]:starts[node + 1]]))
-    return SkeletonFit(nearest, np.asarray(distance), radial, radius, counts, tree)
+    return SkeletonFit(nearest, np.asarray(distance), radial, radius, counts, tree, near)

@@ -93,7 +93,7 @@ def analyse_tree(
                          "measure it and set model.root_radius")
     radii = pipe_radii(skeleton, root_radius, model_cfg)
     structure = analyse_skeleton(skeleton, analysis_cfg, radii)
-    fit = fit_points(skeleton, points)
+    fit = fit_points(skeleton, points, skeleton_cfg.search_radius)
     structure = flag_pruning_points(structure, skeleton, points, fit,
                                     skeleton_cfg.search_radius, crop_box, analysis_cfg)
     likeness = tree_likeness(skeleton, points, fit, likeness_cfg, seed)

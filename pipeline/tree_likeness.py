@@ -5,10 +5,12 @@ skeleton's axis, which runs in fairly straight segments, forks a few times per m
 and whose measured radius shrinks from the root to the tips. Space colonization grows a
 skeleton through anything (uniform noise, a wall, a bush), but there the points fill
 the space around the nodes, the chains wander and fork everywhere, and the radius does
-not fall toward the tips. A fifth cue is measured on the cloud alone: a surface (bark,
-a wall, the ground) or a thin twig has one direction in which its neighbourhood hardly
-spreads, while noise fills a volume; that cue alone decides (it is the same for noise
-of any size or density). The others decide together: the cloud is not a tree when
+not fall toward the tips. A fifth cue is measured on the cloud alone, its local
+dimension: around a point on a surface (bark, a wall, the ground) the number of
+neighbours grows with the square of the radius, along a thin twig linearly, in noise
+with the cube. It is measured between r and 2r, r the larger of the 16th neighbour's
+distance and 2 cm (above a scanner's noise), so it is the same for noise of any size or
+density; that cue alone decides. The others decide together: the cloud is not a tree when
 `min_failed_cues` of them fail. The cues' distributions on simulated and real trees and on
 non-trees, and the thresholds chosen from them, are in docs/pipeline-skeleton.md.
 """
@@ -29,14 +31,16 @@ class TreeLikenessConfig:
     enabled: bool = field(default=True, metadata={
         "doc": "test whether the skeleton and cloud look like a tree (not: verdict never "
                "FAIL for it)"})
-    max_volume_scatter: float = field(default=0.12, metadata={
-        "doc": "median over sampled points of the smallest / summed eigenvalue of their "
-               "neighbourhood's covariance above this: the points fill a volume (noise), "
-               "not a tree's surfaces", "min": 0.0, "max": 1.0 / 3.0})
-    scatter_neighbours: int = field(default=16, metadata={
-        "doc": "neighbours of a sampled point for the volume-scatter cue", "min": 4})
-    scatter_samples: int = field(default=4000, metadata={
-        "doc": "points sampled (seeded) for the volume-scatter cue", "min": 100})
+    max_local_dimension: float = field(default=2.5, metadata={
+        "doc": "median local dimension of the cloud (log2 of the neighbour count ratio "
+               "between 2r and r) above this: the points fill a volume (noise), not a "
+               "tree's surfaces (trees 1.7-2.2, noise 2.8-2.9)", "min": 0.0, "max": 3.0})
+    dimension_neighbours: int = field(default=16, metadata={
+        "doc": "local dimension: r is at least the distance to this neighbour", "min": 2})
+    dimension_min_scale: float = field(default=0.02, metadata={
+        "doc": "local dimension: r is at least this (above sensor noise), m", "min": 0.0})
+    dimension_samples: int = field(default=4000, metadata={
+        "doc": "points sampled (seeded) for the local dimension", "min": 100})
     min_shell_fraction: float = field(default=0.52, metadata={
         "doc": "at least this fraction of the points must lie on a shell around their node's "
                "axis (within shell_tolerance of the node's median radius)",
@@ -47,7 +51,7 @@ class TreeLikenessConfig:
     shell_min_width: float = field(default=0.004, metadata={
         "doc": "shell: the least half-width accepted, for thin branches and sensor noise, m",
         "min": 0.0})
-    min_straightness: float = field(default=0.87, metadata={
+    min_straightness: float = field(default=0.90, metadata={
         "doc": "length-weighted mean chord / arc ratio of the skeleton's chains between "
                "forks must reach this", "min": 0.0, "max": 1.0})
     max_forks_per_metre: float = field(default=5.0, metadata={
@@ -62,7 +66,7 @@ class TreeLikenessConfig:
 
 @dataclass(frozen=True)
 class TreeLikeness:
-    volume_scatter: float
+    local_dimension: float
     shell_fraction: float
     straightness: float
     forks_per_metre: float
@@ -72,7 +76,7 @@ class TreeLikeness:
     is_tree: bool
 
     def as_record(self) -> dict[str, object]:
-        return {"volume_scatter": round(self.volume_scatter, 4),
+        return {"local_dimension": round(self.local_dimension, 3),
                 "shell_fraction": round(self.shell_fraction, 4),
                 "straightness": round(self.straightness, 4),
                 "forks_per_metre": round(self.forks_per_metre, 3),
@@ -81,27 +85,28 @@ class TreeLikeness:
                 "failed": list(self.failed), "is_tree": self.is_tree}
 
 
-def volume_scatter(points: np.ndarray, neighbours: int = 16, samples: int = 4000,
-                   seed: int = 0) -> float:
-    """Median, over sampled points, of the smallest eigenvalue of their k-neighbourhood's
-    covariance over the eigenvalues' sum: about 0.18 for uniform noise (any density),
-    0.01-0.08 for tree clouds (docs/pipeline-skeleton.md)."""
+def local_dimension(points: np.ndarray, neighbours: int = 16, min_scale: float = 0.02,
+                    samples: int = 4000, seed: int = 0) -> float:
+    """Median over sampled points of log2(N(2r) / N(r)), N the neighbour count within a
+    radius and r = max(distance to the `neighbours`-th neighbour, min_scale): about 1 on
+    a twig, 2 on a surface, 3 in a volume (docs/pipeline-skeleton.md)."""
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    k = min(neighbours, len(pts))
-    if k < 4:
+    k = min(neighbours, len(pts) - 1)
+    if k < 2:
         return 0.0
     rng = np.random.default_rng(seed)
     query = pts if len(pts) <= samples else pts[rng.choice(len(pts), samples, replace=False)]
-    _, idx = cKDTree(pts).query(query, k=k)
-    nb = pts[idx]
-    nb = nb - nb.mean(axis=1, keepdims=True)
-    eig = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", nb, nb) / k)
-    return float(np.median(eig[:, 0] / np.maximum(eig.sum(axis=1), 1e-18)))
+    tree = cKDTree(pts)
+    dist, _ = tree.query(query, k=k + 1)  # the point itself first
+    r = np.maximum(dist[:, -1], min_scale)
+    inner = np.asarray(tree.query_ball_point(query, r, return_length=True), dtype=float)
+    outer = np.asarray(tree.query_ball_point(query, 2.0 * r, return_length=True), dtype=float)
+    return float(np.median(np.log2(outer / np.maximum(inner, 1.0))))
 
 
 def _shell_fraction(fit: SkeletonFit, cfg: TreeLikenessConfig) -> float:
     med = fit.node_radius[fit.nearest]
-    ok = np.isfinite(med)
+    ok = np.isfinite(med) & fit.near  # unreached points say nothing about the surface
     if not np.any(ok):
         return 0.0
     width = np.maximum(cfg.shell_tolerance * med[ok], cfg.shell_min_width)
@@ -162,7 +167,8 @@ def _taper_correlation(skeleton: Skeleton, fit: SkeletonFit) -> float:
 def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
                   config: TreeLikenessConfig | None = None, seed: int = 0) -> TreeLikeness:
     cfg = config or TreeLikenessConfig()
-    scatter = volume_scatter(points, cfg.scatter_neighbours, cfg.scatter_samples, seed)
+    dimension = local_dimension(points, cfg.dimension_neighbours, cfg.dimension_min_scale,
+                                cfg.dimension_samples, seed)
     children = skeleton.children()
     length = float(skeleton.edge_lengths().sum())
     forks = sum(1 for c in children if len(c) > 1)
@@ -184,8 +190,9 @@ def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
         failed.append(f"the radius does not decrease toward the tips (rank correlation "
                       f"{taper:+.2f})")
     is_tree = not cfg.enabled or len(failed) < cfg.min_failed_cues
-    if scatter > cfg.max_volume_scatter:
-        failed.insert(0, f"the points fill a volume like noise (scatter {scatter:.2f}, a tree: "
-                         f"<= {cfg.max_volume_scatter:.2f})")
+    if dimension > cfg.max_local_dimension:
+        failed.insert(0, f"the points fill a volume like noise (local dimension "
+                         f"{dimension:.1f}, a tree: <= {cfg.max_local_dimension:.1f})")
         is_tree = not cfg.enabled
-    return TreeLikeness(scatter, shell, straight, per_metre, taper, length, tuple(failed), is_tree)
+    return TreeLikeness(dimension, shell, straight, per_metre, taper, length, tuple(failed),
+                        is_tree)

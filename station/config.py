@@ -143,7 +143,7 @@ class ProcessingConfig:
         "'check' (8 simulated trees: 0.02-0.14)", min=0.0, max=1.0
     )
     max_unreached_tree: float = opt(
-        0.50, "fraction unreached above which no tree grew from the cloud's base: 'fail'",
+        0.80, "fraction unreached above which no tree grew from the cloud's base: 'fail'",
         min=0.0, max=1.0
     )
     max_cleaning_share_ok: float = opt(

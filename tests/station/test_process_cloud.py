@@ -70,16 +70,15 @@ def test_ten_points(tmp_path: Path) -> None:
     cloud = tmp_path / "ten.xyz"
     np.savetxt(cloud, np.random.default_rng(0).uniform(0, 1, (10, 3)))
     code, _, err = _process(cloud, tmp_path / "out")
-    assert code == exit_codes.BAD_INPUT and "remain after cleaning" in err
+    # No tree in it: a FAIL of the quality check, not a bad file.
+    assert code == exit_codes.QUALITY and "remain after cleaning" in err
 
 
 def test_no_tree_in_the_cloud(tmp_path: Path) -> None:
     cloud = tmp_path / "noise.xyz"
     np.savetxt(cloud, np.random.default_rng(0).uniform(-1, 1, (20000, 3)) + np.array([0, 0, 1]))
     code, _, err = _process(cloud, tmp_path / "out")
-    # Either nothing grows from the lowest points, or what grows has no primary branch.
-    assert (code == exit_codes.BAD_INPUT and "no tree found" in err) or (
-        code == exit_codes.QUALITY and "FAIL" in err)
+    assert code == exit_codes.QUALITY and "FAIL" in err
 
 
 def test_a_single_branch_has_no_primary(tmp_path: Path) -> None:

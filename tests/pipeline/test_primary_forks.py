@@ -1,0 +1,131 @@
+"""Primaries at forks (least change of direction with length), the fork_ambiguous record,
+and the central-leader form, on hand-built skeletons with known truth."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.skeleton_analysis import AnalysisConfig, analyse_skeleton
+from pipeline.space_colonization import Skeleton
+
+STEP = 0.04
+
+
+class _Builder:
+    """Nodes every STEP along straight runs; each run starts from a given node."""
+
+    def __init__(self) -> None:
+        self.nodes: list[np.ndarray] = [np.zeros(3)]
+        self.parent: list[int] = [-1]
+
+    def run(self, start: int, direction: tuple[float, float, float], length: float) -> list[int]:
+        d = np.asarray(direction, float)
+        d /= np.linalg.norm(d)
+        out, cur = [], start
+        for _ in range(round(length / STEP)):
+            self.nodes.append(self.nodes[cur] + STEP * d)
+            self.parent.append(cur)
+            cur = len(self.nodes) - 1
+            out.append(cur)
+        return out
+
+    def skeleton(self) -> Skeleton:
+        return Skeleton(np.array(self.nodes), np.array(self.parent))
+
+
+def _dir(azimuth_deg: float, elevation_deg: float) -> tuple[float, float, float]:
+    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
+    return (math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el))
+
+
+def _open_center_with_lateral() -> tuple[Skeleton, list[int], list[int]]:
+    """Trunk 0.4 m; two primaries 0.72 m from its top at 45 deg elevation; on the first,
+    at 0.48 m, a 0.40 m lateral parts 60 deg sideways (longer than the primary's last
+    0.24 m, so the longest path runs into it)."""
+    b = _Builder()
+    trunk = b.run(0, (0, 0, 1), 0.40)
+    top = trunk[-1]
+    first = b.run(top, _dir(0, 45), 0.48)
+    rest = b.run(first[-1], _dir(0, 45), 0.24)
+    lateral = b.run(first[-1], _dir(70, 20), 0.40)
+    b.run(top, _dir(180, 45), 0.72)
+    return b.skeleton(), first + rest, lateral
+
+
+def _primary_on(st, first_node: int):  # the primary starting with this node
+    return next(br for br in st.primaries if br.nodes[1] == first_node)
+
+
+def test_longest_path_runs_into_the_lateral_continuation_does_not() -> None:
+    skel, primary, lateral = _open_center_with_lateral()
+    longest = analyse_skeleton(skel, AnalysisConfig(primary_selection="longest"))
+    cont = analyse_skeleton(skel, AnalysisConfig(primary_selection="continuation"))
+    # The scene warrants the test: the paper's rule takes the lateral.
+    assert _primary_on(longest, primary[0]).nodes[-1] == lateral[-1]
+    branch = _primary_on(cont, primary[0])
+    assert branch.nodes[1:] == tuple(primary)
+    assert branch.length == pytest.approx(0.72, abs=1e-6)
+    assert cont.labels[lateral[-1]] == "lateral"
+    cut = next(p for p in cont.pruning_points if p.branch_id == branch.id)
+    assert cut.distance_from_branch_start == pytest.approx(0.48, abs=1e-6)
+    want = skel.nodes[branch.nodes[0]] + 0.48 * np.asarray(_dir(0, 45))
+    assert np.linalg.norm(cut.position - want) < 1e-6
+    assert cut.flags == () and not branch.ambiguous_forks  # a clear fork
+
+
+def test_continuation_is_the_default() -> None:
+    assert AnalysisConfig().primary_selection == "continuation"
+
+
+def test_a_fork_of_two_equal_continuations_is_ambiguous() -> None:
+    b = _Builder()
+    top = b.run(0, (0, 0, 1), 0.40)[-1]
+    stem = b.run(top, _dir(0, 45), 0.40)
+    b.run(stem[-1], _dir(20, 45), 0.40)  # two continuations, 14 deg either side, as long
+    b.run(stem[-1], _dir(-20, 45), 0.40)
+    b.run(top, _dir(180, 45), 0.80)
+    st = analyse_skeleton(b.skeleton())
+    split = _primary_on(st, stem[0])
+    assert split.ambiguous_forks == (stem[-1],)
+    straight = next(br for br in st.primaries if br is not split)
+    assert straight.ambiguous_forks == ()
+    # The paper's rule has no notion of it but the fork is recorded all the same.
+    longest = analyse_skeleton(b.skeleton(), AnalysisConfig(primary_selection="longest"))
+    assert _primary_on(longest, stem[0]).ambiguous_forks == (stem[-1],)
+
+
+def _central_leader() -> tuple[Skeleton, list[int], list[list[int]]]:
+    """A 2.0 m vertical leader with three 0.6 m scaffolds at 0.5, 0.9 and 1.3 m."""
+    b = _Builder()
+    leader = b.run(0, (0, 0, 1), 0.52)
+    scaffolds = [b.run(leader[-1], _dir(0, 30), 0.60)]
+    leader += b.run(leader[-1], (0, 0, 1), 0.40)
+    scaffolds.append(b.run(leader[-1], _dir(120, 30), 0.60))
+    leader += b.run(leader[-1], (0, 0, 1), 0.40)
+    scaffolds.append(b.run(leader[-1], _dir(240, 30), 0.60))
+    leader += b.run(leader[-1], (0, 0, 1), 0.68)
+    return b.skeleton(), [0, *leader], scaffolds
+
+
+def test_central_leader_keeps_the_leader_as_trunk_and_cuts_the_scaffolds() -> None:
+    skel, leader, scaffolds = _central_leader()
+    st = analyse_skeleton(skel, AnalysisConfig(form="central-leader"))
+    assert st.trunk == tuple(leader)
+    assert all(st.labels[v] == "trunk" for v in leader)
+    assert sorted(br.nodes[1:] for br in st.primaries) == sorted(tuple(s) for s in scaffolds)
+    assert len(st.pruning_points) == 3
+    on_leader = set(leader)
+    for p in st.pruning_points:  # no cut on the leader
+        assert p.edge[0] not in on_leader and p.edge[1] not in on_leader
+        assert p.distance_from_branch_start == pytest.approx(0.40, abs=1e-6)
+
+
+def test_open_center_rule_cuts_the_leader_of_a_central_leader_tree() -> None:
+    skel, leader, _ = _central_leader()
+    st = analyse_skeleton(skel, AnalysisConfig(form="open-center"))
+    # The open-center trunk stops within 0.8 m: the upper leader becomes a "primary".
+    assert len(st.trunk) < len(leader)
+    assert any(st.labels[v] == "primary" for v in leader[-5:])

@@ -1,0 +1,154 @@
+"""Pruning-point flags: each one produced by a scene that warrants it, none on a clean
+tree; the confidence follows the flags."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pipeline.pruning_flags import (
+    FAR_END_UNSEEN,
+    FORK_AMBIGUOUS,
+    GAP_BRIDGED,
+    flag_pruning_points,
+    taper_ratio,
+)
+from pipeline.skeleton_analysis import AnalysisConfig, TreeStructure, analyse_skeleton
+from pipeline.skeleton_fit import fit_points
+from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
+from tests.pipeline.synthetic_tree import (
+    TrueBranch,
+    TrueTree,
+    axis_distance,
+    jujube_tree,
+    sample_cloud,
+)
+
+R = SkeletonConfig().search_radius
+WIDE = ((-3.0, -3.0, -1.0), (3.0, 3.0, 4.0))
+
+
+def _flagged(points: np.ndarray, box=WIDE,  # noqa: ANN001
+             edit=None) -> tuple[Skeleton, TreeStructure]:  # noqa: ANN001
+    skel = grow_skeleton(points)
+    if edit is not None:
+        skel = edit(skel)
+    st = analyse_skeleton(skel)
+    return skel, flag_pruning_points(st, skel, points, fit_points(skel, points, R), R, box)
+
+
+@pytest.fixture(scope="module")
+def clean() -> tuple[np.ndarray, Skeleton, TreeStructure]:
+    points = sample_cloud(jujube_tree(), seed=0, density=100_000)
+    skel, st = _flagged(points)
+    return points, skel, st
+
+
+def _longest_primary_tip(st: TreeStructure) -> np.ndarray:
+    return max(st.primaries, key=lambda b: b.length).polyline[-1]
+
+
+def test_a_clean_tree_has_no_flag(clean: tuple[np.ndarray, Skeleton, TreeStructure]) -> None:
+    _, _, st = clean
+    assert len(st.pruning_points) == 3
+    for p in st.pruning_points:
+        assert p.flags == () and p.flag_reasons == () and p.confidence == 1.0
+
+
+def test_clean_primaries_taper(clean: tuple[np.ndarray, Skeleton, TreeStructure]) -> None:
+    points, skel, st = clean
+    fit = fit_points(skel, points, R)
+    ratios = [taper_ratio(b, fit) for b in st.primaries]
+    # True radii 2.0 -> 0.8 cm: the measured tip is well under the start.
+    assert all(r is not None and r < 0.75 for r in ratios), ratios
+
+
+def test_a_tip_at_the_pass_through_box_is_far_end_unseen(
+        clean: tuple[np.ndarray, Skeleton, TreeStructure]) -> None:
+    points, _, st = clean
+    tip = _longest_primary_tip(st)
+    # Cut the cloud 25 cm inside the longest primary's tip, as a pass-through box would.
+    axis = int(np.argmax(np.abs(tip[:2])))
+    sign = float(np.sign(tip[axis]))
+    limit = tip[axis] - sign * 0.25
+    lo, hi = [-3.0, -3.0, -1.0], [3.0, 3.0, 4.0]
+    (hi if sign > 0 else lo)[axis] = limit
+    box = (tuple(lo), tuple(hi))
+    inside = np.all((points >= lo) & (points <= hi), axis=1)
+    _, cut = _flagged(points[inside], box)
+    flagged = [p for p in cut.pruning_points if FAR_END_UNSEEN in p.flags]
+    assert len(flagged) == 1
+    assert "pass-through box" in flagged[0].flag_reasons[0]
+    assert flagged[0].confidence < 1.0
+    assert all(p.flags == () for p in cut.pruning_points if p is not flagged[0])
+
+
+def test_unreached_points_beyond_a_tip_are_far_end_unseen(
+        clean: tuple[np.ndarray, Skeleton, TreeStructure]) -> None:
+    points, _, st = clean
+    branch = max(st.primaries, key=lambda b: b.length)
+    tree = jujube_tree()
+    primary = min(tree.of_kind("primary"),
+                  key=lambda b: float(np.linalg.norm(b.axis[-1] - branch.polyline[-1])))
+    # Hide 14 cm of the primary at 55-69 % of its length (behind another branch): the
+    # skeleton stops at the gap; the far part stays in the cloud, unreached.
+    gap_a = primary.point_at(0.55 * primary.length)
+    gap_b = primary.point_at(0.69 * primary.length)
+    d = gap_b - gap_a
+    t = np.clip((points - gap_a) @ d / (d @ d), -1.0, 2.0)
+    near_axis = np.linalg.norm(points - (gap_a + t[:, None] * d), axis=1) < 0.05
+    hidden = near_axis & (t >= 0.0) & (t <= 1.0)
+    _, cut = _flagged(points[~hidden])
+    on = [p for p in cut.pruning_points
+          if axis_distance(TrueTree((primary,)), p.position[None])[0][0] < 0.05]
+    assert len(on) == 1
+    if GAP_BRIDGED in on[0].flags:  # a skeleton that bridges the gap says so instead
+        return
+    assert FAR_END_UNSEEN in on[0].flags
+    assert "unreached points" in on[0].flag_reasons[0]
+
+
+def test_bridged_nodes_flag_their_branch_only(
+        clean: tuple[np.ndarray, Skeleton, TreeStructure]) -> None:
+    points, skel, st = clean
+    branch = st.primaries[0]
+    mask = np.zeros(skel.size, dtype=bool)
+    mask[branch.nodes[len(branch.nodes) // 2]] = True
+    _, out = _flagged(points, edit=lambda s: replace(s, bridged=mask))
+    for p in out.pruning_points:
+        mine = out.branches[p.branch_id].nodes[-1] == branch.nodes[-1]
+        assert (GAP_BRIDGED in p.flags) == mine
+    # No bridging information (None) or none bridged: no flag.
+    _, none = _flagged(points, edit=lambda s: replace(s, bridged=np.zeros(s.size, bool)))
+    assert all(GAP_BRIDGED not in p.flags for p in none.pruning_points)
+
+
+def _dir(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
+    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
+    return np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+
+
+def _line(start: np.ndarray, direction: np.ndarray, length: float, r0: float,
+          r1: float, kind: str) -> TrueBranch:
+    axis = start + np.linspace(0.0, length, 6)[:, None] * direction
+    return TrueBranch(kind, axis, np.linspace(r0, r1, 6))
+
+
+def test_a_primary_splitting_in_two_equal_arms_is_fork_ambiguous() -> None:
+    top = np.array([0.0, 0.0, 0.45])
+    trunk = _line(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.45, 0.038, 0.032, "trunk")
+    stem = _line(top, _dir(0, 45), 0.40, 0.020, 0.015, "primary")
+    arms = [_line(stem.axis[-1], _dir(az, 45), 0.45, 0.012, 0.006, "primary")
+            for az in (35.0, -35.0)]
+    other = _line(top, _dir(180, 45), 0.90, 0.020, 0.008, "primary")
+    points = sample_cloud(TrueTree((trunk, stem, *arms, other)), seed=3, density=100_000)
+    _, st = _flagged(points)
+    split = [p for p in st.pruning_points if p.position[0] > 0]
+    straight = [p for p in st.pruning_points if p.position[0] < 0]
+    assert len(split) == 1 and len(straight) == 1
+    assert FORK_AMBIGUOUS in split[0].flags
+    assert "two continuations" in " ".join(split[0].flag_reasons)
+    assert split[0].confidence == pytest.approx(0.6)
+    assert straight[0].flags == ()

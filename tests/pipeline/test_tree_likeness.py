@@ -1,0 +1,59 @@
+"""Tree-likeness cues: a tree passes, noise of every size, a wall and a bush do not."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from benchmarks import non_tree_clouds as nt
+from pipeline.skeleton_fit import fit_points
+from pipeline.space_colonization import SkeletonConfig, grow_skeleton
+from pipeline.tree_likeness import TreeLikenessConfig, local_dimension, tree_likeness
+from tests.pipeline.synthetic_tree import jujube_tree, sample_cloud
+
+R = SkeletonConfig().search_radius
+
+
+def _likeness(points: np.ndarray, cfg: TreeLikenessConfig | None = None):  # noqa: ANN202
+    skel = grow_skeleton(points)
+    return tree_likeness(skel, points, fit_points(skel, points, R), cfg)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_tree_passes_every_cue(seed: int) -> None:
+    lk = _likeness(sample_cloud(jujube_tree(), seed=seed))
+    assert lk.is_tree and lk.failed == ()
+    assert lk.local_dimension < 2.3
+    assert lk.shell_fraction > 0.8 and lk.straightness > 0.95
+    assert lk.forks_per_metre < 4.0 and lk.taper_correlation < -0.3
+
+
+@pytest.mark.parametrize("n", [5_000, 50_000, 500_000])
+def test_noise_is_three_dimensional_at_any_size(n: int) -> None:
+    assert local_dimension(nt.uniform_cube(n, seed=n)) > 2.6
+
+
+def test_a_dense_noisy_tree_is_still_a_surface() -> None:
+    # Far denser than the scanner's noise would let a k-neighbourhood see a surface: the
+    # dimension is measured at >= 2 cm.
+    rng = np.random.default_rng(4)
+    tree = sample_cloud(jujube_tree(), seed=3)
+    dense = tree[rng.integers(0, len(tree), 300_000)] + rng.normal(0, 0.0015, (300_000, 3))
+    assert local_dimension(dense) < 2.3
+
+
+@pytest.mark.parametrize("n", [5_000, 20_000])
+def test_uniform_noise_is_not_a_tree(n: int) -> None:
+    lk = _likeness(nt.uniform_cube(n, seed=1))
+    assert not lk.is_tree
+    assert "fill a volume" in lk.failed[0]
+
+
+def test_a_wall_is_not_a_tree() -> None:
+    lk = _likeness(nt.wall(20_000))
+    assert not lk.is_tree and len(lk.failed) >= 2
+
+
+def test_disabled_the_test_never_says_no() -> None:
+    lk = _likeness(nt.uniform_cube(5_000, seed=2), TreeLikenessConfig(enabled=False))
+    assert lk.is_tree and lk.failed  # the cues are still measured and reported

@@ -1,0 +1,174 @@
+"""The verdict's rules end to end through `station process`: OK only when nothing is in
+doubt; CHECK with the reason in words (incomplete session, flagged cut, unreached cloud,
+a cleaning step that removed most of a cloud); FAIL (exit 5) for a cloud that is not a
+tree; and a cloud from elsewhere is not cropped to the station's box."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from benchmarks import non_tree_clouds as nt
+from station.cli import exit_codes
+from station.cli.app import app
+from tests.pipeline.synthetic_tree import TrueBranch, TrueTree, jujube_tree, sample_cloud
+
+runner = CliRunner()
+
+
+def _run(*args: str) -> tuple[int, str]:
+    result = runner.invoke(app, ["process", *args], env={"COLUMNS": "400"})
+    assert "Traceback" not in result.output
+    return result.exit_code, " ".join(result.stderr.split())  # the panel wraps lines
+
+
+def _result(out: Path) -> dict:
+    return json.loads((out / "result.json").read_text())
+
+
+def _session_copy(src: Path, dst: Path, edit) -> Path:  # noqa: ANN001
+    copy = dst / "tree-0012" / src.name
+    shutil.copytree(src, copy, ignore=shutil.ignore_patterns("results"))
+    manifest = json.loads((copy / "manifest.json").read_text())
+    edit(manifest)
+    (copy / "manifest.json").write_text(json.dumps(manifest))
+    return copy
+
+
+def test_a_session_with_a_missing_view_is_check(sim_session_12: Path, tmp_path: Path) -> None:
+    def drop_180(m: dict) -> None:  # Ctrl-C after the first view
+        del m["views"]["180"]
+        m["status"] = "incomplete"
+
+    session = _session_copy(sim_session_12, tmp_path, drop_180)
+    code, err = _run(str(session))
+    assert code == exit_codes.OK, err
+    assert "CHECK" in err and "incomplete session: view 180 missing" in err
+    outcome = _result(session / "results")["outcome"]
+    assert outcome["verdict_level"] == "check"
+    assert "incomplete session: view 180 missing" in outcome["checks"]
+
+
+def test_a_session_still_in_progress_is_check(sim_session_12: Path, tmp_path: Path) -> None:
+    def in_progress(m: dict) -> None:
+        m["status"] = "in_progress"
+
+    session = _session_copy(sim_session_12, tmp_path, in_progress)
+    code, err = _run(str(session))
+    assert code == exit_codes.OK and "CHECK" in err and "still in progress" in err
+
+
+def _tree_file(tmp_path: Path, points: np.ndarray, name: str = "tree.xyz") -> Path:
+    cloud = tmp_path / name
+    np.savetxt(cloud, points, fmt="%.5f")
+    return cloud
+
+
+def test_a_clean_tree_cloud_is_ok_with_unflagged_points(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    code, err = _run("--cloud", str(_tree_file(tmp_path, sample_cloud(jujube_tree(), seed=1))),
+                     "--out", str(out))
+    assert code == exit_codes.OK and "OK" in err and "CHECK" not in err, err
+    pruning = json.loads((out / "pruning_points.json").read_text())
+    assert len(pruning["points"]) == 3
+    assert all(p["flags"] == [] and p["confidence"] == 1.0 for p in pruning["points"])
+    with (out / "pruning_points.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [r["flags"] for r in rows] == ["", "", ""]
+    assert [float(r["confidence"]) for r in rows] == [1.0, 1.0, 1.0]
+    result = _result(out)
+    assert result["tree"]["tree_likeness"]["is_tree"] is True
+    assert 0.0 <= result["outcome"]["unreached_fraction"] < 0.2
+    assert "unreached" in result["outcome"]["verdict"]
+
+
+def test_a_cut_at_the_box_face_is_flagged_and_check(tmp_path: Path) -> None:
+    points = sample_cloud(jujube_tree(), seed=1)
+    out = tmp_path / "out"
+    # Primary 3 leaves toward -y (azimuth 250 deg): a box face at y = -0.35 cuts it.
+    code, err = _run("--cloud", str(_tree_file(tmp_path, points)), "--out", str(out),
+                     "--set", "cleaning.box_min=[-1.2, -0.35, -0.2]",
+                     "--set", "cleaning.box_max=[1.2, 1.2, 2.2]")
+    assert code == exit_codes.OK and "CHECK" in err, err
+    assert "far end not in the cloud" in err and "pass-through box" in err
+    pruning = json.loads((out / "pruning_points.json").read_text())
+    flagged = [p for p in pruning["points"] if p["flags"]]
+    assert len(flagged) == 1 and flagged[0]["flags"] == ["far_end_unseen"]
+    assert flagged[0]["confidence"] < 1.0
+    assert _result(out)["outcome"]["flagged_points"] == 1
+
+
+def test_an_unreached_cloud_is_check(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    code, err = _run("--cloud", str(_tree_file(tmp_path, sample_cloud(jujube_tree(), seed=1))),
+                     "--out", str(out), "--set", "processing.max_unreached_ok=0.0")
+    assert code == exit_codes.OK and "CHECK" in err and "not reached by the skeleton" in err
+
+
+@pytest.mark.parametrize(("name", "points"), [
+    ("uniform_5k", nt.uniform_cube(5_000, seed=5)),
+    ("uniform_20k", nt.uniform_cube(20_000, seed=6)),
+    ("wall", nt.wall(20_000)),
+    ("bush", nt.bush()),
+    ("empty_field", nt.empty_field()),
+])
+def test_a_cloud_that_is_not_a_tree_fails(tmp_path: Path, name: str,
+                                          points: np.ndarray) -> None:
+    code, err = _run("--cloud", str(_tree_file(tmp_path, points, f"{name}.xyz")),
+                     "--out", str(tmp_path / "out"))
+    assert code == exit_codes.QUALITY, err
+    assert "tree" in err  # "not a tree: ..." or "no tree: ..."
+
+
+@pytest.mark.slow
+def test_uniform_noise_of_100k_points_fails(tmp_path: Path) -> None:
+    code, err = _run("--cloud", str(_tree_file(tmp_path, nt.uniform_cube(100_000, seed=7))),
+                     "--out", str(tmp_path / "out"))
+    assert code == exit_codes.QUALITY and "not a tree" in err
+
+
+def _tall_tree() -> TrueTree:
+    """The synthetic tree stretched to 3.2 m tall: its top lies above the 2.2 m box."""
+    tree = jujube_tree()
+    return TrueTree(tuple(TrueBranch(b.kind, b.axis * (1.0, 1.0, 2.6), b.radius)
+                          for b in tree.branches))
+
+
+def test_a_tall_tree_cloud_is_not_cropped(tmp_path: Path) -> None:
+    points = sample_cloud(_tall_tree(), seed=2)
+    assert points[:, 2].max() > 3.0
+    out = tmp_path / "out"
+    code, err = _run("--cloud", str(_tree_file(tmp_path, points)), "--out", str(out))
+    assert code in (exit_codes.OK, exit_codes.QUALITY), err
+    source = _result(out)["source"]
+    assert source["pass_through_box"]["source"] == "whole cloud"
+    assert source["cleaning_removed"]["pass_through"] == 0
+    assert "cleaning removed" in err
+    nodes = np.array(json.loads((out / "skeleton.json").read_text())["nodes"])
+    assert nodes[:, 2].max() > 2.9  # the skeleton reaches the top, above the station's box
+    # The station's box, given explicitly, is applied and the verdict says what it cut.
+    code, err = _run("--cloud", str(tmp_path / "tree.xyz"), "--out", str(tmp_path / "box"),
+                     "--set", "cleaning.box_max=[1.2, 1.2, 2.2]")
+    source = _result(tmp_path / "box")["source"]
+    assert source["pass_through_box"]["source"] == "configured"
+    assert source["cleaning_removed"]["pass_through"] > 0
+    assert "by pass-through" in err
+
+
+def test_a_step_removing_most_of_a_cloud_is_check(tmp_path: Path) -> None:
+    rng = np.random.default_rng(8)
+    tree = sample_cloud(jujube_tree(), seed=1)
+    ground = np.column_stack([rng.uniform(-1.5, 1.5, (3 * len(tree), 2)),
+                              rng.normal(0.0, 0.003, 3 * len(tree))])
+    out = tmp_path / "out"
+    code, err = _run("--cloud", str(_tree_file(tmp_path, np.vstack([tree, ground]))),
+                     "--out", str(out))
+    assert code == exit_codes.OK and "CHECK" in err, err
+    assert "cleaning step ground removed" in err
+    assert _result(out)["source"]["cleaning_removed"]["ground"] > 0.5 * (4 * len(tree))
