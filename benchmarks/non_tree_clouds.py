@@ -31,7 +31,7 @@ def bush(twigs: int = 400, points_per_twig: int = 120, seed: int = 0) -> np.ndar
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(twigs):
-        start = rng.normal(0.0, 0.3, 3) + (0.0, 0.0, 0.7)
+        start = rng.normal(0.0, 0.3, 3) + np.array([0.0, 0.0, 0.7])
         d = rng.normal(size=3)
         d /= np.linalg.norm(d)
         length = rng.uniform(0.1, 0.4)

@@ -66,7 +66,7 @@ def main() -> None:
     totals: dict[str, list] = {name: [] for name in RULES}
     with tempfile.TemporaryDirectory() as tmp:
         root = args.sessions or Path(tmp)
-        for tree_id, session in sessions_for(ids, root, frames=4).items():
+        for session in sessions_for(ids, root, frames=4).values():
             process_session(session, overrides=["calibration.use=false"])
             res = session / "results"
             points = np.asarray(o3d.io.read_point_cloud(str(res / "merged.ply")).points)

@@ -3,6 +3,7 @@ tree; the confidence follows the flags."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -12,10 +13,11 @@ from pipeline.pruning_flags import (
     FAR_END_UNSEEN,
     FORK_AMBIGUOUS,
     GAP_BRIDGED,
+    Box,
     flag_pruning_points,
     taper_ratio,
 )
-from pipeline.skeleton_analysis import AnalysisConfig, TreeStructure, analyse_skeleton
+from pipeline.skeleton_analysis import TreeStructure, analyse_skeleton
 from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
 from tests.pipeline.synthetic_tree import (
@@ -30,8 +32,9 @@ R = SkeletonConfig().search_radius
 WIDE = ((-3.0, -3.0, -1.0), (3.0, 3.0, 4.0))
 
 
-def _flagged(points: np.ndarray, box=WIDE,  # noqa: ANN001
-             edit=None) -> tuple[Skeleton, TreeStructure]:  # noqa: ANN001
+def _flagged(points: np.ndarray, box: Box | None = WIDE,
+             edit: Callable[[Skeleton], Skeleton] | None = None,
+             ) -> tuple[Skeleton, TreeStructure]:
     skel = grow_skeleton(points)
     if edit is not None:
         skel = edit(skel)

@@ -8,13 +8,18 @@ import pytest
 from benchmarks import non_tree_clouds as nt
 from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import SkeletonConfig, grow_skeleton
-from pipeline.tree_likeness import TreeLikenessConfig, local_dimension, tree_likeness
+from pipeline.tree_likeness import (
+    TreeLikeness,
+    TreeLikenessConfig,
+    local_dimension,
+    tree_likeness,
+)
 from tests.pipeline.synthetic_tree import jujube_tree, sample_cloud
 
 R = SkeletonConfig().search_radius
 
 
-def _likeness(points: np.ndarray, cfg: TreeLikenessConfig | None = None):  # noqa: ANN202
+def _likeness(points: np.ndarray, cfg: TreeLikenessConfig | None = None) -> TreeLikeness:
     skel = grow_skeleton(points)
     return tree_likeness(skel, points, fit_points(skel, points, R), cfg)
 

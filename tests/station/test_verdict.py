@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +33,7 @@ def _result(out: Path) -> dict:
     return json.loads((out / "result.json").read_text())
 
 
-def _session_copy(src: Path, dst: Path, edit) -> Path:  # noqa: ANN001
+def _session_copy(src: Path, dst: Path, edit: Callable[[dict], None]) -> Path:
     copy = dst / "tree-0012" / src.name
     shutil.copytree(src, copy, ignore=shutil.ignore_patterns("results"))
     manifest = json.loads((copy / "manifest.json").read_text())
