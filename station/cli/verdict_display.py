@@ -17,6 +17,9 @@ WORD = {"ok": "OK", "check": "CHECK", "fail": "FAIL"}
 def show_verdict(console: Console, outcome: ProcessOutcome) -> None:
     level = outcome.verdict_level
     lines = [f"[bold {STYLE[level]}]{WORD[level]}[/]: {outcome.verdict}"]
+    if outcome.flagged_points:
+        lines.append(f"[{STYLE['check']}]{outcome.flagged_points} pruning point(s) flagged: "
+                     "not for unattended cutting (see flags in pruning_points.json)[/]")
     lines += [f"[dim]note:[/] {n}" for n in outcome.notes[:6]]
     lines.append(f"report: {outcome.out_dir / 'report.html'}")
     lines.append(f"pruning points: {outcome.out_dir / 'pruning_points.json'}")

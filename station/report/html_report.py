@@ -100,10 +100,14 @@ def _pruning_table(data: ReportData) -> str:
             f"<td>{x:.3f}</td><td>{y:.3f}</td><td>{z:.3f}</td>"
             f"<td>{_m(p.get('distance_from_branch_start'))}</td>"
             f"<td>{_m(p.get('branch_length'))}</td>"
-            f"<td>{'n/a' if radius is None else f'{1000 * radius:.1f}'}</td></tr>")
+            f"<td>{'n/a' if radius is None else f'{1000 * radius:.1f}'}</td>"
+            f"<td title='{_e('; '.join(p.get('flag_reasons', [])))}'>"
+            f"{_e(', '.join(p.get('flags', [])) or 'none')}</td>"
+            f"<td>{_m(p.get('confidence'), 2)}</td></tr>")
     return ("<table class='pruning'><thead><tr><th>point</th><th>branch</th>"
             "<th>x (m)</th><th>y (m)</th><th>height z (m)</th><th>along branch (m)</th>"
-            "<th>branch length (m)</th><th>radius (mm)</th></tr></thead><tbody>"
+            "<th>branch length (m)</th><th>radius (mm)</th><th>flags</th>"
+            "<th>confidence</th></tr></thead><tbody>"
             + "".join(rows) + "</tbody></table>")
 
 

@@ -19,6 +19,8 @@ def build_report_data(outcome: ProcessOutcome, points: np.ndarray, colors: np.nd
     numbers: list[tuple[str, Any]] = [
         ("primary branches", outcome.primaries),
         ("pruning points", outcome.pruning_points),
+        ("flagged pruning points (not for unattended cutting)", outcome.flagged_points),
+        ("cloud not reached by the skeleton (%)", round(100 * outcome.unreached_fraction, 1)),
     ]
     for b in branches:
         if b["kind"] == "trunk":
@@ -33,6 +35,10 @@ def build_report_data(outcome: ProcessOutcome, points: np.ndarray, colors: np.nd
                         round(outcome.max_ball_residual_m * 1000, 2)))
     numbers.append(("points in the tree cloud", len(points)))
     numbers.append(("skeleton nodes", tree.skeleton.size))
+    if tree.likeness is not None:
+        numbers.append(("tree-likeness cues", ", ".join(
+            f"{k} {v}" for k, v in tree.likeness.as_record().items()
+            if k not in ("failed", "is_tree"))))
     title = f"Tree {outcome.tree_id}" if outcome.tree_id is not None else outcome.source
     return ReportData(
         title=title,
