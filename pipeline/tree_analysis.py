@@ -21,7 +21,12 @@ from pipeline.skeleton_analysis import AnalysisConfig, TreeStructure, analyse_sk
 from pipeline.skeleton_errors import RootRadiusError
 from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
-from pipeline.tree_likeness import TreeLikeness, TreeLikenessConfig, tree_likeness
+from pipeline.tree_likeness import (
+    TreeLikeness,
+    TreeLikenessConfig,
+    cloud_dimension,
+    tree_likeness,
+)
 
 # Mean of the three hand-measured root radii in the paper (4.1, 3.4, 4.0 cm): used only
 # when the trunk slice cannot give an estimate, and said so in the notes.
@@ -71,6 +76,8 @@ def analyse_tree(
         timings[name] = now - t
         t = now
 
+    likeness_cfg = likeness_cfg or TreeLikenessConfig()
+    dimension = cloud_dimension(points, likeness_cfg, seed)  # NotATreeError for noise
     skeleton = grow_skeleton(points, skeleton_cfg)
     tick("skeleton")
     if skeleton.stop_reason != "converged":
@@ -96,7 +103,7 @@ def analyse_tree(
     fit = fit_points(skeleton, points, skeleton_cfg.search_radius)
     structure = flag_pruning_points(structure, skeleton, points, fit,
                                     skeleton_cfg.search_radius, crop_box, analysis_cfg)
-    likeness = tree_likeness(skeleton, points, fit, likeness_cfg, seed)
+    likeness = tree_likeness(skeleton, points, fit, likeness_cfg, seed, dimension)
     tick("analysis")
     model = cone_mesh(skeleton, radii, mesh_cfg)
     pruned, pruned_radii = prune_with_radii(skeleton, structure, radii)

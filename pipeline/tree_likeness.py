@@ -22,8 +22,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from pipeline.skeleton_errors import SkeletonStageError
 from pipeline.skeleton_fit import SkeletonFit
 from pipeline.space_colonization import Skeleton
+
+
+class NotATreeError(SkeletonStageError):
+    """The cloud fills a volume like noise: no skeleton is grown from it."""
 
 
 @dataclass(frozen=True)
@@ -164,11 +169,30 @@ def _taper_correlation(skeleton: Skeleton, fit: SkeletonFit) -> float:
     return float(np.mean((a - a.mean()) * (b - b.mean())) / (sa * sb))
 
 
-def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
-                  config: TreeLikenessConfig | None = None, seed: int = 0) -> TreeLikeness:
-    cfg = config or TreeLikenessConfig()
+def cloud_dimension(points: np.ndarray, cfg: TreeLikenessConfig, seed: int = 0) -> float:
+    """The cloud's local dimension; raises NotATreeError above max_local_dimension (when
+    the test is enabled), before a skeleton is grown through noise for nothing (a minute
+    for 5 M uniform points)."""
     dimension = local_dimension(points, cfg.dimension_neighbours, cfg.dimension_min_scale,
                                 cfg.dimension_samples, seed)
+    if cfg.enabled and dimension > cfg.max_local_dimension:
+        raise NotATreeError(f"not a tree: {_volume_words(dimension, cfg)}")
+    return dimension
+
+
+def _volume_words(dimension: float, cfg: TreeLikenessConfig) -> str:
+    return (f"the points fill a volume like noise (local dimension {dimension:.1f}, a tree: "
+            f"<= {cfg.max_local_dimension:.1f})")
+
+
+def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
+                  config: TreeLikenessConfig | None = None, seed: int = 0,
+                  dimension: float | None = None) -> TreeLikeness:
+    """The cues and the decision; `dimension` if already measured (cloud_dimension)."""
+    cfg = config or TreeLikenessConfig()
+    if dimension is None:
+        dimension = local_dimension(points, cfg.dimension_neighbours, cfg.dimension_min_scale,
+                                    cfg.dimension_samples, seed)
     children = skeleton.children()
     length = float(skeleton.edge_lengths().sum())
     forks = sum(1 for c in children if len(c) > 1)
@@ -191,8 +215,7 @@ def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
                       f"{taper:+.2f})")
     is_tree = not cfg.enabled or len(failed) < cfg.min_failed_cues
     if dimension > cfg.max_local_dimension:
-        failed.insert(0, f"the points fill a volume like noise (local dimension "
-                         f"{dimension:.1f}, a tree: <= {cfg.max_local_dimension:.1f})")
+        failed.insert(0, _volume_words(dimension, cfg))
         is_tree = not cfg.enabled
     return TreeLikeness(dimension, shell, straight, per_metre, taper, length, tuple(failed),
                         is_tree)

@@ -26,6 +26,7 @@ from pipeline.errors import PipelineError
 from pipeline.reconstruction import Reconstruction, ViewInput, reconstruct
 from pipeline.skeleton_errors import CloudTooSmallError, NoTrunkError
 from pipeline.tree_analysis import TreeResult, analyse_tree
+from pipeline.tree_likeness import NotATreeError
 from station import __version__
 from station.calibration_usage import resolve_view0_pose
 from station.cloud_reader import read_cloud
@@ -223,6 +224,8 @@ def _finish(
             f"{label}: no tree found: the skeleton could not grow from the lowest points "
             "(is there a tree in the cloud, upright in the station frame, z up, metres?)"
         ) from None
+    except NotATreeError as exc:
+        raise NoTreeError(f"{label}: {exc}") from None
     except (PipelineError, GeometryError) as exc:
         raise ProcessingError(f"{label}: {exc}") from None
     timings.update({f"tree.{k}": v for k, v in tree.timings_s.items()})

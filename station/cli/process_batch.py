@@ -27,7 +27,9 @@ def _one(session: Path, config: Path | None, overrides: list[str]) -> dict[str, 
     try:
         outcome = process_session(session, None, config, overrides)
     except (StationError, CalibrationError, DeviceError) as exc:
-        return {"session": str(session), "level": "error", "verdict": str(exc), "out": ""}
+        # No tree in the session (processing.NoTreeError) is a FAIL, not an error.
+        level = "fail" if getattr(exc, "exit_code", None) == exit_codes.QUALITY else "error"
+        return {"session": str(session), "level": level, "verdict": str(exc), "out": ""}
     return {"session": str(session), "level": outcome.verdict_level,
             "verdict": outcome.verdict, "out": str(outcome.out_dir)}
 

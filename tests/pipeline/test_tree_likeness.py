@@ -62,3 +62,15 @@ def test_a_wall_is_not_a_tree() -> None:
 def test_disabled_the_test_never_says_no() -> None:
     lk = _likeness(nt.uniform_cube(5_000, seed=2), TreeLikenessConfig(enabled=False))
     assert lk.is_tree and lk.failed  # the cues are still measured and reported
+
+
+def test_noise_stops_before_a_skeleton_is_grown() -> None:
+    from pipeline.cylinder_mesh import MeshConfig
+    from pipeline.pipe_model import ModelConfig
+    from pipeline.skeleton_analysis import AnalysisConfig
+    from pipeline.tree_analysis import analyse_tree
+    from pipeline.tree_likeness import NotATreeError
+
+    with pytest.raises(NotATreeError, match="fill a volume like noise"):
+        analyse_tree(nt.uniform_cube(200_000, seed=3), SkeletonConfig(), AnalysisConfig(),
+                     ModelConfig(), MeshConfig())
