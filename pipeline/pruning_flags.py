@@ -4,7 +4,8 @@
   cut at 2/3 of it) is a lower bound: its tip lies at the pass-through box's face, or
   unreached cloud points lie just beyond its tip (the skeleton stopped at a gap), or it
   does not taper (the measured radius near the tip is about that near its start: a
-  branch cut off by occlusion, not its natural tip).
+  branch cut off by occlusion, not its natural tip), or it ends thick while tapering
+  little (a primary's natural tip is thin).
 - `gap_bridged`: the branch, up to its tip, crosses nodes grown across an occlusion gap.
 - `fork_ambiguous`: at a fork on the branch two continuations scored close.
 A robot cuts unattended only where a point has no flag. The confidence is 1 with no
@@ -34,9 +35,9 @@ def _arc(polyline: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(polyline, axis=0), axis=1))])
 
 
-def taper_ratio(branch: Branch, fit: SkeletonFit) -> float | None:
-    """Measured radius near the tip (last fifth) over that near the start (10-30 % of the
-    length, past the fork's crotch), from the cloud; None when either is not measured."""
+def end_radii(branch: Branch, fit: SkeletonFit) -> tuple[float, float] | None:
+    """Measured radius near the start (10-30 % of the length, past the fork's crotch) and
+    near the tip (last fifth), from the cloud; None when either is not measured."""
     arc = _arc(branch.polyline) / max(branch.length, 1e-12)
     nodes = np.asarray(branch.nodes)
     base = fit.node_radius[nodes[(arc >= 0.1) & (arc <= 0.3)]]
@@ -44,7 +45,13 @@ def taper_ratio(branch: Branch, fit: SkeletonFit) -> float | None:
     base, tip = base[np.isfinite(base)], tip[np.isfinite(tip)]
     if len(base) < 2 or len(tip) < 2:
         return None
-    return float(np.median(tip) / max(float(np.median(base)), 1e-6))
+    return float(np.median(base)), float(np.median(tip))
+
+
+def taper_ratio(branch: Branch, fit: SkeletonFit) -> float | None:
+    """Measured tip radius over start radius (end_radii), None when not measured."""
+    radii = end_radii(branch, fit)
+    return None if radii is None else radii[1] / max(radii[0], 1e-6)
 
 
 def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
@@ -68,10 +75,15 @@ def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
         if beyond >= cfg.flag_tip_unreached_points:
             reasons.append(f"{beyond} unreached points lie just beyond its tip (the skeleton "
                            "stopped at a gap)")
-    ratio = taper_ratio(branch, fit)
-    if ratio is not None and ratio >= cfg.flag_min_taper_ratio:
-        reasons.append(f"it does not taper (tip radius {ratio:.0%} of its start's): cut off "
-                       "from view, not its natural tip")
+    radii = end_radii(branch, fit)
+    if radii is not None:
+        ratio = radii[1] / max(radii[0], 1e-6)
+        if ratio >= cfg.flag_min_taper_ratio:
+            reasons.append(f"it does not taper (tip radius {ratio:.0%} of its start's): cut "
+                           "off from view, not its natural tip")
+        elif radii[1] >= cfg.flag_thick_tip_radius and ratio >= cfg.flag_thick_tip_ratio:
+            reasons.append(f"it ends {radii[1] * 1000:.1f} mm thick ({ratio:.0%} of its "
+                           "start's radius): it goes on out of view")
     return reasons
 
 

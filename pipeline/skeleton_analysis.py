@@ -97,6 +97,13 @@ class AnalysisConfig:
     flag_min_taper_ratio: float = field(default=0.75, metadata={
         "doc": "a primary whose measured tip radius is at least this fraction of its start "
                "radius does not taper: far_end_unseen", "min": 0.0})
+    flag_thick_tip_radius: float = field(default=0.0065, metadata={
+        "doc": "a primary whose measured radius over its last fifth is at least this, m, "
+               "while tapering less than to flag_thick_tip_ratio, ends thick: it goes on "
+               "unseen (far_end_unseen)", "min": 0.0})
+    flag_thick_tip_ratio: float = field(default=0.45, metadata={
+        "doc": "see flag_thick_tip_radius: the tip / start radius ratio from which a thick "
+               "tip counts", "min": 0.0})
     tangent_half_window: float = field(default=0.04, metadata={
         "doc": "pruning direction: chord of the polyline this far either side, m",
         "min": 0.0})

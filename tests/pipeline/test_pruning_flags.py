@@ -20,13 +20,8 @@ from pipeline.pruning_flags import (
 from pipeline.skeleton_analysis import TreeStructure, analyse_skeleton
 from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
-from tests.pipeline.synthetic_tree import (
-    TrueBranch,
-    TrueTree,
-    axis_distance,
-    jujube_tree,
-    sample_cloud,
-)
+from tests.pipeline.synthetic_tree import TrueBranch, TrueTree, axis_distance, sample_cloud
+from tests.pipeline.tapered_tree import tapered_tree
 
 R = SkeletonConfig().search_radius
 WIDE = ((-3.0, -3.0, -1.0), (3.0, 3.0, 4.0))
@@ -44,7 +39,7 @@ def _flagged(points: np.ndarray, box: Box | None = WIDE,
 
 @pytest.fixture(scope="module")
 def clean() -> tuple[np.ndarray, Skeleton, TreeStructure]:
-    points = sample_cloud(jujube_tree(), seed=0, density=100_000)
+    points = sample_cloud(tapered_tree(), seed=0, density=100_000)
     skel, st = _flagged(points)
     return points, skel, st
 
@@ -64,8 +59,19 @@ def test_clean_primaries_taper(clean: tuple[np.ndarray, Skeleton, TreeStructure]
     points, skel, st = clean
     fit = fit_points(skel, points, R)
     ratios = [taper_ratio(b, fit) for b in st.primaries]
-    # True radii 2.0 -> 0.8 cm: the measured tip is well under the start.
-    assert all(r is not None and r < 0.75 for r in ratios), ratios
+    # True radii 2.0 -> 0.4 cm: the measured tip is well under the start.
+    assert all(r is not None and r < 0.45 for r in ratios), ratios
+
+
+def test_a_primary_ending_thick_is_far_end_unseen() -> None:
+    # jujube_tree's primaries end at 8 mm, tapering only to 40 % of their start: as if the
+    # rest were hidden.
+    from tests.pipeline.synthetic_tree import jujube_tree
+
+    points = sample_cloud(jujube_tree(), seed=0, density=100_000)
+    _, st = _flagged(points)
+    assert all(FAR_END_UNSEEN in p.flags for p in st.pruning_points)
+    assert all("thick" in p.flag_reasons[0] for p in st.pruning_points)
 
 
 def test_a_tip_at_the_pass_through_box_is_far_end_unseen(
@@ -92,7 +98,7 @@ def test_unreached_points_beyond_a_tip_are_far_end_unseen(
         clean: tuple[np.ndarray, Skeleton, TreeStructure]) -> None:
     points, _, st = clean
     branch = max(st.primaries, key=lambda b: b.length)
-    tree = jujube_tree()
+    tree = tapered_tree()
     primary = min(tree.of_kind("primary"),
                   key=lambda b: float(np.linalg.norm(b.axis[-1] - branch.polyline[-1])))
     # Hide 14 cm of the primary at 55-69 % of its length (behind another branch): the
@@ -143,9 +149,9 @@ def test_a_primary_splitting_in_two_equal_arms_is_fork_ambiguous() -> None:
     top = np.array([0.0, 0.0, 0.45])
     trunk = _line(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.45, 0.038, 0.032, "trunk")
     stem = _line(top, _dir(0, 45), 0.40, 0.020, 0.015, "primary")
-    arms = [_line(stem.axis[-1], _dir(az, 45), 0.45, 0.012, 0.006, "primary")
+    arms = [_line(stem.axis[-1], _dir(az, 45), 0.45, 0.012, 0.004, "primary")
             for az in (35.0, -35.0)]
-    other = _line(top, _dir(180, 45), 0.90, 0.020, 0.008, "primary")
+    other = _line(top, _dir(180, 45), 0.90, 0.020, 0.004, "primary")
     points = sample_cloud(TrueTree((trunk, stem, *arms, other)), seed=3, density=100_000)
     _, st = _flagged(points)
     split = [p for p in st.pruning_points if p.position[0] > 0]

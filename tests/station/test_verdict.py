@@ -18,7 +18,8 @@ from typer.testing import CliRunner
 from benchmarks import non_tree_clouds as nt
 from station.cli import exit_codes
 from station.cli.app import app
-from tests.pipeline.synthetic_tree import TrueBranch, TrueTree, jujube_tree, sample_cloud
+from tests.pipeline.synthetic_tree import TrueTree, sample_cloud
+from tests.pipeline.tapered_tree import tapered_tree
 
 runner = CliRunner()
 
@@ -73,7 +74,7 @@ def _tree_file(tmp_path: Path, points: np.ndarray, name: str = "tree.xyz") -> Pa
 
 def test_a_clean_tree_cloud_is_ok_with_unflagged_points(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    code, err = _run("--cloud", str(_tree_file(tmp_path, sample_cloud(jujube_tree(), seed=1))),
+    code, err = _run("--cloud", str(_tree_file(tmp_path, sample_cloud(tapered_tree(), seed=1))),
                      "--out", str(out))
     assert code == exit_codes.OK and "OK" in err and "CHECK" not in err, err
     pruning = json.loads((out / "pruning_points.json").read_text())
@@ -90,7 +91,7 @@ def test_a_clean_tree_cloud_is_ok_with_unflagged_points(tmp_path: Path) -> None:
 
 
 def test_a_cut_at_the_box_face_is_flagged_and_check(tmp_path: Path) -> None:
-    points = sample_cloud(jujube_tree(), seed=1)
+    points = sample_cloud(tapered_tree(), seed=1)
     out = tmp_path / "out"
     # Primary 3 leaves toward -y (azimuth 250 deg): a box face at y = -0.35 cuts it.
     code, err = _run("--cloud", str(_tree_file(tmp_path, points)), "--out", str(out),
@@ -107,7 +108,7 @@ def test_a_cut_at_the_box_face_is_flagged_and_check(tmp_path: Path) -> None:
 
 def test_an_unreached_cloud_is_check(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    code, err = _run("--cloud", str(_tree_file(tmp_path, sample_cloud(jujube_tree(), seed=1))),
+    code, err = _run("--cloud", str(_tree_file(tmp_path, sample_cloud(tapered_tree(), seed=1))),
                      "--out", str(out), "--set", "processing.max_unreached_ok=0.0")
     assert code == exit_codes.OK and "CHECK" in err and "not reached by the skeleton" in err
 
@@ -136,9 +137,7 @@ def test_uniform_noise_of_100k_points_fails(tmp_path: Path) -> None:
 
 def _tall_tree() -> TrueTree:
     """The synthetic tree stretched to 3.2 m tall: its top lies above the 2.2 m box."""
-    tree = jujube_tree()
-    return TrueTree(tuple(TrueBranch(b.kind, b.axis * (1.0, 1.0, 2.6), b.radius)
-                          for b in tree.branches))
+    return tapered_tree(z_scale=2.6)
 
 
 def test_a_tall_tree_cloud_is_not_cropped(tmp_path: Path) -> None:
@@ -164,7 +163,7 @@ def test_a_tall_tree_cloud_is_not_cropped(tmp_path: Path) -> None:
 
 def test_a_step_removing_most_of_a_cloud_is_check(tmp_path: Path) -> None:
     rng = np.random.default_rng(8)
-    tree = sample_cloud(jujube_tree(), seed=1)
+    tree = sample_cloud(tapered_tree(), seed=1)
     ground = np.column_stack([rng.uniform(-1.5, 1.5, (3 * len(tree), 2)),
                               rng.normal(0.0, 0.003, 3 * len(tree))])
     out = tmp_path / "out"
