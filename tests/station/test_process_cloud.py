@@ -78,7 +78,8 @@ def test_no_tree_in_the_cloud(tmp_path: Path) -> None:
     cloud = tmp_path / "noise.xyz"
     np.savetxt(cloud, np.random.default_rng(0).uniform(-1, 1, (20000, 3)) + np.array([0, 0, 1]))
     code, _, err = _process(cloud, tmp_path / "out")
-    assert code == exit_codes.QUALITY and "FAIL" in err
+    # Noise is refused before a skeleton is grown: exit 5 and one line.
+    assert code == exit_codes.QUALITY and "not a tree" in err
 
 
 def test_a_single_branch_has_no_primary(tmp_path: Path) -> None:
