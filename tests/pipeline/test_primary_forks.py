@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from pipeline.skeleton_analysis import AnalysisConfig, analyse_skeleton
-from pipeline.space_colonization import Skeleton
+from pipeline.space_colonization import Skeleton, grow_skeleton
+from tests.pipeline.synthetic_tree import TrueBranch, TrueTree, axis_distance, sample_cloud
 
 STEP = 0.04
 
@@ -129,3 +130,29 @@ def test_open_center_rule_cuts_the_leader_of_a_central_leader_tree() -> None:
     # The open-center trunk stops within 0.8 m: the upper leader becomes a "primary".
     assert len(st.trunk) < len(leader)
     assert any(st.labels[v] == "primary" for v in leader[-5:])
+
+
+def _line(start: np.ndarray, direction: tuple[float, float, float], length: float,
+          r0: float, r1: float, kind: str, n: int = 8) -> TrueBranch:
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    return TrueBranch(kind, start + np.linspace(0.0, length, n)[:, None] * d,
+                      np.linspace(r0, r1, n))
+
+
+def test_a_grown_central_leader_tree_keeps_its_leader_uncut() -> None:
+    leader = _line(np.zeros(3), (0, 0, 1), 2.0, 0.040, 0.006, "trunk", n=21)
+    scaffolds = [_line(leader.point_at(h), _dir(az, 30), 0.7, 0.016, 0.004, "primary")
+                 for h, az in ((0.5, 0.0), (0.9, 120.0), (1.3, 240.0))]
+    skel = grow_skeleton(sample_cloud(TrueTree((leader, *scaffolds)), seed=0,
+                                      density=100_000))
+    st = analyse_skeleton(skel, AnalysisConfig(form="central-leader"))
+    assert skel.nodes[st.trunk[-1]][2] > 1.9  # the trunk runs up the whole leader
+    assert len(st.primaries) == 3
+    assert all(abs(b.length - 0.7) < 0.05 for b in st.primaries)
+    for p in st.pruning_points:  # each cut on its scaffold, 0.47 m out: none on the leader
+        d, _ = axis_distance(TrueTree((leader,)), p.position[None])
+        assert 0.35 < d[0] < 0.45
+    # The open-center rules cut the leader itself.
+    oc = analyse_skeleton(skel, AnalysisConfig(form="open-center"))
+    assert any(axis_distance(TrueTree((leader,)), p.position[None])[0][0] < 0.02
+               for p in oc.pruning_points)
