@@ -1,6 +1,7 @@
 """Primary selection rules at forks, against the simulator's truth.
 
-    .venv/bin/python -m benchmarks.primary_selection [--trees 8] [--sessions DIR]
+    .venv/bin/python -m benchmarks.primary_selection [--set standard|hard] [--trees 8]
+        [--sessions DIR]
 
 Each simulated session is processed once (`station process`); its merged cloud's
 skeleton is then analysed with every `analysis.primary_selection` rule (and a few turn
@@ -60,13 +61,15 @@ def main() -> None:
     parser.add_argument("--trees", type=int, default=8)
     parser.add_argument("--first", type=int, default=1)
     parser.add_argument("--sessions", type=Path, default=None)
+    parser.add_argument("--set", dest="scene_set", choices=("standard", "hard"),
+                        default="standard")
     args = parser.parse_args()
     ids = list(range(args.first, args.first + args.trees))
     cfg = load_config()
     totals: dict[str, list] = {name: [] for name in RULES}
     with tempfile.TemporaryDirectory() as tmp:
         root = args.sessions or Path(tmp)
-        for session in sessions_for(ids, root, frames=4).values():
+        for session in sessions_for(ids, root, frames=4, scene_set=args.scene_set).values():
             process_session(session, overrides=["calibration.use=false"])
             res = session / "results"
             points = np.asarray(o3d.io.read_point_cloud(str(res / "merged.ply")).points)
