@@ -34,60 +34,12 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from pipeline.gap_bridging import find_bridges
+from pipeline.lateral_recovery import unrepresented_points
+from pipeline.skeleton_config import SkeletonConfig
 from pipeline.skeleton_errors import CloudTooSmallError, InvalidCloudError
-
-
-@dataclass(frozen=True)
-class SkeletonConfig:
-    search_radius: float = field(default=0.082, metadata={
-        "doc": "R: a point influences its nearest node if closer than this, m",
-        "min": 0.005, "max": 1.0})
-    sector_half_angle_rad: float = field(default=math.radians(22.5), metadata={
-        "doc": "theta: growth-sector half-angle around the neighbourhood direction, rad",
-        "min": 0.01, "max": math.pi / 2})
-    step: float = field(default=0.04, metadata={
-        "doc": "D: distance from a node to its new child, m", "min": 0.002, "max": 0.5})
-    deletion_radius: float = field(default=0.06, metadata={
-        "doc": "Rd: points closer than this to a new node are deleted, m",
-        "min": 0.001, "max": 1.0})
-    root_mode: str = field(default="lowest_slice_centroid", metadata={
-        "doc": "root: centroid of the lowest slice (on the trunk axis) or the lowest point "
-               "(paper)", "choices": ["lowest_slice_centroid", "lowest_point"]})
-    root_slice_height: float = field(default=0.05, metadata={
-        "doc": "height of the lowest slice whose centroid is the root, m",
-        "min": 0.001, "max": 0.5})
-    empty_sector: str = field(default="mean_shift", metadata={
-        "doc": "influenced node with no point in its sector: grow toward the densest "
-               "direction (mean_shift), along the neighbourhood direction, or not (stop)",
-        "choices": ["mean_shift", "neighbourhood", "stop"]})
-    fallback_half_angle_rad: float = field(default=math.radians(45.0), metadata={
-        "doc": "mean-shift window half-angle used when the sector is empty, rad",
-        "min": 0.01, "max": math.pi / 2})
-    min_sector_fraction: float = field(default=0.25, metadata={
-        "doc": "a sector holding fewer than this fraction of the node's points counts as "
-               "empty (one side of a thick trunk)", "min": 0.0, "max": 1.0})
-    duplicate_fraction: float = field(default=0.5, metadata={
-        "doc": "a new child closer than this times D to an existing child of the same "
-               "node is not added", "min": 0.0, "max": 2.0})
-    crowding_fraction: float = field(default=0.9, metadata={
-        "doc": "a new child closer than this times D to a node of another chain (not its "
-               "parent or siblings) is not added; 0 disables", "min": 0.0, "max": 2.0})
-    recentre: str = field(default="both", metadata={
-        "doc": "move nodes to the centre of a circle fitted to the cloud's cross-section: "
-               "each new node as it grows, all nodes after growth, both, or none",
-        "choices": ["growth", "after", "both", "none"]})
-    recentre_max_shift: float = field(default=0.03, metadata={
-        "doc": "a recentring fit that would move a node farther than this is ignored, m",
-        "min": 0.0, "max": 0.5})
-    extend_tips: bool = field(default=True, metadata={
-        "doc": "add a node at the far end of the points each leaf deleted (the last node "
-               "otherwise stops up to Rd short of the branch tip)"})
-    min_points: int = field(default=20, metadata={
-        "doc": "fewer cloud points than this is an error", "min": 1})
-    max_iterations: int = field(default=5000, metadata={
-        "doc": "safety cap on iterations", "min": 1})
-    max_nodes: int = field(default=50_000, metadata={
-        "doc": "safety cap on skeleton nodes", "min": 2})
+from pipeline.skeleton_refine import extend_tips, recentre_nodes, section_centre
+from pipeline.skeleton_scaling import effective_config
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: compare nodes/parent explicitly
@@ -99,9 +51,11 @@ class Skeleton:
     parent: np.ndarray
     iterations: int = 0
     stop_reason: str = "given"  # converged | stalled | iteration_cap | node_cap | given
-    unreached_points: int = 0  # points left at the end that no node ever influenced
+    unreached_points: int = 0  # cloud points no node ever reached (influenced)
     retired_points: int = 0  # points that asked for a duplicate child
     bridged: np.ndarray | None = None  # (N,) bool: node reached across an occlusion gap
+    input_points: int = 0  # points of the cloud it was grown on (0: not grown)
+    parameters: dict[str, float] = field(default_factory=dict)  # effective lengths, m
 
     def __post_init__(self) -> None:
         nodes = np.asarray(self.nodes, dtype=float).reshape(-1, 3)
@@ -114,6 +68,21 @@ class Skeleton:
         parent.setflags(write=False)
         object.__setattr__(self, "nodes", nodes)
         object.__setattr__(self, "parent", parent)
+        if self.bridged is not None:
+            bridged = np.asarray(self.bridged, dtype=bool).reshape(-1)
+            if len(bridged) != len(nodes):
+                raise ValueError("bridged and nodes differ in length")
+            bridged.setflags(write=False)
+            object.__setattr__(self, "bridged", bridged)
+
+    @property
+    def unreached_fraction(self) -> float:
+        """Share of the input cloud that no node ever reached (0 when not grown)."""
+        return self.unreached_points / self.input_points if self.input_points else 0.0
+
+    @property
+    def bridged_count(self) -> int:
+        return 0 if self.bridged is None else int(np.count_nonzero(self.bridged))
 
     @property
     def size(self) -> int:
@@ -206,9 +175,10 @@ def _mean_shift_direction(unit: np.ndarray, start: np.ndarray, cos_window: float
 class _Growth:
     """Mutable state of one run; kept private so the public function stays pure."""
 
-    def __init__(self, points: np.ndarray, config: SkeletonConfig) -> None:
+    def __init__(self, points: np.ndarray, config: SkeletonConfig, spacing: float) -> None:
         self.cfg = config
         self.points = points
+        self.spacing = spacing
         self.tree = cKDTree(points)
         n = len(points)
         self.alive = np.ones(n, dtype=bool)
@@ -217,13 +187,18 @@ class _Growth:
         self.nodes: list[np.ndarray] = []
         self.parent: list[int] = []
         self.children: list[list[int]] = []
+        self.bridged: list[bool] = []
+        self.revived = np.zeros(n, dtype=bool)
+        self.revivals = 0
         self.retired = 0
 
-    def add_nodes(self, positions: np.ndarray, parents: list[int]) -> None:
+    def add_nodes(self, positions: np.ndarray, parents: list[int],
+                  bridged: bool = False) -> None:
         first = len(self.nodes)
         for pos, par in zip(positions, parents, strict=True):
             self.nodes.append(pos)
             self.parent.append(par)
+            self.bridged.append(bridged)
             self.children.append([])
             if par >= 0:
                 self.children[par].append(len(self.nodes) - 1)
@@ -294,9 +269,14 @@ class _Growth:
                                   dtype=np.int64)
                 cand = section_centre(cand, directions[node], ball, self.points, cfg)
             if self._refused(node, cand, nodes, new_pos, new_par):
-                # Already represented by a nearby node: the points asking for it retire.
-                self.alive[used[node]] = False
-                self.retired += len(used[node])
+                # Already represented by a nearby node: the points asking for it within
+                # Rd of the refused child retire. Those farther out stay: they may be a
+                # lateral leaving there, which retiring all of them would cut off.
+                asking = used[node]
+                near = np.linalg.norm(self.points[asking] - cand, axis=1) < cfg.deletion_radius
+                retire = asking[near] if near.any() else asking
+                self.alive[retire] = False
+                self.retired += len(retire)
                 continue
             new_pos.append(cand)
             new_par.append(node)
@@ -307,6 +287,48 @@ class _Growth:
             return "node_cap"
         self.add_nodes(np.asarray(new_pos), new_par)
         return None
+
+    def bridge(self) -> bool:
+        """Join the clusters of unreached points that continue a node across a gap
+        (pipeline.gap_bridging); True if any was joined."""
+        unreached = np.flatnonzero(self.alive & (self.near < 0))
+        nodes = np.asarray(self.nodes)
+        parent = np.asarray(self.parent, dtype=np.int64)
+        tangents = np.tile([0.0, 0.0, 1.0], (len(nodes), 1))
+        has = parent >= 0
+        edge = nodes[has] - nodes[parent[has]]
+        tangents[has] = edge / np.maximum(np.linalg.norm(edge, axis=1), 1e-12)[:, None]
+        is_leaf = np.ones(len(nodes), dtype=bool)
+        is_leaf[parent[has]] = False
+        bridges = find_bridges(self.points, unreached, nodes, tangents, is_leaf,
+                               self.spacing, self.cfg)
+        if len(self.nodes) + sum(len(b.chain) for b in bridges) > self.cfg.max_nodes:
+            return False
+        for b in bridges:
+            first = len(self.nodes)
+            parents = [b.node, *range(first, first + len(b.chain) - 1)]
+            self.add_nodes(b.chain, parents, bridged=True)
+        return bool(bridges)
+
+    def revive(self) -> bool:
+        """Give deleted points that no skeleton edge represents (a lateral consumed by
+        its parent's deletion balls, points retired with a refused child) back to the
+        growth, once each (pipeline.lateral_recovery); True if any was revived."""
+        nodes = np.asarray(self.nodes)
+        parent = np.asarray(self.parent, dtype=np.int64)
+        orphans = unrepresented_points(self.points, ~self.alive & ~self.revived, nodes,
+                                       parent, self.spacing, self.cfg)
+        if len(orphans) == 0:
+            return False
+        self.revivals += 1
+        self.revived[orphans] = True
+        self.alive[orphans] = True
+        dist, near = cKDTree(nodes).query(self.points[orphans],
+                                          distance_upper_bound=self.cfg.search_radius)
+        reached = np.isfinite(dist)
+        self.near[orphans] = np.where(reached, near, -1)
+        self.near_dist[orphans] = dist
+        return True
 
     def _refused(self, node: int, cand: np.ndarray, nodes: np.ndarray,
                  new_pos: list[np.ndarray], new_par: list[int]) -> bool:
@@ -364,122 +386,6 @@ class _Growth:
             used[node] = active[rows[inside]]
 
 
-def _tangents(nodes: np.ndarray, parent: np.ndarray) -> np.ndarray:
-    """Unit direction at each node: parent to first child, else the incoming edge."""
-    m = len(nodes)
-    first_child = np.full(m, -1, dtype=np.int64)
-    for child in range(m - 1, -1, -1):  # reversed: the first child wins
-        if parent[child] >= 0:
-            first_child[parent[child]] = child
-    before = np.where(parent >= 0, parent, np.arange(m))
-    after = np.where(first_child >= 0, first_child, np.arange(m))
-    t = nodes[after] - nodes[before]
-    norm = np.linalg.norm(t, axis=1)
-    t[norm < 1e-12] = (0.0, 0.0, 1.0)
-    return t / np.maximum(norm, 1e-12)[:, None]
-
-
-def _circle_fit_2d(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """Algebraic (Kasa) circle fit: centre, radius, rms radial residual."""
-    # Normal equations of [2x 2y 1] s = x^2 + y^2, on centred data (well conditioned);
-    # a 3x3 solve is far cheaper than lstsq for the hundreds of fits per skeleton.
-    mean = xy.mean(axis=0)
-    c = xy - mean
-    x, y = c[:, 0], c[:, 1]
-    b = x * x + y * y
-    n = float(len(c))
-    sxx, syy, sxy = float(x @ x), float(y @ y), float(x @ y)
-    lhs = np.array([[4 * sxx, 4 * sxy, 0.0], [4 * sxy, 4 * syy, 0.0], [0.0, 0.0, n]])
-    rhs = np.array([2 * float(x @ b), 2 * float(y @ b), float(b.sum())])
-    try:
-        sol = np.linalg.solve(lhs, rhs)
-    except np.linalg.LinAlgError:
-        return mean, 0.0, np.inf
-    centre = sol[:2] + mean
-    radius = float(np.sqrt(max(sol[2] + sol[:2] @ sol[:2], 0.0)))
-    res = np.linalg.norm(xy - centre, axis=1) - radius
-    return centre, radius, float(np.sqrt(np.mean(res**2)))
-
-
-def section_centre(position: np.ndarray, tangent: np.ndarray, ball: np.ndarray,
-                   points: np.ndarray, config: SkeletonConfig) -> np.ndarray:
-    """Centre of the branch cross-section at `position`: a trimmed circle fit of the cloud
-    points `ball` in a slab D thick across `tangent`. Too few points, a poor fit or a shift
-    beyond recentre_max_shift gives `position` back unchanged."""
-    cfg = config
-    if len(ball) < 12:
-        return position
-    rel = points[ball] - position
-    rel = rel[np.abs(rel @ tangent) < 0.5 * cfg.step]
-    if len(rel) < 12:
-        return position
-    helper = np.array([1.0, 0.0, 0.0]) if abs(tangent[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(tangent, helper)
-    u /= np.linalg.norm(u)
-    v = np.cross(tangent, u)
-    xy = np.column_stack([rel @ u, rel @ v])
-    # Start from a circle about the node itself (it is near the axis already) so that
-    # points of another branch at a junction are trimmed before the first fit.
-    centre, radius = np.zeros(2), float(np.median(np.linalg.norm(xy, axis=1)))
-    rms = np.inf
-    ok = np.ones(len(xy), dtype=bool)
-    for k in range(3):  # trim, fit; the first trim is loose, later ones follow the fit
-        res = np.abs(np.linalg.norm(xy - centre, axis=1) - radius)
-        limit = 0.4 * radius if k == 0 else 3.0 * float(np.median(res))
-        ok = res < max(limit, 0.002)
-        if ok.sum() < 12:
-            return position
-        centre, radius, rms = _circle_fit_2d(xy[ok])
-    if (radius < cfg.search_radius and rms < 0.3 * radius + 0.001
-            and float(np.linalg.norm(centre)) <= cfg.recentre_max_shift):
-        return position + centre[0] * u + centre[1] * v
-    return position
-
-
-def recentre_nodes(nodes: np.ndarray, parent: np.ndarray, tree: cKDTree, points: np.ndarray,
-                   config: SkeletonConfig) -> np.ndarray:
-    """Every non-root node moved to the centre of its cross-section (section_centre)."""
-    out = nodes.copy()
-    tangents = _tangents(nodes, parent)
-    # Rd (6 cm) holds a 4 cm trunk's section with the slab; R would double the points.
-    balls = tree.query_ball_point(nodes, config.deletion_radius)
-    for i in np.flatnonzero(parent >= 0):
-        out[i] = section_centre(nodes[i], tangents[i], np.asarray(balls[i], dtype=np.int64),
-                                points, config)
-    return out
-
-
-def extend_tips(nodes: np.ndarray, parent: np.ndarray, tree: cKDTree, points: np.ndarray,
-                config: SkeletonConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Append one node per leaf at the farthest cloud point ahead of it (within Rd, near
-    the leaf's axis), when that lies more than a quarter step ahead."""
-    cfg = config
-    is_leaf = np.ones(len(nodes), dtype=bool)
-    is_leaf[parent[parent >= 0]] = False
-    leaves = np.flatnonzero(is_leaf & (parent >= 0))
-    new_nodes, new_parent = [], []
-    for leaf, ball in zip(leaves, tree.query_ball_point(nodes[leaves], cfg.deletion_radius),
-                          strict=True):
-        if not ball:
-            continue
-        t = nodes[leaf] - nodes[parent[leaf]]
-        t /= max(float(np.linalg.norm(t)), 1e-12)
-        rel = points[ball] - nodes[leaf]
-        ahead = rel @ t
-        lateral = np.linalg.norm(rel - ahead[:, None] * t, axis=1)
-        near_axis = (ahead > 0) & (lateral < 0.5 * cfg.deletion_radius)
-        if not near_axis.any():
-            continue
-        reach = float(ahead[near_axis].max())
-        if reach > 0.25 * cfg.step:
-            new_nodes.append(nodes[leaf] + reach * t)
-            new_parent.append(leaf)
-    if not new_nodes:
-        return nodes, parent
-    return (np.vstack([nodes, np.asarray(new_nodes)]),
-            np.concatenate([parent, np.asarray(new_parent, dtype=np.int64)]))
-
-
 def grow_skeleton(points: np.ndarray, config: SkeletonConfig | None = None) -> Skeleton:
     """Grow the skeleton of a tree cloud (N, 3), z up, metres. Deterministic.
 
@@ -487,15 +393,20 @@ def grow_skeleton(points: np.ndarray, config: SkeletonConfig | None = None) -> S
     points are all out of reach of the root gives a one-node skeleton (stated by
     `unreached_points`), never an endless loop: iterations and nodes are capped.
     """
-    cfg = config or SkeletonConfig()
-    pts = validate_cloud(points, cfg.min_points)
-    state = _Growth(pts, cfg)
+    pts = validate_cloud(points, (config or SkeletonConfig()).min_points)
+    cfg, parameters = effective_config(pts, config or SkeletonConfig())
+    state = _Growth(pts, cfg, parameters["point_spacing"])
     state.add_nodes(choose_root(pts, cfg)[None, :], [-1])
     reason = "iteration_cap"
     iterations = 0
     while iterations < cfg.max_iterations:
         iterations += 1
         stop = state.step()
+        if stop in ("converged", "stalled"):
+            if cfg.bridge_gaps and state.bridge():
+                continue  # growth resumes from the far side of each gap
+            if state.revivals < cfg.revive_rounds and state.revive():
+                continue  # laterals the deletion balls consumed grow after all
         if stop is not None:
             reason = stop
             break
@@ -503,8 +414,11 @@ def grow_skeleton(points: np.ndarray, config: SkeletonConfig | None = None) -> S
     parent = np.asarray(state.parent, dtype=np.int64)
     if cfg.recentre in ("after", "both") and len(nodes) > 1:
         nodes = recentre_nodes(nodes, parent, state.tree, pts, cfg)
+    bridged = np.asarray(state.bridged, dtype=bool)
     if cfg.extend_tips and len(nodes) > 1:
         nodes, parent = extend_tips(nodes, parent, state.tree, pts, cfg)
+        bridged = np.concatenate([bridged, np.zeros(len(nodes) - len(bridged), dtype=bool)])
     unreached = int(np.count_nonzero(state.alive & (state.near < 0)))
     return Skeleton(nodes, parent, iterations=iterations, stop_reason=reason,
-                    unreached_points=unreached, retired_points=state.retired)
+                    unreached_points=unreached, retired_points=state.retired,
+                    bridged=bridged, input_points=len(pts), parameters=parameters)

@@ -74,7 +74,8 @@ def test_literal_paper_rule_cannot_grow_a_thick_trunk() -> None:
     # An axis node of a 3.8 cm trunk sees every point more than 22.5 deg off its mean
     # direction: the open point the empty_sector parameter resolves.
     cloud = sample_cloud(jujube_tree(), seed=2, density=60_000)
-    skel = grow_skeleton(cloud, SkeletonConfig(empty_sector="stop"))
+    skel = grow_skeleton(cloud, SkeletonConfig(empty_sector="stop", bridge_gaps=False,
+                                              revive_rounds=0))
     assert skel.stop_reason == "stalled"
     assert skel.size == 1
 

@@ -1,0 +1,107 @@
+"""Skeleton completeness and precision (issue 8) against reference axes or the cloud.
+
+Only benchmarks and tests use this: processing never sees a reference.
+
+- With reference axes (synthetic and simulated trees: polylines with radii; WoodSKE:
+  reference skeleton points): **completeness** is the fraction of the reference axis
+  the cloud shows (a cloud point within the local radius + 2 cm of the axis sample)
+  that lies within `tol` (3 cm) of a skeleton edge; **precision** is the fraction of
+  the skeleton's length within `tol` of the wood (distance to the axis <= radius + tol).
+- Without a reference (AdTree's scans): **completeness** is the fraction of cloud points
+  within `tol` of the wood surface the skeleton implies (distance to the nearest edge
+  minus the local radius, the median distance of the points nearest that stretch of
+  skeleton); **precision** is the fraction of skeleton samples with a cloud point within
+  that local radius + `tol`. A proxy: say so when quoting it.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+SAMPLE_STEP = 0.005  # m between samples along axes and skeleton edges
+
+
+@dataclass(frozen=True)
+class SkeletonQuality:
+    completeness: float
+    precision: float
+    skeleton_length: float  # m
+    reference_length: float  # m of reference axis the cloud shows (0 without reference)
+
+
+def sample_polylines(polylines: list[np.ndarray], radii: list[np.ndarray] | None = None,
+                     step: float = SAMPLE_STEP) -> tuple[np.ndarray, np.ndarray]:
+    """Points every `step` along each polyline, and the radius there (0 without radii)."""
+    pts, rad = [], []
+    for k, poly in enumerate(polylines):
+        p = np.asarray(poly, float).reshape(-1, 3)
+        if len(p) < 2:
+            continue
+        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        t = np.arange(0.0, s[-1] + 1e-12, step)
+        pts.append(np.column_stack([np.interp(t, s, p[:, i]) for i in range(3)]))
+        r = np.zeros(len(p)) if radii is None else np.asarray(radii[k], float)
+        rad.append(np.interp(t, s, r))
+    if not pts:
+        return np.zeros((0, 3)), np.zeros(0)
+    return np.concatenate(pts), np.concatenate(rad)
+
+
+def skeleton_samples(nodes: np.ndarray, parent: np.ndarray,
+                     step: float = SAMPLE_STEP) -> np.ndarray:
+    """Points every `step` along every skeleton edge (the nodes included)."""
+    child = np.flatnonzero(parent >= 0)
+    out = [nodes]
+    for c in child:
+        a, b = nodes[parent[c]], nodes[c]
+        n = int(np.linalg.norm(b - a) / step)
+        if n > 1:
+            t = np.arange(1, n)[:, None] / n
+            out.append(a + t * (b - a))
+    return np.concatenate(out)
+
+
+def against_reference(cloud: np.ndarray, nodes: np.ndarray, parent: np.ndarray,
+                      axis_points: np.ndarray, axis_radii: np.ndarray,
+                      tol: float = 0.03, seen_margin: float = 0.02) -> SkeletonQuality:
+    """Completeness / precision against reference axis samples with their radii."""
+    skel = skeleton_samples(nodes, parent)
+    d_cloud, _ = cKDTree(cloud).query(axis_points)
+    seen = d_cloud <= axis_radii + seen_margin
+    d_cover, _ = cKDTree(skel).query(axis_points[seen])
+    d_prec, near = cKDTree(axis_points).query(skel)
+    length = float(np.linalg.norm(nodes[parent >= 0] - nodes[parent[parent >= 0]],
+                                  axis=1).sum())
+    return SkeletonQuality(
+        completeness=float(np.mean(d_cover <= tol)) if seen.any() else 0.0,
+        precision=float(np.mean(d_prec <= axis_radii[near] + tol)),
+        skeleton_length=length,
+        reference_length=float(seen.sum() * SAMPLE_STEP))
+
+
+def against_cloud(cloud: np.ndarray, nodes: np.ndarray, parent: np.ndarray,
+                  tol: float = 0.03) -> SkeletonQuality:
+    """The reference-free proxy (module docstring)."""
+    skel = skeleton_samples(nodes, parent)
+    d, near = cKDTree(skel).query(cloud)
+    # Local radius per sample: median distance of its points, smoothed over 5 cm of
+    # skeleton so that a sample with a handful of points does not decide alone.
+    order = np.argsort(near, kind="stable")
+    bounds = np.searchsorted(near[order], np.arange(len(skel) + 1))
+    own = np.array([np.median(d[order[a:b]]) if b > a else np.nan
+                    for a, b in itertools.pairwise(bounds)])
+    neigh = cKDTree(skel).query_ball_point(skel, 0.05)
+    radius = np.array([np.nanmedian(own[n]) if np.isfinite(own[n]).any() else 0.0
+                       for n in neigh])
+    covered = d <= radius[near] + tol
+    d_skel, _ = cKDTree(cloud).query(skel)
+    length = float(np.linalg.norm(nodes[parent >= 0] - nodes[parent[parent >= 0]],
+                                  axis=1).sum())
+    return SkeletonQuality(completeness=float(covered.mean()),
+                           precision=float(np.mean(d_skel <= radius + tol)),
+                           skeleton_length=length, reference_length=0.0)

@@ -1,0 +1,116 @@
+"""Bridging occlusion gaps in space-colonization growth (issue 8).
+
+Growth stops where a branch is hidden (behind another branch, a missed patch): the
+points beyond lie farther than R from every node and are never reached. When growth
+ends, the unreached points are split into clusters (connected at a few point spacings).
+A cluster is joined to a skeleton node when
+- the jump from the node to the cluster's nearest point is at most the bridged gap plus
+  Rd (the node's deletion already consumed up to Rd of the branch ahead of it),
+- the jump continues the way the node was growing (a leaf: within the bridge angle of
+  its incoming edge), and
+- the cluster, where it is elongated, runs along the jump (within the bridge angle);
+  from a node inside a branch (a lateral hidden at its base) the cluster must be
+  elongated and point back at the node.
+The bridge is a straight chain of nodes at most D apart ending at the cluster's entry;
+growth then resumes from the entry. Bridge nodes are flagged so that the analysis can
+say which parts of a branch were not seen.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from pipeline.skeleton_config import SkeletonConfig
+
+CLUSTER_LINK_SPACINGS = 3.0  # unreached points closer than this many spacings: one cluster
+ELONGATED = 4.0  # a cluster is elongated when its first PCA variance is this times the second
+AXIS_WINDOW_STEPS = 3.0  # the cluster's direction is taken within this many D of the entry
+CANDIDATE_NODES = 8  # nearest nodes considered per cluster point
+
+
+@dataclass(frozen=True)
+class Bridge:
+    node: int  # skeleton node the bridge starts from
+    chain: np.ndarray  # (K, 3) new nodes, the last one at the cluster's entry
+    cluster_points: int
+
+
+def _clusters(points: np.ndarray, link: float) -> np.ndarray:
+    pairs = cKDTree(points).query_pairs(link, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                       shape=(len(points), len(points)))
+    return connected_components(graph, directed=False)[1]
+
+
+def _principal_axis(points: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Unit first principal axis and whether the points are elongated along it."""
+    if len(points) < 3:
+        return np.zeros(3), False
+    centred = points - points.mean(axis=0)
+    evals, evecs = np.linalg.eigh(centred.T @ centred / len(points))
+    return evecs[:, 2], bool(evals[2] > ELONGATED * max(evals[1], 1e-12))
+
+
+def find_bridges(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
+                 tangents: np.ndarray, is_leaf: np.ndarray, spacing: float,
+                 config: SkeletonConfig) -> list[Bridge]:
+    """One bridge per cluster of `unreached` point indices that may be joined (module
+    docstring), in cluster order. Deterministic."""
+    cfg = config
+    min_pts = cfg.bridge_min_points
+    if len(unreached) < min_pts or cfg.bridge_max_gap <= 0:
+        return []
+    sub = points[unreached]
+    labels = _clusters(sub, max(CLUSTER_LINK_SPACINGS * spacing, 0.005))
+    max_jump = cfg.bridge_max_gap + cfg.deletion_radius
+    cos_max = math.cos(cfg.bridge_max_angle_rad)
+    node_tree = cKDTree(nodes)
+    k = min(CANDIDATE_NODES, len(nodes))
+    dist, idx = node_tree.query(sub, k=k, distance_upper_bound=max_jump)
+    dist, idx = dist.reshape(len(sub), k), idx.reshape(len(sub), k)
+    bridges: list[Bridge] = []
+    counts = np.bincount(labels)
+    for label in np.flatnonzero(counts >= min_pts):
+        members = np.flatnonzero(labels == label)
+        d, n = dist[members], idx[members]
+        ok = np.isfinite(d)
+        if not ok.any():
+            continue
+        best: tuple[float, int, int] | None = None  # (jump, node, entry member)
+        for node in np.unique(n[ok]).tolist():
+            rows, cols = np.nonzero(n == node)
+            j = int(np.argmin(d[rows, cols]))
+            entry_row = int(members[rows[j]])
+            jump_vec = sub[entry_row] - nodes[node]
+            jump = float(np.linalg.norm(jump_vec))
+            if jump < 1e-9:
+                continue
+            u = jump_vec / jump
+            near_entry = members[np.linalg.norm(sub[members] - sub[entry_row], axis=1)
+                                 < AXIS_WINDOW_STEPS * cfg.step]
+            axis, elongated = _principal_axis(sub[near_entry])
+            along = abs(float(axis @ u)) >= cos_max
+            if is_leaf[node]:
+                if float(tangents[node] @ u) < cos_max or (elongated and not along):
+                    continue
+            elif not (elongated and along):
+                continue
+            if best is None or (jump, node) < best[:2]:
+                best = (jump, node, entry_row)
+        if best is None:
+            continue
+        jump, node, entry_row = best
+        entry_pts = sub[members[np.linalg.norm(sub[members] - sub[entry_row], axis=1)
+                                < 0.5 * cfg.step]]
+        entry = entry_pts.mean(axis=0)
+        gap = float(np.linalg.norm(entry - nodes[node]))
+        steps = max(1, math.ceil(gap / cfg.step))
+        t = np.arange(1, steps + 1)[:, None] / steps
+        bridges.append(Bridge(node, nodes[node] + t * (entry - nodes[node]), len(members)))
+    return bridges

@@ -1,0 +1,126 @@
+"""Skeleton refinement after growth: nodes moved to the centre of the branch
+cross-section (a trimmed circle fit), and leaves extended to the end of their points.
+Split from pipeline/space_colonization.py (docs/pipeline-skeleton.md, section 1)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from pipeline.skeleton_config import SkeletonConfig
+
+
+def _tangents(nodes: np.ndarray, parent: np.ndarray) -> np.ndarray:
+    """Unit direction at each node: parent to first child, else the incoming edge."""
+    m = len(nodes)
+    first_child = np.full(m, -1, dtype=np.int64)
+    for child in range(m - 1, -1, -1):  # reversed: the first child wins
+        if parent[child] >= 0:
+            first_child[parent[child]] = child
+    before = np.where(parent >= 0, parent, np.arange(m))
+    after = np.where(first_child >= 0, first_child, np.arange(m))
+    t = nodes[after] - nodes[before]
+    norm = np.linalg.norm(t, axis=1)
+    t[norm < 1e-12] = (0.0, 0.0, 1.0)
+    return t / np.maximum(norm, 1e-12)[:, None]
+
+
+def circle_fit_2d(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Algebraic (Kasa) circle fit: centre, radius, rms radial residual."""
+    # Normal equations of [2x 2y 1] s = x^2 + y^2, on centred data (well conditioned);
+    # a 3x3 solve is far cheaper than lstsq for the hundreds of fits per skeleton.
+    mean = xy.mean(axis=0)
+    c = xy - mean
+    x, y = c[:, 0], c[:, 1]
+    b = x * x + y * y
+    n = float(len(c))
+    sxx, syy, sxy = float(x @ x), float(y @ y), float(x @ y)
+    lhs = np.array([[4 * sxx, 4 * sxy, 0.0], [4 * sxy, 4 * syy, 0.0], [0.0, 0.0, n]])
+    rhs = np.array([2 * float(x @ b), 2 * float(y @ b), float(b.sum())])
+    try:
+        sol = np.linalg.solve(lhs, rhs)
+    except np.linalg.LinAlgError:
+        return mean, 0.0, np.inf
+    centre = sol[:2] + mean
+    radius = float(np.sqrt(max(sol[2] + sol[:2] @ sol[:2], 0.0)))
+    res = np.linalg.norm(xy - centre, axis=1) - radius
+    return centre, radius, float(np.sqrt(np.mean(res**2)))
+
+
+def section_centre(position: np.ndarray, tangent: np.ndarray, ball: np.ndarray,
+                   points: np.ndarray, config: SkeletonConfig) -> np.ndarray:
+    """Centre of the branch cross-section at `position`: a trimmed circle fit of the cloud
+    points `ball` in a slab D thick across `tangent`. Too few points, a poor fit or a shift
+    beyond recentre_max_shift gives `position` back unchanged."""
+    cfg = config
+    if len(ball) < 12:
+        return position
+    rel = points[ball] - position
+    rel = rel[np.abs(rel @ tangent) < 0.5 * cfg.step]
+    if len(rel) < 12:
+        return position
+    helper = np.array([1.0, 0.0, 0.0]) if abs(tangent[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(tangent, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(tangent, u)
+    xy = np.column_stack([rel @ u, rel @ v])
+    # Start from a circle about the node itself (it is near the axis already) so that
+    # points of another branch at a junction are trimmed before the first fit.
+    centre, radius = np.zeros(2), float(np.median(np.linalg.norm(xy, axis=1)))
+    rms = np.inf
+    ok = np.ones(len(xy), dtype=bool)
+    for k in range(3):  # trim, fit; the first trim is loose, later ones follow the fit
+        res = np.abs(np.linalg.norm(xy - centre, axis=1) - radius)
+        limit = 0.4 * radius if k == 0 else 3.0 * float(np.median(res))
+        ok = res < max(limit, 0.002)
+        if ok.sum() < 12:
+            return position
+        centre, radius, rms = circle_fit_2d(xy[ok])
+    if (radius < cfg.search_radius and rms < 0.3 * radius + 0.001
+            and float(np.linalg.norm(centre)) <= cfg.recentre_max_shift):
+        return position + centre[0] * u + centre[1] * v
+    return position
+
+
+def recentre_nodes(nodes: np.ndarray, parent: np.ndarray, tree: cKDTree, points: np.ndarray,
+                   config: SkeletonConfig) -> np.ndarray:
+    """Every non-root node moved to the centre of its cross-section (section_centre)."""
+    out = nodes.copy()
+    tangents = _tangents(nodes, parent)
+    # Rd (6 cm) holds a 4 cm trunk's section with the slab; R would double the points.
+    balls = tree.query_ball_point(nodes, config.deletion_radius)
+    for i in np.flatnonzero(parent >= 0):
+        out[i] = section_centre(nodes[i], tangents[i], np.asarray(balls[i], dtype=np.int64),
+                                points, config)
+    return out
+
+
+def extend_tips(nodes: np.ndarray, parent: np.ndarray, tree: cKDTree, points: np.ndarray,
+                config: SkeletonConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Append one node per leaf at the farthest cloud point ahead of it (within Rd, near
+    the leaf's axis), when that lies more than a quarter step ahead."""
+    cfg = config
+    is_leaf = np.ones(len(nodes), dtype=bool)
+    is_leaf[parent[parent >= 0]] = False
+    leaves = np.flatnonzero(is_leaf & (parent >= 0))
+    new_nodes, new_parent = [], []
+    for leaf, ball in zip(leaves, tree.query_ball_point(nodes[leaves], cfg.deletion_radius),
+                          strict=True):
+        if not ball:
+            continue
+        t = nodes[leaf] - nodes[parent[leaf]]
+        t /= max(float(np.linalg.norm(t)), 1e-12)
+        rel = points[ball] - nodes[leaf]
+        ahead = rel @ t
+        lateral = np.linalg.norm(rel - ahead[:, None] * t, axis=1)
+        near_axis = (ahead > 0) & (lateral < 0.5 * cfg.deletion_radius)
+        if not near_axis.any():
+            continue
+        reach = float(ahead[near_axis].max())
+        if reach > 0.25 * cfg.step:
+            new_nodes.append(nodes[leaf] + reach * t)
+            new_parent.append(leaf)
+    if not new_nodes:
+        return nodes, parent
+    return (np.vstack([nodes, np.asarray(new_nodes)]),
+            np.concatenate([parent, np.asarray(new_parent, dtype=np.int64)]))

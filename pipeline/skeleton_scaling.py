@@ -1,0 +1,98 @@
+"""Size-dependent skeleton parameters scaled to the tree (issue 8).
+
+The paper's lengths (R = 8.2 cm, D = 4 cm, Rd = 6 cm) fit a jujube trunk of 3-5 cm radius
+scanned by a Kinect V2 at about 1 m (5 mm point spacing after fusion). On a trunk of
+radius r an axis node only sees the ring if R > r, and the paper's R ~ 2 r, D ~ r,
+Rd ~ 1.5 r; a cloud much sparser than the paper's needs R to hold enough points. So with
+`scale = "auto"` every size-dependent length is multiplied by
+
+    factor = max(radius factor, spacing factor), clipped to [FACTOR_MIN, FACTOR_MAX]
+    radius factor = r / 3 cm below 3 cm, r / 5 cm above 5 cm, 1 between
+    spacing factor = spacing / 1 cm, at least 1
+
+so that a jujube-sized trunk at the paper's spacing keeps exactly the paper's values.
+The trunk radius is a circle fit of the lowest 10 cm of the cloud (largest cluster);
+the spacing is the median nearest-neighbour distance of a fixed subsample.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from pipeline.skeleton_config import SkeletonConfig
+from pipeline.skeleton_refine import circle_fit_2d
+
+JUJUBE_TRUNK_RADIUS = (0.03, 0.05)  # m: the trunks the paper's values were set for
+PAPER_SPACING_MAX = 0.01  # m: spacing up to which R = 8.2 cm holds enough points
+FACTOR_MIN, FACTOR_MAX = 0.5, 12.0
+TRUNK_SLICE = (0.02, 0.12)  # m above the lowest point: above ground contact and flare
+TRUNK_LINK = 0.08  # m: slice points closer than this belong to one object
+SPACING_SAMPLE = 4000  # points used to measure the spacing (deterministic stride)
+SLICE_SAMPLE = 600  # slice points used for the trunk fit (deterministic stride)
+SCALED_FIELDS = ("search_radius", "step", "deletion_radius", "recentre_max_shift",
+                 "root_slice_height", "bridge_max_gap")
+
+
+def median_spacing(points: np.ndarray) -> float:
+    """Median distance from a point to its nearest neighbour (fixed-stride subsample)."""
+    if len(points) < 2:
+        return 0.0
+    stride = max(1, len(points) // SPACING_SAMPLE)
+    d, _ = cKDTree(points).query(points[::stride], k=2)
+    return float(np.median(d[:, 1]))
+
+
+def trunk_radius(points: np.ndarray) -> float | None:
+    """Radius of the lowest trunk section (trimmed circle fit of its largest cluster in
+    plan view), or None when the slice holds no usable circle."""
+    z0 = float(points[:, 2].min())
+    sl = points[(points[:, 2] >= z0 + TRUNK_SLICE[0]) & (points[:, 2] <= z0 + TRUNK_SLICE[1])]
+    sl = sl[::max(1, len(sl) // SLICE_SAMPLE)]  # bounds the pair count of the clustering
+    if len(sl) < 12:
+        return None
+    pairs = cKDTree(sl).query_pairs(TRUNK_LINK, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                       shape=(len(sl), len(sl)))
+    _, labels = connected_components(graph, directed=False)
+    xy = sl[labels == np.bincount(labels).argmax(), :2]
+    if len(xy) < 12:
+        return None
+    centre, radius, _ = circle_fit_2d(xy)
+    for _ in range(3):  # trim what is off the circle (a twig, a stand), refit
+        res = np.abs(np.linalg.norm(xy - centre, axis=1) - radius)
+        keep = res < max(3.0 * float(np.median(res)), 0.002)
+        if keep.sum() < 12:
+            return None
+        centre, radius, rms = circle_fit_2d(xy[keep])
+    if not np.isfinite(rms) or radius <= 0 or rms > 0.3 * radius + 0.002:
+        return None
+    return radius
+
+
+def scale_factor(radius: float | None, spacing: float) -> float:
+    lo, hi = JUJUBE_TRUNK_RADIUS
+    by_radius = 1.0
+    if radius is not None:
+        by_radius = radius / lo if radius < lo else radius / hi if radius > hi else 1.0
+    by_spacing = max(1.0, spacing / PAPER_SPACING_MAX)
+    return float(np.clip(max(by_radius, by_spacing), FACTOR_MIN, FACTOR_MAX))
+
+
+def effective_config(points: np.ndarray,
+                     config: SkeletonConfig) -> tuple[SkeletonConfig, dict[str, float]]:
+    """The configuration growth uses, and the figures to record with the skeleton:
+    measured trunk radius (nan if not measured), spacing, factor and each scaled length."""
+    spacing = median_spacing(points)
+    radius = trunk_radius(points)
+    factor = scale_factor(radius, spacing) if config.scale == "auto" else 1.0
+    cfg = dataclasses.replace(config, **{name: getattr(config, name) * factor
+                                          for name in SCALED_FIELDS})
+    record = {"trunk_radius": float("nan") if radius is None else radius,
+              "point_spacing": spacing, "scale_factor": factor}
+    record.update({name: float(getattr(cfg, name)) for name in SCALED_FIELDS})
+    return cfg, record
