@@ -84,20 +84,27 @@ def against_reference(cloud: np.ndarray, nodes: np.ndarray, parent: np.ndarray,
         reference_length=float(seen.sum() * SAMPLE_STEP))
 
 
+def local_radius(axis_points: np.ndarray, cloud: np.ndarray) -> tuple[np.ndarray,
+                                                                     np.ndarray, np.ndarray]:
+    """Per axis sample, the median distance of the cloud points nearest to it, smoothed
+    over 5 cm of axis so a sample with a handful of points does not decide alone (0
+    where no point is near); and each cloud point's distance and nearest sample."""
+    d, near = cKDTree(axis_points).query(cloud)
+    order = np.argsort(near, kind="stable")
+    bounds = np.searchsorted(near[order], np.arange(len(axis_points) + 1))
+    own = np.array([np.median(d[order[a:b]]) if b > a else np.nan
+                    for a, b in itertools.pairwise(bounds)])
+    neigh = cKDTree(axis_points).query_ball_point(axis_points, 0.05)
+    radius = np.array([np.nanmedian(own[n]) if np.isfinite(own[n]).any() else 0.0
+                       for n in neigh])
+    return radius, d, near
+
+
 def against_cloud(cloud: np.ndarray, nodes: np.ndarray, parent: np.ndarray,
                   tol: float = 0.03) -> SkeletonQuality:
     """The reference-free proxy (module docstring)."""
     skel = skeleton_samples(nodes, parent)
-    d, near = cKDTree(skel).query(cloud)
-    # Local radius per sample: median distance of its points, smoothed over 5 cm of
-    # skeleton so that a sample with a handful of points does not decide alone.
-    order = np.argsort(near, kind="stable")
-    bounds = np.searchsorted(near[order], np.arange(len(skel) + 1))
-    own = np.array([np.median(d[order[a:b]]) if b > a else np.nan
-                    for a, b in itertools.pairwise(bounds)])
-    neigh = cKDTree(skel).query_ball_point(skel, 0.05)
-    radius = np.array([np.nanmedian(own[n]) if np.isfinite(own[n]).any() else 0.0
-                       for n in neigh])
+    radius, d, near = local_radius(skel, cloud)
     covered = d <= radius[near] + tol
     d_skel, _ = cKDTree(cloud).query(skel)
     length = float(np.linalg.norm(nodes[parent >= 0] - nodes[parent[parent >= 0]],

@@ -8,8 +8,9 @@
   simulator's true axes (ground_truth.json). Only this benchmark reads the truth.
 - `--woodske REPO`: the WoodSKE repository (a fetched bare git dir or a work tree, MIT):
   every `Test Datesets/Wood point clouds/*-SIWOOD.csv` with a reference skeleton, scored
-  against the reference skeleton points (radius: median distance of the nearest wood
-  points) and with the cloud proxy.
+  against the reference skeleton points (radius: median distance of the wood points
+  nearest each) and with the cloud proxy. The reference skeletons hold parts the wood
+  clouds do not show and lie up to ~10 cm off them: read these figures with the proxy.
 - `--adtree REPO`: AdTree's leafless scans (GPL-3, read from the fetched path, never
   copied): data/Lille_11.xyz and data/Paris_Luxembourg_1.xyz, cloud proxy only.
 - `--xyz FILE`: any x y z text cloud (cloud proxy).
@@ -34,12 +35,12 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from scipy.spatial import cKDTree  # noqa: E402
 
 from benchmarks.skeleton_metrics import (  # noqa: E402
     SkeletonQuality,
     against_cloud,
     against_reference,
+    local_radius,
     sample_polylines,
 )
 from pipeline.space_colonization import Skeleton, grow_skeleton  # noqa: E402
@@ -126,10 +127,10 @@ def run_woodske(repo: Path, overrides: list[str]) -> None:
         except (subprocess.CalledProcessError, OSError):
             continue
         cloud, ref = to_station_frame(parse_xyz(_read_text(repo, path)), parse_xyz(ref_text))
-        d, _ = cKDTree(cloud).query(ref)
-        # The reference is of the modelled tree: keep the part the scan shows, and give
-        # each reference point the radius the wood around it implies.
-        radius = np.minimum(d, 0.5)
+        # The reference holds more than the scan shows (and sits up to a few cm off
+        # it): each reference point gets the radius the wood nearest to it implies;
+        # one without wood of its own counts as seen only within 2 cm of the cloud.
+        radius, _, _ = local_radius(ref, cloud)
         skel, dt = _timed(cloud, overrides)
         q = against_reference(cloud, skel.nodes, skel.parent, ref, radius, seen_margin=0.02)
         _row(f"WoodSKE {code}", len(cloud), q, skel, dt,

@@ -27,6 +27,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from pipeline.skeleton_config import SkeletonConfig
+from pipeline.skeleton_refine import section_centre
 
 CLUSTER_LINK_SPACINGS = 3.0  # unreached points closer than this many spacings: one cluster
 ELONGATED = 4.0  # a cluster is elongated when its first PCA variance is this times the second
@@ -58,22 +59,26 @@ def _principal_axis(points: np.ndarray) -> tuple[np.ndarray, bool]:
 
 
 def find_bridges(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
-                 tangents: np.ndarray, is_leaf: np.ndarray, spacing: float,
-                 config: SkeletonConfig) -> list[Bridge]:
+                 tangents: np.ndarray, is_leaf: np.ndarray, scales: np.ndarray,
+                 spacing: float, config: SkeletonConfig) -> list[Bridge]:
     """One bridge per cluster of `unreached` point indices that may be joined (module
-    docstring), in cluster order. Deterministic."""
+    docstring), in cluster order; `scales` (M,) multiplies the lengths per node.
+    Deterministic."""
     cfg = config
     min_pts = cfg.bridge_min_points
     if len(unreached) < min_pts or cfg.bridge_max_gap <= 0:
         return []
     sub = points[unreached]
     labels = _clusters(sub, max(CLUSTER_LINK_SPACINGS * spacing, 0.005))
-    max_jump = cfg.bridge_max_gap + cfg.deletion_radius
+    max_jump = (cfg.bridge_max_gap + cfg.deletion_radius) * scales
     cos_max = math.cos(cfg.bridge_max_angle_rad)
     node_tree = cKDTree(nodes)
     k = min(CANDIDATE_NODES, len(nodes))
-    dist, idx = node_tree.query(sub, k=k, distance_upper_bound=max_jump)
+    dist, idx = node_tree.query(sub, k=k, distance_upper_bound=float(max_jump.max()))
     dist, idx = dist.reshape(len(sub), k), idx.reshape(len(sub), k)
+    finite = np.isfinite(dist)
+    finite[finite] = dist[finite] <= max_jump[idx[finite]]
+    dist[~finite] = np.inf
     bridges: list[Bridge] = []
     counts = np.bincount(labels)
     for label in np.flatnonzero(counts >= min_pts):
@@ -93,7 +98,7 @@ def find_bridges(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
                 continue
             u = jump_vec / jump
             near_entry = members[np.linalg.norm(sub[members] - sub[entry_row], axis=1)
-                                 < AXIS_WINDOW_STEPS * cfg.step]
+                                 < AXIS_WINDOW_STEPS * cfg.step * scales[node]]
             axis, elongated = _principal_axis(sub[near_entry])
             along = abs(float(axis @ u)) >= cos_max
             if is_leaf[node]:
@@ -106,11 +111,20 @@ def find_bridges(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
         if best is None:
             continue
         jump, node, entry_row = best
+        step = cfg.step * scales[node]
         entry_pts = sub[members[np.linalg.norm(sub[members] - sub[entry_row], axis=1)
-                                < 0.5 * cfg.step]]
+                                < 0.5 * step]]
+        # On the axis where the cluster's section allows a circle fit (the recentring
+        # of growth), else the middle of the points around the entry.
         entry = entry_pts.mean(axis=0)
+        ball = unreached[members[np.linalg.norm(sub[members] - entry, axis=1)
+                                 < cfg.deletion_radius * scales[node]]]
+        direction = entry - nodes[node]
+        direction /= max(float(np.linalg.norm(direction)), 1e-12)
+        entry = section_centre(entry + 0.5 * step * direction, direction, ball, points,
+                               cfg, float(scales[node])) - 0.5 * step * direction
         gap = float(np.linalg.norm(entry - nodes[node]))
-        steps = max(1, math.ceil(gap / cfg.step))
+        steps = max(1, math.ceil(gap / step))
         t = np.arange(1, steps + 1)[:, None] / steps
         bridges.append(Bridge(node, nodes[node] + t * (entry - nodes[node]), len(members)))
     return bridges

@@ -54,18 +54,21 @@ def _group_median(values: np.ndarray, groups: np.ndarray, n_groups: int) -> np.n
 
 
 def unrepresented_points(points: np.ndarray, candidates: np.ndarray, nodes: np.ndarray,
-                         parent: np.ndarray, spacing: float,
+                         parent: np.ndarray, scales: np.ndarray, spacing: float,
                          config: SkeletonConfig) -> np.ndarray:
     """Indices of the `candidates` (bool mask) points the skeleton does not represent,
-    in clusters of at least bridge_min_points (module docstring). Sorted."""
+    in clusters of at least bridge_min_points (module docstring). `scales` (M,)
+    multiplies D per node. Sorted."""
     cfg = config
     if not candidates.any():
         return np.zeros(0, dtype=np.int64)
-    samples, owner = _edge_samples(nodes, parent, cfg.step / SAMPLES_PER_STEP)
+    samples, owner = _edge_samples(nodes, parent,
+                                   cfg.step * float(scales.min()) / SAMPLES_PER_STEP)
     dist, near = cKDTree(samples).query(points)
     point_owner = owner[near]
     radius = _group_median(dist, point_owner, len(nodes))
-    far = candidates & (dist > radius[point_owner] + cfg.revive_margin * cfg.step)
+    margin = cfg.revive_margin * cfg.step * scales[point_owner]
+    far = candidates & (dist > radius[point_owner] + margin)
     idx = np.flatnonzero(far)
     if len(idx) < cfg.bridge_min_points:
         return np.zeros(0, dtype=np.int64)

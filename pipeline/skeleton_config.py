@@ -57,6 +57,10 @@ class SkeletonConfig:
                "gap): scaled with the measured trunk radius and point spacing (auto; a "
                "3-5 cm trunk at <= 1 cm spacing keeps the paper's values), or these "
                "values as given (fixed)", "choices": ["auto", "fixed"]})
+    taper: bool = field(default=True, metadata={
+        "doc": "with scale = auto, each node's lengths follow the branch radius fitted at "
+               "it (never above its parent's, never below the spacing's or the paper's "
+               "values): thin branches of a big tree get lengths that fit them"})
     bridge_gaps: bool = field(default=True, metadata={
         "doc": "continue growth across occlusion gaps: a cluster of unreached points "
                "along a node's direction is joined to it (nodes flagged bridged)"})

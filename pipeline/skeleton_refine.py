@@ -48,17 +48,26 @@ def circle_fit_2d(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
 
 
 def section_centre(position: np.ndarray, tangent: np.ndarray, ball: np.ndarray,
-                   points: np.ndarray, config: SkeletonConfig) -> np.ndarray:
+                   points: np.ndarray, config: SkeletonConfig,
+                   scale: float = 1.0) -> np.ndarray:
     """Centre of the branch cross-section at `position`: a trimmed circle fit of the cloud
     points `ball` in a slab D thick across `tangent`. Too few points, a poor fit or a shift
-    beyond recentre_max_shift gives `position` back unchanged."""
+    beyond recentre_max_shift gives `position` back unchanged (the same object). `scale`
+    multiplies the configured lengths (a node's own scale on a tapering tree)."""
+    return section_fit(position, tangent, ball, points, config, scale)[0]
+
+
+def section_fit(position: np.ndarray, tangent: np.ndarray, ball: np.ndarray,
+                points: np.ndarray, config: SkeletonConfig,
+                scale: float = 1.0) -> tuple[np.ndarray, float | None]:
+    """section_centre, and the fitted section radius when the fit was used (else None)."""
     cfg = config
     if len(ball) < 12:
-        return position
+        return position, None
     rel = points[ball] - position
-    rel = rel[np.abs(rel @ tangent) < 0.5 * cfg.step]
+    rel = rel[np.abs(rel @ tangent) < 0.5 * cfg.step * scale]
     if len(rel) < 12:
-        return position
+        return position, None
     helper = np.array([1.0, 0.0, 0.0]) if abs(tangent[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     u = np.cross(tangent, helper)
     u /= np.linalg.norm(u)
@@ -74,38 +83,42 @@ def section_centre(position: np.ndarray, tangent: np.ndarray, ball: np.ndarray,
         limit = 0.4 * radius if k == 0 else 3.0 * float(np.median(res))
         ok = res < max(limit, 0.002)
         if ok.sum() < 12:
-            return position
+            return position, None
         centre, radius, rms = circle_fit_2d(xy[ok])
-    if (radius < cfg.search_radius and rms < 0.3 * radius + 0.001
-            and float(np.linalg.norm(centre)) <= cfg.recentre_max_shift):
-        return position + centre[0] * u + centre[1] * v
-    return position
+    if (radius < cfg.search_radius * scale and rms < 0.3 * radius + 0.001
+            and float(np.linalg.norm(centre)) <= cfg.recentre_max_shift * scale):
+        return position + centre[0] * u + centre[1] * v, radius
+    return position, None
 
 
 def recentre_nodes(nodes: np.ndarray, parent: np.ndarray, tree: cKDTree, points: np.ndarray,
-                   config: SkeletonConfig) -> np.ndarray:
-    """Every non-root node moved to the centre of its cross-section (section_centre)."""
+                   config: SkeletonConfig, scales: np.ndarray | None = None) -> np.ndarray:
+    """Every non-root node moved to the centre of its cross-section (section_centre);
+    `scales` (M,) multiplies the lengths per node (default 1)."""
     out = nodes.copy()
     tangents = _tangents(nodes, parent)
+    sc = np.ones(len(nodes)) if scales is None else scales
     # Rd (6 cm) holds a 4 cm trunk's section with the slab; R would double the points.
-    balls = tree.query_ball_point(nodes, config.deletion_radius)
+    balls = tree.query_ball_point(nodes, config.deletion_radius * sc)
     for i in np.flatnonzero(parent >= 0):
         out[i] = section_centre(nodes[i], tangents[i], np.asarray(balls[i], dtype=np.int64),
-                                points, config)
+                                points, config, float(sc[i]))
     return out
 
 
 def extend_tips(nodes: np.ndarray, parent: np.ndarray, tree: cKDTree, points: np.ndarray,
-                config: SkeletonConfig) -> tuple[np.ndarray, np.ndarray]:
+                config: SkeletonConfig,
+                scales: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Append one node per leaf at the farthest cloud point ahead of it (within Rd, near
     the leaf's axis), when that lies more than a quarter step ahead."""
     cfg = config
+    sc = np.ones(len(nodes)) if scales is None else scales
     is_leaf = np.ones(len(nodes), dtype=bool)
     is_leaf[parent[parent >= 0]] = False
     leaves = np.flatnonzero(is_leaf & (parent >= 0))
     new_nodes, new_parent = [], []
-    for leaf, ball in zip(leaves, tree.query_ball_point(nodes[leaves], cfg.deletion_radius),
-                          strict=True):
+    balls = tree.query_ball_point(nodes[leaves], cfg.deletion_radius * sc[leaves])
+    for leaf, ball in zip(leaves, balls, strict=True):
         if not ball:
             continue
         t = nodes[leaf] - nodes[parent[leaf]]
@@ -113,11 +126,11 @@ def extend_tips(nodes: np.ndarray, parent: np.ndarray, tree: cKDTree, points: np
         rel = points[ball] - nodes[leaf]
         ahead = rel @ t
         lateral = np.linalg.norm(rel - ahead[:, None] * t, axis=1)
-        near_axis = (ahead > 0) & (lateral < 0.5 * cfg.deletion_radius)
+        near_axis = (ahead > 0) & (lateral < 0.5 * cfg.deletion_radius * sc[leaf])
         if not near_axis.any():
             continue
         reach = float(ahead[near_axis].max())
-        if reach > 0.25 * cfg.step:
+        if reach > 0.25 * cfg.step * sc[leaf]:
             new_nodes.append(nodes[leaf] + reach * t)
             new_parent.append(leaf)
     if not new_nodes:

@@ -7,10 +7,14 @@ Rd ~ 1.5 r; a cloud much sparser than the paper's needs R to hold enough points.
 `scale = "auto"` every size-dependent length is multiplied by
 
     factor = max(radius factor, spacing factor), clipped to [FACTOR_MIN, FACTOR_MAX]
-    radius factor = r / 3 cm below 3 cm, r / 5 cm above 5 cm, 1 between
+    radius factor = 1 for 3 cm <= r <= 5 cm, else r / 4 cm (the paper's R ~ 2 r)
     spacing factor = spacing / 1 cm, at least 1
 
 so that a jujube-sized trunk at the paper's spacing keeps exactly the paper's values.
+These are the root's lengths. With `taper` on, each new node's lengths follow the radius
+of the section fitted at it (radius factor), never above its parent's, at most 20 %
+smaller per step, and never below taper_floor: a big tree's thin branches are grown with
+lengths that fit them, a jujube keeps the paper's values everywhere.
 The trunk radius is a circle fit of the lowest 10 cm of the cloud (largest cluster);
 the spacing is the median nearest-neighbour distance of a fixed subsample.
 """
@@ -28,10 +32,12 @@ from pipeline.skeleton_config import SkeletonConfig
 from pipeline.skeleton_refine import circle_fit_2d
 
 JUJUBE_TRUNK_RADIUS = (0.03, 0.05)  # m: the trunks the paper's values were set for
+JUJUBE_REFERENCE_RADIUS = 0.04  # m: outside that band lengths scale as r / 4 cm
 PAPER_SPACING_MAX = 0.01  # m: spacing up to which R = 8.2 cm holds enough points
 FACTOR_MIN, FACTOR_MAX = 0.5, 12.0
 TRUNK_SLICE = (0.02, 0.12)  # m above the lowest point: above ground contact and flare
-TRUNK_LINK = 0.08  # m: slice points closer than this belong to one object
+TRUNK_LINK = 0.15  # m: slice points closer than this belong to one object (the gap
+# between two views' arcs at a big trunk's flanks is about 10 cm)
 SPACING_SAMPLE = 4000  # points used to measure the spacing (deterministic stride)
 SLICE_SAMPLE = 600  # slice points used for the trunk fit (deterministic stride)
 SCALED_FIELDS = ("search_radius", "step", "deletion_radius", "recentre_max_shift",
@@ -74,13 +80,26 @@ def trunk_radius(points: np.ndarray) -> float | None:
     return radius
 
 
-def scale_factor(radius: float | None, spacing: float) -> float:
+def radius_factor(radius: float) -> float:
+    """How much bigger than a jujube trunk a branch of this radius is (1 in the band)."""
     lo, hi = JUJUBE_TRUNK_RADIUS
-    by_radius = 1.0
-    if radius is not None:
-        by_radius = radius / lo if radius < lo else radius / hi if radius > hi else 1.0
-    by_spacing = max(1.0, spacing / PAPER_SPACING_MAX)
-    return float(np.clip(max(by_radius, by_spacing), FACTOR_MIN, FACTOR_MAX))
+    return 1.0 if lo <= radius <= hi else radius / JUJUBE_REFERENCE_RADIUS
+
+
+def spacing_factor(spacing: float) -> float:
+    return max(1.0, spacing / PAPER_SPACING_MAX)
+
+
+def scale_factor(radius: float | None, spacing: float) -> float:
+    by_radius = 1.0 if radius is None else radius_factor(radius)
+    return float(np.clip(max(by_radius, spacing_factor(spacing)), FACTOR_MIN, FACTOR_MAX))
+
+
+def taper_floor(factor: float, spacing: float) -> float:
+    """Smallest factor a node of a tapering tree may have: never below what the spacing
+    needs, nor below the paper's values unless the trunk itself is smaller than a
+    jujube's (so a jujube keeps the paper's values everywhere)."""
+    return float(min(factor, max(spacing_factor(spacing), min(1.0, factor))))
 
 
 def effective_config(points: np.ndarray,
@@ -90,9 +109,12 @@ def effective_config(points: np.ndarray,
     spacing = median_spacing(points)
     radius = trunk_radius(points)
     factor = scale_factor(radius, spacing) if config.scale == "auto" else 1.0
-    cfg = dataclasses.replace(config, **{name: getattr(config, name) * factor
-                                          for name in SCALED_FIELDS})
+    scaled = {name: getattr(config, name) * factor for name in SCALED_FIELDS}
+    # What hides a branch (another branch, a leaf) is no smaller on a small tree.
+    scaled["bridge_max_gap"] = config.bridge_max_gap * max(factor, 1.0)
+    cfg = dataclasses.replace(config, **scaled)
     record = {"trunk_radius": float("nan") if radius is None else radius,
-              "point_spacing": spacing, "scale_factor": factor}
+              "point_spacing": spacing, "scale_factor": factor,
+              "taper_floor": taper_floor(factor, spacing) if config.taper else factor}
     record.update({name: float(getattr(cfg, name)) for name in SCALED_FIELDS})
     return cfg, record

@@ -38,8 +38,10 @@ from pipeline.gap_bridging import find_bridges
 from pipeline.lateral_recovery import unrepresented_points
 from pipeline.skeleton_config import SkeletonConfig
 from pipeline.skeleton_errors import CloudTooSmallError, InvalidCloudError
-from pipeline.skeleton_refine import extend_tips, recentre_nodes, section_centre
-from pipeline.skeleton_scaling import effective_config
+from pipeline.skeleton_refine import extend_tips, recentre_nodes, section_fit
+from pipeline.skeleton_scaling import effective_config, radius_factor
+
+TAPER_GAIN = 0.3  # share of a child's branch radius taken from its own section fit
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: compare nodes/parent explicitly
@@ -129,16 +131,20 @@ def choose_root(points: np.ndarray, config: SkeletonConfig) -> np.ndarray:
     if config.root_mode == "lowest_point":
         return points[int(np.argmin(points[:, 2]))].copy()
     slice_pts = points[points[:, 2] <= z0 + config.root_slice_height]
-    slice_pts = _largest_cluster(slice_pts, ROOT_CLUSTER_LINK)
+    # A fixed stride bounds the pair count on a big trunk (a jujube's slice is smaller).
+    slice_pts = slice_pts[::max(1, len(slice_pts) // ROOT_SLICE_SAMPLE)]
+    slice_pts = _largest_cluster(slice_pts, ROOT_CLUSTER_LINK_RD * config.deletion_radius)
     # At the slice's bottom, not its middle: nothing lies below, so no downward child.
     return np.array([slice_pts[:, 0].mean(), slice_pts[:, 1].mean(),
                      float(slice_pts[:, 2].min())])
 
 
-# Points of the lowest slice closer than this belong to one object (the two views see
-# opposite halves of the trunk, a few cm apart at the flanks). The slice can also
-# hold the foot of a target-ball stand or a stray low twig; the trunk is the largest.
-ROOT_CLUSTER_LINK = 0.08
+# Points of the lowest slice closer than this times Rd (8 cm at the paper's values)
+# belong to one object (the two views see opposite halves of the trunk, a gap at the
+# flanks that grows with the trunk). The slice can also hold the foot of a target-ball
+# stand or a stray low twig; the trunk is the largest.
+ROOT_CLUSTER_LINK_RD = 4.0 / 3.0
+ROOT_SLICE_SAMPLE = 1500
 
 
 def _largest_cluster(points: np.ndarray, link: float) -> np.ndarray:
@@ -172,13 +178,34 @@ def _mean_shift_direction(unit: np.ndarray, start: np.ndarray, cos_window: float
     return d, inside
 
 
+def _rough_radius(position: np.ndarray, tangent: np.ndarray, ball: np.ndarray,
+                  points: np.ndarray, slab: float) -> float | None:
+    """Median distance from the growth axis of the points in a slab across it: a branch
+    radius where too few points for a circle fit lie (sparse twigs of a big tree)."""
+    if len(ball) < 3:
+        return None
+    rel = points[ball] - position
+    along = rel @ tangent
+    keep = np.abs(along) < 0.5 * slab
+    if keep.sum() < 3:
+        return None
+    perp = rel[keep] - along[keep, None] * tangent
+    return float(np.median(np.linalg.norm(perp, axis=1)))
+
+
 class _Growth:
     """Mutable state of one run; kept private so the public function stays pure."""
 
-    def __init__(self, points: np.ndarray, config: SkeletonConfig, spacing: float) -> None:
+    def __init__(self, points: np.ndarray, config: SkeletonConfig,
+                 parameters: dict[str, float]) -> None:
         self.cfg = config
         self.points = points
-        self.spacing = spacing
+        self.spacing = parameters["point_spacing"]
+        self.factor = parameters["scale_factor"]
+        self.floor = parameters["taper_floor"] / self.factor  # smallest node scale
+        self.scale: list[float] = []  # per node, multiplies the configured lengths
+        self.radius: list[float] = []  # per node, smoothed branch radius (taper), m
+        self.root_radius = parameters["trunk_radius"]
         self.tree = cKDTree(points)
         n = len(points)
         self.alive = np.ones(n, dtype=bool)
@@ -192,24 +219,30 @@ class _Growth:
         self.revivals = 0
         self.retired = 0
 
-    def add_nodes(self, positions: np.ndarray, parents: list[int],
-                  bridged: bool = False) -> None:
+    def add_nodes(self, positions: np.ndarray, parents: list[int], scales: list[float],
+                  bridged: bool = False, radii: list[float] | None = None) -> None:
         first = len(self.nodes)
-        for pos, par in zip(positions, parents, strict=True):
+        if radii is None:  # the root's is the trunk's; bridge nodes keep their origin's
+            radii = [self.radius[parents[0]] if parents[0] >= 0 else self.root_radius
+                     ] * len(parents)
+        for pos, par, sc, rad in zip(positions, parents, scales, radii, strict=True):
             self.nodes.append(pos)
             self.parent.append(par)
+            self.scale.append(sc)
+            self.radius.append(rad)
             self.bridged.append(bridged)
             self.children.append([])
             if par >= 0:
                 self.children[par].append(len(self.nodes) - 1)
-        balls = self.tree.query_ball_point(positions, self.cfg.search_radius)
+        scale = np.asarray(scales, dtype=float)
+        balls = self.tree.query_ball_point(positions, self.cfg.search_radius * scale)
         counts = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(balls))
         if counts.sum() == 0:
             return
         pidx = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
         nidx = np.repeat(np.arange(first, first + len(positions)), counts)
         dist = np.linalg.norm(self.points[pidx] - np.asarray(positions)[nidx - first], axis=1)
-        self.alive[pidx[dist < self.cfg.deletion_radius]] = False
+        self.alive[pidx[dist < self.cfg.deletion_radius * scale[nidx - first]]] = False
         keep = self.alive[pidx]
         pidx, nidx, dist = pidx[keep], nidx[keep], dist[keep]
         order = np.lexsort((dist, pidx))  # per point, its nearest new node first
@@ -258,35 +291,71 @@ class _Growth:
                 used[node] = active[(owner == node) & in_sector]
         new_pos: list[np.ndarray] = []
         new_par: list[int] = []
+        new_scale: list[float] = []
+        self._pending_radius: list[float] = []
         retired_before = self.retired
         # Best-supported growth first, so that when two candidates crowd each other the
         # one more points ask for is kept (ties: lower node index; deterministic).
         order = sorted(directions, key=lambda n: (-len(used[n]), n))
         for node in order:
-            cand = nodes[node] + cfg.step * directions[node]
+            sc = self.scale[node]
+            cand = nodes[node] + cfg.step * sc * directions[node]
+            radius = None
             if cfg.recentre in ("growth", "both"):
-                ball = np.asarray(self.tree.query_ball_point(cand, cfg.deletion_radius),
+                ball = np.asarray(self.tree.query_ball_point(cand, cfg.deletion_radius * sc),
                                   dtype=np.int64)
-                cand = section_centre(cand, directions[node], ball, self.points, cfg)
+                centred, radius = section_fit(cand, directions[node], ball, self.points,
+                                              cfg, sc)
+                if centred is cand:
+                    # No circle across the growth direction: a node leaning off the axis
+                    # of a thick trunk cuts it obliquely. Across the way the branch came
+                    # (up at the root) the section is round and brings it back.
+                    centred, radius = section_fit(cand, self._incoming(node, nodes), ball,
+                                                  self.points, cfg, sc)
+                if radius is None and cfg.taper and self.floor < 1.0:
+                    radius = _rough_radius(cand, directions[node], ball, self.points,
+                                           cfg.step * sc)
+                cand = centred
             if self._refused(node, cand, nodes, new_pos, new_par):
                 # Already represented by a nearby node: the points asking for it within
                 # Rd of the refused child retire. Those farther out stay: they may be a
                 # lateral leaving there, which retiring all of them would cut off.
                 asking = used[node]
-                near = np.linalg.norm(self.points[asking] - cand, axis=1) < cfg.deletion_radius
+                near = (np.linalg.norm(self.points[asking] - cand, axis=1)
+                        < cfg.deletion_radius * sc)
                 retire = asking[near] if near.any() else asking
                 self.alive[retire] = False
                 self.retired += len(retire)
                 continue
             new_pos.append(cand)
             new_par.append(node)
+            new_scale.append(self._child_scale(node, radius))
         if not new_pos:
             # Retiring points is progress (fewer points next time); nothing at all is not.
             return None if self.retired > retired_before else "stalled"
         if len(self.nodes) + len(new_pos) > cfg.max_nodes:
             return "node_cap"
-        self.add_nodes(np.asarray(new_pos), new_par)
+        self.add_nodes(np.asarray(new_pos), new_par, new_scale, radii=self._pending_radius)
         return None
+
+    def _child_scale(self, node: int, fitted: float | None) -> float:
+        """A child's scale from its branch radius: the parent's, moved a share toward
+        the section fitted at the child (smoothed: single fits are noisy and biased on
+        half-seen sections), within [floor, 1]."""
+        r = self.radius[node]
+        if fitted is not None and np.isfinite(r):
+            r = (1.0 - TAPER_GAIN) * r + TAPER_GAIN * fitted
+        self._pending_radius.append(r)
+        if not self.cfg.taper or self.floor >= 1.0 or not np.isfinite(r):
+            return self.scale[node]
+        return float(np.clip(radius_factor(r) / self.factor, self.floor, 1.0))
+
+    def _incoming(self, node: int, nodes: np.ndarray) -> np.ndarray:
+        par = self.parent[node]
+        if par < 0:
+            return np.array([0.0, 0.0, 1.0])
+        edge = nodes[node] - nodes[par]
+        return edge / max(float(np.linalg.norm(edge)), 1e-12)
 
     def bridge(self) -> bool:
         """Join the clusters of unreached points that continue a node across a gap
@@ -301,13 +370,14 @@ class _Growth:
         is_leaf = np.ones(len(nodes), dtype=bool)
         is_leaf[parent[has]] = False
         bridges = find_bridges(self.points, unreached, nodes, tangents, is_leaf,
-                               self.spacing, self.cfg)
+                               np.asarray(self.scale), self.spacing, self.cfg)
         if len(self.nodes) + sum(len(b.chain) for b in bridges) > self.cfg.max_nodes:
             return False
         for b in bridges:
             first = len(self.nodes)
             parents = [b.node, *range(first, first + len(b.chain) - 1)]
-            self.add_nodes(b.chain, parents, bridged=True)
+            self.add_nodes(b.chain, parents, [self.scale[b.node]] * len(b.chain),
+                           bridged=True)
         return bool(bridges)
 
     def revive(self) -> bool:
@@ -316,16 +386,20 @@ class _Growth:
         growth, once each (pipeline.lateral_recovery); True if any was revived."""
         nodes = np.asarray(self.nodes)
         parent = np.asarray(self.parent, dtype=np.int64)
+        scale = np.asarray(self.scale)
         orphans = unrepresented_points(self.points, ~self.alive & ~self.revived, nodes,
-                                       parent, self.spacing, self.cfg)
+                                       parent, scale, self.spacing, self.cfg)
         if len(orphans) == 0:
             return False
         self.revivals += 1
         self.revived[orphans] = True
         self.alive[orphans] = True
+        reach = self.cfg.search_radius * scale
         dist, near = cKDTree(nodes).query(self.points[orphans],
-                                          distance_upper_bound=self.cfg.search_radius)
+                                          distance_upper_bound=float(reach.max()))
         reached = np.isfinite(dist)
+        reached[reached] = dist[reached] < reach[near[reached]]
+        dist[~reached] = np.inf
         self.near[orphans] = np.where(reached, near, -1)
         self.near_dist[orphans] = dist
         return True
@@ -335,12 +409,12 @@ class _Growth:
         """Duplicate child of the same node, or crowding another chain's nodes."""
         cfg = self.cfg
         kids = self.children[node]
-        dup_gap = cfg.duplicate_fraction * cfg.step
+        dup_gap = cfg.duplicate_fraction * cfg.step * self.scale[node]
         # One candidate per node per iteration, so only existing children can duplicate.
         if kids and dup_gap > 0 and np.min(
                 np.linalg.norm(nodes[kids] - cand, axis=1)) < dup_gap:
             return True
-        crowd_gap = cfg.crowding_fraction * cfg.step
+        crowd_gap = cfg.crowding_fraction * cfg.step * self.scale[node]
         if crowd_gap <= 0:
             return False
         # Siblings start close by construction (a fork); everything else must keep away.
@@ -395,8 +469,8 @@ def grow_skeleton(points: np.ndarray, config: SkeletonConfig | None = None) -> S
     """
     pts = validate_cloud(points, (config or SkeletonConfig()).min_points)
     cfg, parameters = effective_config(pts, config or SkeletonConfig())
-    state = _Growth(pts, cfg, parameters["point_spacing"])
-    state.add_nodes(choose_root(pts, cfg)[None, :], [-1])
+    state = _Growth(pts, cfg, parameters)
+    state.add_nodes(choose_root(pts, cfg)[None, :], [-1], [1.0])
     reason = "iteration_cap"
     iterations = 0
     while iterations < cfg.max_iterations:
@@ -413,10 +487,11 @@ def grow_skeleton(points: np.ndarray, config: SkeletonConfig | None = None) -> S
     nodes = np.asarray(state.nodes)
     parent = np.asarray(state.parent, dtype=np.int64)
     if cfg.recentre in ("after", "both") and len(nodes) > 1:
-        nodes = recentre_nodes(nodes, parent, state.tree, pts, cfg)
+        nodes = recentre_nodes(nodes, parent, state.tree, pts, cfg, np.asarray(state.scale))
     bridged = np.asarray(state.bridged, dtype=bool)
     if cfg.extend_tips and len(nodes) > 1:
-        nodes, parent = extend_tips(nodes, parent, state.tree, pts, cfg)
+        nodes, parent = extend_tips(nodes, parent, state.tree, pts, cfg,
+                                    np.asarray(state.scale))
         bridged = np.concatenate([bridged, np.zeros(len(nodes) - len(bridged), dtype=bool)])
     unreached = int(np.count_nonzero(state.alive & (state.near < 0)))
     return Skeleton(nodes, parent, iterations=iterations, stop_reason=reason,

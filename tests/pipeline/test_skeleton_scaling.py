@@ -1,0 +1,86 @@
+"""Size-dependent skeleton parameters: the paper's for a jujube, scaled for a big tree."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.skeleton_config import SkeletonConfig
+from pipeline.skeleton_scaling import effective_config, scale_factor, trunk_radius
+from pipeline.space_colonization import grow_skeleton
+from tests.pipeline.synthetic_big_tree import thick_tree
+from tests.pipeline.synthetic_tree import axis_distance, jujube_tree, sample_cloud
+
+PAPER = {"search_radius": 0.082, "step": 0.04, "deletion_radius": 0.06}
+
+
+@pytest.fixture(scope="module")
+def big() -> tuple[np.ndarray, object]:
+    tree = thick_tree()
+    # About the 2 cm spacing of a terrestrial laser scan of such a tree.
+    return tree, sample_cloud(tree, seed=0, density=2500, noise=0.005, n_holes=0)
+
+
+def test_a_jujube_gets_the_papers_values_recorded() -> None:
+    cloud = sample_cloud(jujube_tree(), seed=1, density=60_000)
+    skel = grow_skeleton(cloud)
+    p = skel.parameters
+    assert p["scale_factor"] == 1.0
+    for name, value in PAPER.items():
+        assert p[name] == pytest.approx(value)
+    assert 0.033 < p["trunk_radius"] < 0.04  # the synthetic trunk: 3.8 cm at the base
+    assert 0.001 < p["point_spacing"] < 0.01
+    assert skel.input_points == len(cloud)
+
+
+@pytest.mark.parametrize("radius", [0.03, 0.04, 0.05])
+def test_the_jujube_band_keeps_the_papers_values(radius: float) -> None:
+    assert scale_factor(radius, 0.005) == 1.0
+
+
+def test_thick_trunk_and_sparse_clouds_scale_up() -> None:
+    assert scale_factor(0.26, 0.005) == pytest.approx(0.26 / 0.04)
+    assert scale_factor(0.04, 0.03) == pytest.approx(3.0)  # 3 cm spacing
+    assert scale_factor(None, 0.005) == 1.0  # no trunk fit: nothing to scale by
+
+
+def test_the_trunk_radius_is_measured(big) -> None:
+    tree, cloud = big
+    assert trunk_radius(cloud) == pytest.approx(tree.root_radius, abs=0.01)
+
+
+def test_fixed_scale_keeps_the_configured_values(big) -> None:
+    _, cloud = big
+    cfg, record = effective_config(cloud, SkeletonConfig(scale="fixed"))
+    assert (cfg.search_radius, cfg.step, cfg.deletion_radius) == (0.082, 0.04, 0.06)
+    assert record["scale_factor"] == 1.0
+    assert record["trunk_radius"] > 0.2  # measured and recorded all the same
+
+
+def test_a_thick_trunk_is_skeletonized_along_its_axis(big) -> None:
+    tree, cloud = big
+    skel = grow_skeleton(cloud)
+    assert skel.parameters["search_radius"] > 0.3  # R > trunk radius: the axis sees the ring
+    on_trunk = skel.nodes[skel.nodes[:, 2] < 2.8]
+    d, _ = axis_distance(tree, on_trunk, kinds=("trunk",))
+    assert np.max(d) < 0.05  # one chain on the axis, not a web on the 26 cm surface
+    kids = skel.children()
+    trunk_idx = np.flatnonzero(skel.nodes[:, 2] < 2.5)
+    assert sum(len(kids[i]) > 1 for i in trunk_idx) <= 1
+    # Thin limbs get thinner lengths (taper) and the whole tree is covered.
+    d_all, r_all = axis_distance(tree, skel.nodes)
+    assert np.mean(d_all <= r_all + 0.03) >= 0.98
+    assert skel.edge_lengths().sum() == pytest.approx(
+        sum(b.length for b in tree.branches), rel=0.15)
+
+
+def test_scaled_lengths_follow_the_factor(big) -> None:
+    _, cloud = big
+    cfg, record = effective_config(cloud, SkeletonConfig())
+    f = record["scale_factor"]
+    assert math.isclose(cfg.search_radius, 0.082 * f)
+    assert math.isclose(cfg.step, 0.04 * f)
+    assert math.isclose(cfg.deletion_radius, 0.06 * f)
+    assert record["search_radius"] == cfg.search_radius
