@@ -25,6 +25,12 @@ def _tangents(nodes: np.ndarray, parent: np.ndarray) -> np.ndarray:
     return t / np.maximum(norm, 1e-12)[:, None]
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (np.cross costs ~0.1 ms a call: hundreds of fits)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def circle_fit_2d(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
     """Algebraic (Kasa) circle fit: centre, radius, rms radial residual."""
     # Normal equations of [2x 2y 1] s = x^2 + y^2, on centred data (well conditioned);
@@ -69,9 +75,9 @@ def section_fit(position: np.ndarray, tangent: np.ndarray, ball: np.ndarray,
     if len(rel) < 12:
         return position, None
     helper = np.array([1.0, 0.0, 0.0]) if abs(tangent[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(tangent, helper)
+    u = _cross(tangent, helper)
     u /= np.linalg.norm(u)
-    v = np.cross(tangent, u)
+    v = _cross(tangent, u)
     xy = np.column_stack([rel @ u, rel @ v])
     # Start from a circle about the node itself (it is near the axis already) so that
     # points of another branch at a junction are trimmed before the first fit.
