@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from pipeline.skeleton_config import SkeletonConfig
+from pipeline.skeleton_refine import circle_fit_2d
 from pipeline.skeleton_scaling import effective_config, scale_factor, trunk_radius
 from pipeline.space_colonization import grow_skeleton
 from tests.pipeline.synthetic_big_tree import thick_tree
 from tests.pipeline.synthetic_tree import axis_distance, jujube_tree, sample_cloud
 
+FIXTURES = Path(__file__).resolve().parents[2] / "fixtures"
 PAPER = {"search_radius": 0.082, "step": 0.04, "deletion_radius": 0.06}
 
 
@@ -84,3 +87,22 @@ def test_scaled_lengths_follow_the_factor(big) -> None:
     assert math.isclose(cfg.step, 0.04 * f)
     assert math.isclose(cfg.deletion_radius, 0.06 * f)
     assert record["search_radius"] == cfg.search_radius
+
+
+def test_a_real_thick_trunk_grows_along_its_axis() -> None:
+    # WoodSKE's HS tree (MIT, fixtures/README.md): 29 cm trunk, 2.5 cm spacing.
+    cloud = np.loadtxt(FIXTURES / "woodske_hs_lower3m.xyz.gz")
+    axis_xy = []
+    for z in np.arange(0.0, 1.0, 0.2):  # the trunk's own centre, slice by slice
+        ring = cloud[(cloud[:, 2] >= z) & (cloud[:, 2] < z + 0.2), :2]
+        centre, _, _ = circle_fit_2d(ring)
+        axis_xy.append(centre)
+    axis_xy = np.mean(axis_xy, axis=0)
+    skel = grow_skeleton(cloud)
+    assert skel.parameters["trunk_radius"] == pytest.approx(0.29, abs=0.02)
+    low = skel.nodes[skel.nodes[:, 2] < 0.9]
+    assert len(low) >= 3
+    assert np.max(np.linalg.norm(low[:, :2] - axis_xy, axis=1)) < 0.05
+    # With the paper's fixed lengths nothing lies within R of the trunk's axis.
+    fixed = grow_skeleton(cloud, SkeletonConfig(scale="fixed"))
+    assert fixed.size == 1 and fixed.unreached_fraction > 0.99
