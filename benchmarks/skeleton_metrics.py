@@ -36,7 +36,14 @@ class SkeletonQuality:
 def sample_polylines(polylines: list[np.ndarray], radii: list[np.ndarray] | None = None,
                      step: float = SAMPLE_STEP) -> tuple[np.ndarray, np.ndarray]:
     """Points every `step` along each polyline, and the radius there (0 without radii)."""
-    pts, rad = [], []
+    pts, rad, _ = sample_branches(polylines, radii, step)
+    return pts, rad
+
+
+def sample_branches(polylines: list[np.ndarray], radii: list[np.ndarray] | None = None,
+                    step: float = SAMPLE_STEP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """sample_polylines, and the index of the polyline each sample belongs to."""
+    pts, rad, label = [], [], []
     for k, poly in enumerate(polylines):
         p = np.asarray(poly, float).reshape(-1, 3)
         if len(p) < 2:
@@ -47,9 +54,23 @@ def sample_polylines(polylines: list[np.ndarray], radii: list[np.ndarray] | None
         pts.append(np.column_stack([np.interp(t, s, p[:, i]) for i in range(3)]))
         r = np.zeros(len(p)) if radii is None else np.asarray(radii[k], float)
         rad.append(np.interp(t, s, r))
+        label.append(np.full(len(t), k))
     if not pts:
-        return np.zeros((0, 3)), np.zeros(0)
-    return np.concatenate(pts), np.concatenate(rad)
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=np.int64)
+    return np.concatenate(pts), np.concatenate(rad), np.concatenate(label)
+
+
+def _seen_by_own_points(cloud: np.ndarray, axis_points: np.ndarray, radii: np.ndarray,
+                        labels: np.ndarray, margin: float) -> np.ndarray:
+    tree = cKDTree(axis_points)
+    k = min(8, len(axis_points))
+    d, idx = tree.query(cloud, k=k)
+    d, idx = d.reshape(len(cloud), k), idx.reshape(len(cloud), k)
+    best = np.argmin(d - radii[idx], axis=1)  # the surface the point most likely lies on
+    point_label = labels[idx[np.arange(len(cloud)), best]]
+    balls = cKDTree(cloud).query_ball_point(axis_points, radii + margin)
+    return np.array([bool(len(b)) and bool(np.any(point_label[b] == lab))
+                     for b, lab in zip(balls, labels, strict=True)])
 
 
 def skeleton_samples(nodes: np.ndarray, parent: np.ndarray,
@@ -68,11 +89,19 @@ def skeleton_samples(nodes: np.ndarray, parent: np.ndarray,
 
 def against_reference(cloud: np.ndarray, nodes: np.ndarray, parent: np.ndarray,
                       axis_points: np.ndarray, axis_radii: np.ndarray,
-                      tol: float = 0.03, seen_margin: float = 0.02) -> SkeletonQuality:
-    """Completeness / precision against reference axis samples with their radii."""
+                      tol: float = 0.03, seen_margin: float = 0.02,
+                      axis_labels: np.ndarray | None = None) -> SkeletonQuality:
+    """Completeness / precision against reference axis samples with their radii. With
+    `axis_labels` (the branch of each sample), a sample counts as seen only through
+    points of its own branch (nearest to it by distance minus radius): the parent's
+    surface does not make the first centimetres of an unseen lateral "seen"."""
     skel = skeleton_samples(nodes, parent)
-    d_cloud, _ = cKDTree(cloud).query(axis_points)
-    seen = d_cloud <= axis_radii + seen_margin
+    if axis_labels is None:
+        d_cloud, _ = cKDTree(cloud).query(axis_points)
+        seen = d_cloud <= axis_radii + seen_margin
+    else:
+        seen = _seen_by_own_points(cloud, axis_points, axis_radii, axis_labels,
+                                   seen_margin)
     d_cover, _ = cKDTree(skel).query(axis_points[seen])
     d_prec, near = cKDTree(axis_points).query(skel)
     length = float(np.linalg.norm(nodes[parent >= 0] - nodes[parent[parent >= 0]],

@@ -41,7 +41,7 @@ from benchmarks.skeleton_metrics import (  # noqa: E402
     against_cloud,
     against_reference,
     local_radius,
-    sample_polylines,
+    sample_branches,
 )
 from pipeline.space_colonization import Skeleton, grow_skeleton  # noqa: E402
 from station.config import load_config  # noqa: E402
@@ -111,10 +111,12 @@ def run_sim(ids: list[int], root: Path, overrides: list[str]) -> None:
             process_session(session, overrides=["calibration.use=false"])
         cloud, _ = read_cloud(merged)
         truth = json.loads((session / "ground_truth.json").read_text())
-        axes, radii = sample_polylines([np.asarray(b["polyline"]) for b in truth["branches"]],
-                                       [np.asarray(b["radii"]) for b in truth["branches"]])
+        axes, radii, labels = sample_branches(
+            [np.asarray(b["polyline"]) for b in truth["branches"]],
+            [np.asarray(b["radii"]) for b in truth["branches"]])
         skel, dt = _timed(cloud, overrides)
-        q = against_reference(cloud, skel.nodes, skel.parent, axes, radii)
+        q = against_reference(cloud, skel.nodes, skel.parent, axes, radii,
+                              axis_labels=labels)
         _row(f"sim tree {tree_id}", len(cloud), q, skel, dt)
 
 

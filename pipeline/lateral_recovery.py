@@ -6,7 +6,7 @@ their own growth; a short lateral, or one whose points all fall into a refused c
 retirement, is then never grown, although its points are gone from the cloud. A
 deleted point is unrepresented when it lies farther from the nearest skeleton edge than
 that edge's branch radius (the median distance of the points nearest the edge's node)
-plus revive_margin * D. Those in clusters of at least bridge_min_points are returned:
+plus revive_margin * D. Those in clusters of at least revive_min_points are returned:
 the growth gives them back to the nodes within R, which grow toward them as forks.
 """
 
@@ -57,7 +57,7 @@ def unrepresented_points(points: np.ndarray, candidates: np.ndarray, nodes: np.n
                          parent: np.ndarray, scales: np.ndarray, spacing: float,
                          config: SkeletonConfig) -> np.ndarray:
     """Indices of the `candidates` (bool mask) points the skeleton does not represent,
-    in clusters of at least bridge_min_points (module docstring). `scales` (M,)
+    in clusters of at least revive_min_points (module docstring). `scales` (M,)
     multiplies D per node. Sorted."""
     cfg = config
     if not candidates.any():
@@ -70,12 +70,12 @@ def unrepresented_points(points: np.ndarray, candidates: np.ndarray, nodes: np.n
     margin = cfg.revive_margin * cfg.step * scales[point_owner]
     far = candidates & (dist > radius[point_owner] + margin)
     idx = np.flatnonzero(far)
-    if len(idx) < cfg.bridge_min_points:
+    if len(idx) < cfg.revive_min_points:
         return np.zeros(0, dtype=np.int64)
     pairs = cKDTree(points[idx]).query_pairs(max(CLUSTER_LINK_SPACINGS * spacing, 0.005),
                                              output_type="ndarray")
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
                        shape=(len(idx), len(idx)))
     labels = connected_components(graph, directed=False)[1]
-    big = np.bincount(labels) >= cfg.bridge_min_points
+    big = np.bincount(labels) >= cfg.revive_min_points
     return idx[big[labels]]

@@ -82,6 +82,9 @@ class SkeletonConfig:
     revive_margin: float = field(default=0.35, metadata={
         "doc": "margin beyond the local branch radius, in units of D, past which a "
                "deleted point counts as unrepresented", "min": 0.05, "max": 5.0})
+    revive_min_points: int = field(default=4, metadata={
+        "doc": "unrepresented points are revived only in clusters of at least this many "
+               "(a short lateral's seen base holds 4-20)", "min": 1})
     min_points: int = field(default=20, metadata={
         "doc": "fewer cloud points than this is an error", "min": 1})
     max_iterations: int = field(default=5000, metadata={
