@@ -39,17 +39,18 @@ TRUNK_SLICE = (0.02, 0.12)  # m above the lowest point: above ground contact and
 TRUNK_LINK = 0.15  # m: slice points closer than this belong to one object (the gap
 # between two views' arcs at a big trunk's flanks is about 10 cm)
 SPACING_SAMPLE = 4000  # points used to measure the spacing (deterministic stride)
-SLICE_SAMPLE = 600  # slice points used for the trunk fit (deterministic stride)
+SLICE_SAMPLE = 400  # slice points used for the trunk fit (deterministic stride)
 SCALED_FIELDS = ("search_radius", "step", "deletion_radius", "recentre_max_shift",
                  "root_slice_height", "bridge_max_gap")
 
 
-def median_spacing(points: np.ndarray) -> float:
-    """Median distance from a point to its nearest neighbour (fixed-stride subsample)."""
+def median_spacing(points: np.ndarray, tree: cKDTree | None = None) -> float:
+    """Median distance from a point to its nearest neighbour (fixed-stride subsample);
+    `tree` is the points' KD-tree when the caller has one."""
     if len(points) < 2:
         return 0.0
     stride = max(1, len(points) // SPACING_SAMPLE)
-    d, _ = cKDTree(points).query(points[::stride], k=2)
+    d, _ = (tree or cKDTree(points)).query(points[::stride], k=2)
     return float(np.median(d[:, 1]))
 
 
@@ -102,11 +103,11 @@ def taper_floor(factor: float, spacing: float) -> float:
     return float(min(factor, max(spacing_factor(spacing), min(1.0, factor))))
 
 
-def effective_config(points: np.ndarray,
-                     config: SkeletonConfig) -> tuple[SkeletonConfig, dict[str, float]]:
+def effective_config(points: np.ndarray, config: SkeletonConfig,
+                     tree: cKDTree | None = None) -> tuple[SkeletonConfig, dict[str, float]]:
     """The configuration growth uses, and the figures to record with the skeleton:
     measured trunk radius (nan if not measured), spacing, factor and each scaled length."""
-    spacing = median_spacing(points)
+    spacing = median_spacing(points, tree)
     radius = trunk_radius(points)
     factor = scale_factor(radius, spacing) if config.scale == "auto" else 1.0
     scaled = {name: getattr(config, name) * factor for name in SCALED_FIELDS}

@@ -197,7 +197,7 @@ class _Growth:
     """Mutable state of one run; kept private so the public function stays pure."""
 
     def __init__(self, points: np.ndarray, config: SkeletonConfig,
-                 parameters: dict[str, float]) -> None:
+                 parameters: dict[str, float], tree: cKDTree) -> None:
         self.cfg = config
         self.points = points
         self.spacing = parameters["point_spacing"]
@@ -206,7 +206,7 @@ class _Growth:
         self.scale: list[float] = []  # per node, multiplies the configured lengths
         self.radius: list[float] = []  # per node, smoothed branch radius (taper), m
         self.root_radius = parameters["trunk_radius"]
-        self.tree = cKDTree(points)
+        self.tree = tree
         n = len(points)
         self.alive = np.ones(n, dtype=bool)
         self.near = np.full(n, -1, dtype=np.int64)
@@ -468,8 +468,9 @@ def grow_skeleton(points: np.ndarray, config: SkeletonConfig | None = None) -> S
     `unreached_points`), never an endless loop: iterations and nodes are capped.
     """
     pts = validate_cloud(points, (config or SkeletonConfig()).min_points)
-    cfg, parameters = effective_config(pts, config or SkeletonConfig())
-    state = _Growth(pts, cfg, parameters)
+    tree = cKDTree(pts)
+    cfg, parameters = effective_config(pts, config or SkeletonConfig(), tree)
+    state = _Growth(pts, cfg, parameters, tree)
     state.add_nodes(choose_root(pts, cfg)[None, :], [-1], [1.0])
     reason = "iteration_cap"
     iterations = 0
