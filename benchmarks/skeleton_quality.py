@@ -13,6 +13,8 @@
   clouds do not show and lie up to ~10 cm off them: read these figures with the proxy.
 - `--adtree REPO`: AdTree's leafless scans (GPL-3, read from the fetched path, never
   copied): data/Lille_11.xyz and data/Paris_Luxembourg_1.xyz, cloud proxy only.
+- `--holes K [--hole-radius 0.05]`: simulated trees with K balls of points removed
+  (seeded by the tree id): occlusion gaps of up to twice the radius.
 - `--xyz FILE`: any x y z text cloud (cloud proxy).
 Clouds from elsewhere are moved so that the trunk base is at x = y = 0 and the ground at
 z = 0 (metres). Metrics: benchmarks/skeleton_metrics.py. Time: in-process
@@ -35,6 +37,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from scipy.spatial import cKDTree  # noqa: E402
 
 from benchmarks.skeleton_metrics import (  # noqa: E402
     SkeletonQuality,
@@ -101,7 +104,19 @@ def _row(name: str, n: int, q: SkeletonQuality, skel: Skeleton, seconds: float,
           f"t {seconds:6.2f} s{extra}", flush=True)
 
 
-def run_sim(ids: list[int], root: Path, overrides: list[str]) -> None:
+def punch_holes(cloud: np.ndarray, holes: int, radius: float, seed: int) -> np.ndarray:
+    """The cloud without `holes` balls of `radius` around random points of it (seeded):
+    occlusion the simulator does not model (a branch hidden behind another)."""
+    if holes <= 0:
+        return cloud
+    rng = np.random.default_rng(seed)
+    centres = cloud[rng.choice(len(cloud), holes, replace=False)]
+    near = cKDTree(centres).query(cloud, distance_upper_bound=radius)[0]
+    return cloud[~np.isfinite(near)]
+
+
+def run_sim(ids: list[int], root: Path, overrides: list[str], holes: int = 0,
+            hole_radius: float = 0.05) -> None:
     from benchmarks.sim_sessions import sessions_for
     from station.cloud_reader import read_cloud
     from station.processing import process_session
@@ -110,6 +125,7 @@ def run_sim(ids: list[int], root: Path, overrides: list[str]) -> None:
         if not merged.is_file():
             process_session(session, overrides=["calibration.use=false"])
         cloud, _ = read_cloud(merged)
+        cloud = punch_holes(cloud, holes, hole_radius, tree_id)
         truth = json.loads((session / "ground_truth.json").read_text())
         axes, radii, labels = sample_branches(
             [np.asarray(b["polyline"]) for b in truth["branches"]],
@@ -154,13 +170,17 @@ def main() -> None:
     parser.add_argument("--woodske", type=Path, default=None)
     parser.add_argument("--adtree", type=Path, default=None)
     parser.add_argument("--xyz", type=Path, nargs="*", default=[])
+    parser.add_argument("--holes", type=int, default=0,
+                        help="simulated trees: remove this many balls of points (seeded)")
+    parser.add_argument("--hole-radius", type=float, default=0.05)
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     args = parser.parse_args()
     print("C: completeness (seen wood within 3 cm of the skeleton), P: precision "
           "(skeleton within 3 cm of the wood); proxy = reference-free estimate")
     with tempfile.TemporaryDirectory() as tmp:
         if args.sim:
-            run_sim(args.sim, args.sessions or Path(tmp), args.overrides)
+            run_sim(args.sim, args.sessions or Path(tmp), args.overrides, args.holes,
+                    args.hole_radius)
     if args.woodske:
         run_woodske(args.woodske, args.overrides)
     clouds = [(Path(p).name, _read_text(args.adtree, p)) for p in ADTREE_CLOUDS] \

@@ -7,10 +7,12 @@ A cluster is joined to a skeleton node when
 - the jump from the node to the cluster's nearest point is at most the bridged gap plus
   Rd (the node's deletion already consumed up to Rd of the branch ahead of it),
 - the jump continues the way the node was growing (a leaf: within the bridge angle of
-  its incoming edge), and
+  its incoming edge, or twice that when the cluster runs along the jump), and
 - the cluster, where it is elongated, runs along the jump (within the bridge angle);
   from a node inside a branch (a lateral hidden at its base) the cluster must be
   elongated and point back at the node.
+A cluster just out of reach (within R + D/2: a hole of a few centimetres, at a junction
+where no direction is defined) is joined without the direction tests.
 The bridge is a straight chain of nodes at most D apart ending at the cluster's entry;
 growth then resumes from the entry. Bridge nodes are flagged so that the analysis can
 say which parts of a branch were not seen.
@@ -31,8 +33,10 @@ from pipeline.skeleton_refine import section_centre
 
 CLUSTER_LINK_SPACINGS = 3.0  # unreached points closer than this many spacings: one cluster
 ELONGATED = 4.0  # a cluster is elongated when its first PCA variance is this times the second
+ELONGATED_WEAK = 2.0  # enough to trust the cluster's direction for a wider turn from a leaf
 AXIS_WINDOW_STEPS = 3.0  # the cluster's direction is taken within this many D of the entry
 CANDIDATE_NODES = 8  # nearest nodes considered per cluster point
+SHORT_JUMP_STEPS = 0.5  # a jump within R + this many D needs no direction agreement
 
 
 @dataclass(frozen=True)
@@ -49,13 +53,14 @@ def _clusters(points: np.ndarray, link: float) -> np.ndarray:
     return connected_components(graph, directed=False)[1]
 
 
-def _principal_axis(points: np.ndarray) -> tuple[np.ndarray, bool]:
-    """Unit first principal axis and whether the points are elongated along it."""
+def _principal_axis(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Unit first principal axis and how elongated the points are along it (first over
+    second principal variance)."""
     if len(points) < 3:
-        return np.zeros(3), False
+        return np.zeros(3), 0.0
     centred = points - points.mean(axis=0)
     evals, evecs = np.linalg.eigh(centred.T @ centred / len(points))
-    return evecs[:, 2], bool(evals[2] > ELONGATED * max(evals[1], 1e-12))
+    return evecs[:, 2], float(evals[2] / max(evals[1], 1e-12))
 
 
 def find_bridges(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
@@ -72,6 +77,7 @@ def find_bridges(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
     labels = _clusters(sub, max(CLUSTER_LINK_SPACINGS * spacing, 0.005))
     max_jump = (cfg.bridge_max_gap + cfg.deletion_radius) * scales
     cos_max = math.cos(cfg.bridge_max_angle_rad)
+    cos_wide = math.cos(min(2.0 * cfg.bridge_max_angle_rad, math.pi / 2))
     node_tree = cKDTree(nodes)
     k = min(CANDIDATE_NODES, len(nodes))
     dist, idx = node_tree.query(sub, k=k, distance_upper_bound=float(max_jump.max()))
@@ -99,10 +105,18 @@ def find_bridges(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
             u = jump_vec / jump
             near_entry = members[np.linalg.norm(sub[members] - sub[entry_row], axis=1)
                                  < AXIS_WINDOW_STEPS * cfg.step * scales[node]]
-            axis, elongated = _principal_axis(sub[near_entry])
+            axis, ratio = _principal_axis(sub[near_entry])
+            elongated = ratio > ELONGATED
             along = abs(float(axis @ u)) >= cos_max
-            if is_leaf[node]:
-                if float(tangents[node] @ u) < cos_max or (elongated and not along):
+            short = jump <= (cfg.search_radius + SHORT_JUMP_STEPS * cfg.step) * scales[node]
+            if short:
+                pass  # a small hole: whatever lies just beyond reach continues the tree
+            elif is_leaf[node]:
+                turn = float(tangents[node] @ u)
+                # Straight on; or a cluster running along the jump, within twice the
+                # angle (a leaf's last edges swing where growth ran out of points).
+                if not ((turn >= cos_max and (along or not elongated))
+                        or (ratio > ELONGATED_WEAK and along and turn >= cos_wide)):
                     continue
             elif not (elongated and along):
                 continue

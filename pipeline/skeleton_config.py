@@ -67,7 +67,7 @@ class SkeletonConfig:
     bridge_max_gap: float = field(default=0.15, metadata={
         "doc": "longest hidden stretch bridged, m (the jump from a node may be this plus "
                "Rd, where the node's own deletion ended)", "min": 0.0, "max": 5.0})
-    bridge_max_angle_rad: float = field(default=math.radians(30.0), metadata={
+    bridge_max_angle_rad: float = field(default=math.radians(40.0), metadata={
         "doc": "a bridge may turn at most this much from the node's direction and from "
                "the direction of the cluster it reaches, rad", "min": 0.0,
         "max": math.pi / 2})
