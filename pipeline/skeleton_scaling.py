@@ -6,16 +6,20 @@ radius r an axis node only sees the ring if R > r, and the paper's R ~ 2 r, D ~ 
 Rd ~ 1.5 r; a cloud much sparser than the paper's needs R to hold enough points. So with
 `scale = "auto"` every size-dependent length is multiplied by
 
-    factor = max(radius factor, spacing factor), clipped to [FACTOR_MIN, FACTOR_MAX]
+    factor = max(radius factor, spacing factor), at most FACTOR_MAX
     radius factor = 1 for 3 cm <= r <= 5 cm, else r / 4 cm (the paper's R ~ 2 r)
     spacing factor = spacing / 1 cm, at least 1
+
+so lengths only grow: a thinner trunk (a young tree) keeps the paper's values, which
+its own R ~ 2 r would shrink below what a Kinect cloud's noise and holes allow.
 
 so that a jujube-sized trunk at the paper's spacing keeps exactly the paper's values.
 These are the root's lengths. With `taper` on, each new node's lengths follow the radius
 of the section fitted at it (radius factor), never above its parent's, at most 20 %
 smaller per step, and never below taper_floor: a big tree's thin branches are grown with
 lengths that fit them, a jujube keeps the paper's values everywhere.
-The trunk radius is a circle fit of the lowest 10 cm of the cloud (largest cluster);
+The trunk radius is a circle fit of the lowest 10 cm of the cloud (its trunk cluster,
+pipeline.trunk_base);
 the spacing is the median nearest-neighbour distance of a fixed subsample.
 """
 
@@ -24,22 +28,20 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from pipeline.skeleton_config import SkeletonConfig
 from pipeline.skeleton_refine import circle_fit_2d
+from pipeline.trunk_base import trunk_slice
 
 JUJUBE_TRUNK_RADIUS = (0.03, 0.05)  # m: the trunks the paper's values were set for
 JUJUBE_REFERENCE_RADIUS = 0.04  # m: outside that band lengths scale as r / 4 cm
 PAPER_SPACING_MAX = 0.01  # m: spacing up to which R = 8.2 cm holds enough points
-FACTOR_MIN, FACTOR_MAX = 0.5, 12.0
+FACTOR_MAX = 12.0  # R = 1 m: beyond, a cloud is not a tree this station can prune
 TRUNK_SLICE = (0.02, 0.12)  # m above the lowest point: above ground contact and flare
 TRUNK_LINK = 0.15  # m: slice points closer than this belong to one object (the gap
 # between two views' arcs at a big trunk's flanks is about 10 cm)
 SPACING_SAMPLE = 4000  # points used to measure the spacing (deterministic stride)
-SLICE_SAMPLE = 400  # slice points used for the trunk fit (deterministic stride)
 SCALED_FIELDS = ("search_radius", "step", "deletion_radius", "recentre_max_shift",
                  "root_slice_height", "bridge_max_gap")
 
@@ -58,15 +60,7 @@ def trunk_radius(points: np.ndarray) -> float | None:
     """Radius of the lowest trunk section (trimmed circle fit of its largest cluster in
     plan view), or None when the slice holds no usable circle."""
     z0 = float(points[:, 2].min())
-    sl = points[(points[:, 2] >= z0 + TRUNK_SLICE[0]) & (points[:, 2] <= z0 + TRUNK_SLICE[1])]
-    sl = sl[::max(1, len(sl) // SLICE_SAMPLE)]  # bounds the pair count of the clustering
-    if len(sl) < 12:
-        return None
-    pairs = cKDTree(sl).query_pairs(TRUNK_LINK, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
-                       shape=(len(sl), len(sl)))
-    _, labels = connected_components(graph, directed=False)
-    xy = sl[labels == np.bincount(labels).argmax(), :2]
+    xy = trunk_slice(points, z0 + TRUNK_SLICE[0], z0 + TRUNK_SLICE[1], TRUNK_LINK)[:, :2]
     if len(xy) < 12:
         return None
     centre, radius, _ = circle_fit_2d(xy)
@@ -93,7 +87,7 @@ def spacing_factor(spacing: float) -> float:
 
 def scale_factor(radius: float | None, spacing: float) -> float:
     by_radius = 1.0 if radius is None else radius_factor(radius)
-    return float(np.clip(max(by_radius, spacing_factor(spacing)), FACTOR_MIN, FACTOR_MAX))
+    return float(min(max(by_radius, spacing_factor(spacing)), FACTOR_MAX))
 
 
 def taper_floor(factor: float, spacing: float) -> float:

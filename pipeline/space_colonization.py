@@ -30,8 +30,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from pipeline.gap_bridging import find_bridges
@@ -40,6 +38,7 @@ from pipeline.skeleton_config import SkeletonConfig
 from pipeline.skeleton_errors import CloudTooSmallError, InvalidCloudError
 from pipeline.skeleton_refine import extend_tips, recentre_nodes, section_fit
 from pipeline.skeleton_scaling import effective_config, radius_factor
+from pipeline.trunk_base import trunk_slice
 
 TAPER_GAIN = 0.3  # share of a child's branch radius taken from its own section fit
 
@@ -130,10 +129,8 @@ def choose_root(points: np.ndarray, config: SkeletonConfig) -> np.ndarray:
     z0 = float(points[:, 2].min())
     if config.root_mode == "lowest_point":
         return points[int(np.argmin(points[:, 2]))].copy()
-    slice_pts = points[points[:, 2] <= z0 + config.root_slice_height]
-    # A fixed stride bounds the pair count on a big trunk (a jujube's slice is smaller).
-    slice_pts = slice_pts[::max(1, len(slice_pts) // ROOT_SLICE_SAMPLE)]
-    slice_pts = _largest_cluster(slice_pts, ROOT_CLUSTER_LINK_RD * config.deletion_radius)
+    slice_pts = trunk_slice(points, z0, z0 + config.root_slice_height,
+                            ROOT_CLUSTER_LINK_RD * config.deletion_radius)
     # At the slice's bottom, not its middle: nothing lies below, so no downward child.
     return np.array([slice_pts[:, 0].mean(), slice_pts[:, 1].mean(),
                      float(slice_pts[:, 2].min())])
@@ -141,20 +138,8 @@ def choose_root(points: np.ndarray, config: SkeletonConfig) -> np.ndarray:
 
 # Points of the lowest slice closer than this times Rd (8 cm at the paper's values)
 # belong to one object (the two views see opposite halves of the trunk, a gap at the
-# flanks that grows with the trunk). The slice can also hold the foot of a target-ball
-# stand or a stray low twig; the trunk is the largest.
+# flanks that grows with the trunk). Which object is the trunk: pipeline.trunk_base.
 ROOT_CLUSTER_LINK_RD = 4.0 / 3.0
-ROOT_SLICE_SAMPLE = 1500
-
-
-def _largest_cluster(points: np.ndarray, link: float) -> np.ndarray:
-    if len(points) < 2:
-        return points
-    pairs = cKDTree(points).query_pairs(link, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
-                       shape=(len(points), len(points)))
-    _, labels = connected_components(graph, directed=False)
-    return points[labels == np.bincount(labels).argmax()]
 
 
 def _mean_shift_direction(unit: np.ndarray, start: np.ndarray, cos_window: float,

@@ -106,3 +106,34 @@ def test_a_real_thick_trunk_grows_along_its_axis() -> None:
     # With the paper's fixed lengths nothing lies within R of the trunk's axis.
     fixed = grow_skeleton(cloud, SkeletonConfig(scale="fixed"))
     assert fixed.size == 1 and fixed.unreached_fraction > 0.99
+
+
+def _post(x: float, seed: int) -> np.ndarray:
+    """A 10 cm square trellis post 1.8 m tall at (x, 0): its four faces."""
+    rng = np.random.default_rng(seed)
+    n = 20_000  # denser low down than the thin trunk: the largest low cluster
+    t = rng.uniform(-0.05, 0.05, n)
+    z = rng.uniform(0.0, 1.8, n)
+    face = rng.integers(0, 4, n)
+    px = np.where(face < 2, np.where(face == 0, -0.05, 0.05), t)
+    py = np.where(face < 2, t, np.where(face == 2, -0.05, 0.05))
+    return np.column_stack([px + x, py, z])
+
+
+def test_a_post_beside_a_young_tree_is_not_its_trunk() -> None:
+    # A post holds more low points than a thin trunk; the tree is on the platform axis.
+    tree = jujube_tree()
+    cloud = np.vstack([sample_cloud(tree, seed=5, density=30_000), _post(-0.65, 5)])
+    skel = grow_skeleton(cloud)
+    assert np.linalg.norm(skel.nodes[0, :2]) < 0.01
+    assert skel.parameters["trunk_radius"] == pytest.approx(0.037, abs=0.004)
+
+
+def test_off_axis_the_trunk_is_the_cluster_that_branches_out() -> None:
+    # A cloud from elsewhere: the tree is not at the origin, the post is nearer to it.
+    tree = jujube_tree()
+    shift = np.array([3.0, 2.0, 0.0])
+    cloud = np.vstack([sample_cloud(tree, seed=6, density=30_000) + shift,
+                       _post(0.0, 6) + shift + [-0.65, 0.0, 0.0]])
+    skel = grow_skeleton(cloud)
+    assert np.linalg.norm(skel.nodes[0, :2] - shift[:2]) < 0.01
