@@ -108,7 +108,10 @@ def test_a_cut_at_the_box_face_is_flagged_and_check(tmp_path: Path) -> None:
 
 def test_an_unreached_cloud_is_check(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    code, err = _run("--cloud", str(_tree_file(tmp_path, sample_cloud(tapered_tree(), seed=1))),
+    tree = sample_cloud(tapered_tree(), seed=1)
+    # A neighbouring tree 1.5 m away: beyond any gap the skeleton bridges, so unreached.
+    points = np.vstack([tree, tree[::4] + np.array([1.5, 0.0, 0.0])])
+    code, err = _run("--cloud", str(_tree_file(tmp_path, points)),
                      "--out", str(out), "--set", "processing.max_unreached_ok=0.0")
     assert code == exit_codes.OK and "CHECK" in err and "not reached by the skeleton" in err
 
