@@ -42,6 +42,9 @@ TRUNK_SLICE = (0.02, 0.12)  # m above the lowest point: above ground contact and
 TRUNK_LINK = 0.15  # m: slice points closer than this belong to one object (the gap
 # between two views' arcs at a big trunk's flanks is about 10 cm)
 SPACING_SAMPLE = 4000  # points used to measure the spacing (deterministic stride)
+# A trunk section: most of its points on the fitted circle, around much of it (two
+# opposite views see some 300 deg of a trunk; a wall or one face of a post far less).
+RING_BAND, MIN_ON_RING, MIN_SECTORS = 0.2, 0.6, 6  # of 12 sectors of 30 deg
 SCALED_FIELDS = ("search_radius", "step", "deletion_radius", "recentre_max_shift",
                  "root_slice_height", "bridge_max_gap")
 
@@ -57,8 +60,10 @@ def median_spacing(points: np.ndarray, tree: cKDTree | None = None) -> float:
 
 
 def trunk_radius(points: np.ndarray) -> float | None:
-    """Radius of the lowest trunk section (trimmed circle fit of its largest cluster in
-    plan view), or None when the slice holds no usable circle."""
+    """Radius of the lowest trunk section (trimmed circle fit of its trunk cluster in
+    plan view), or None when the slice holds no trunk: a poor fit, too few of the slice's
+    points on the circle (a filled patch: the bottom of a bush, noise, the ground) or
+    points on too small an arc of it (a wall, a post's face)."""
     z0 = float(points[:, 2].min())
     xy = trunk_slice(points, z0 + TRUNK_SLICE[0], z0 + TRUNK_SLICE[1], TRUNK_LINK)[:, :2]
     if len(xy) < 12:
@@ -71,6 +76,11 @@ def trunk_radius(points: np.ndarray) -> float | None:
             return None
         centre, radius, rms = circle_fit_2d(xy[keep])
     if not np.isfinite(rms) or radius <= 0 or rms > 0.3 * radius + 0.002:
+        return None
+    rel = xy - centre
+    on_ring = np.abs(np.linalg.norm(rel, axis=1) - radius) < max(RING_BAND * radius, 0.005)
+    sectors = np.unique(np.arctan2(rel[on_ring, 1], rel[on_ring, 0]) // (np.pi / 6))
+    if on_ring.mean() < MIN_ON_RING or len(sectors) < MIN_SECTORS:
         return None
     return radius
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from benchmarks import non_tree_clouds as nt
 from pipeline.skeleton_config import SkeletonConfig
 from pipeline.skeleton_refine import circle_fit_2d
 from pipeline.skeleton_scaling import effective_config, scale_factor, trunk_radius
@@ -137,3 +138,13 @@ def test_off_axis_the_trunk_is_the_cluster_that_branches_out() -> None:
                        _post(0.0, 6) + shift + [-0.65, 0.0, 0.0]])
     skel = grow_skeleton(cloud)
     assert np.linalg.norm(skel.nodes[0, :2] - shift[:2]) < 0.01
+
+
+@pytest.mark.parametrize("cloud", [nt.bush(), nt.wall(20_000), nt.empty_field()],
+                         ids=["bush", "wall", "field"])
+def test_no_trunk_no_scaling(cloud: np.ndarray) -> None:
+    # The bottom of a bush, a wall's foot, the ground: not a trunk section (a filled
+    # patch, or a short arc), so nothing scales the lengths up to swallow them whole.
+    assert trunk_radius(cloud) is None
+    _, record = effective_config(cloud, SkeletonConfig())
+    assert record["scale_factor"] < 1.1  # the spacing's only
