@@ -1,9 +1,13 @@
 """The rotating platform on a GRBL 1.1 board: drivers.protocols.Platform in radians,
 spoken to the firmware in degrees (the only place the two meet).
 
-One move at a time, send-response: `G90 G0 X<deg>` is only queued by its `ok`; the
-following `G4 P0.01` is answered once the planner is empty, that is, when the move is
-complete.
+Coordinates: every move is `G21 G53 G0 X<deg>`, in machine coordinates and millimetre
+mode, and every read is the machine position (MPos, or WPos + WCO), so a work offset
+(G10/G92) or an inch startup block left on the board cannot shift the platform. Platform
+angle a is machine position a + origin_deg (soft limits allow only [-$130, 0]).
+
+One move at a time, send-response: the move is only queued by its `ok`; the following
+`G4 P0.01` is answered once the planner is empty, that is, when the move is complete.
 """
 
 from __future__ import annotations
@@ -18,7 +22,13 @@ from dataclasses import dataclass
 from drivers.errors import DeviceError, GrblAlarm, GrblError, PlatformError, PortError
 from drivers.grbl.codes import alarm_meaning
 from drivers.grbl.port_finder import resolve_port
-from drivers.grbl.protocol import FEED_HOLD, SOFT_RESET, GrblProtocol
+from drivers.grbl.protocol import (
+    CRITICAL_ALARMS,
+    FEED_HOLD,
+    SOFT_RESET,
+    GrblProtocol,
+    GrblStatus,
+)
 from drivers.grbl.transport import ByteTransport, SerialTransport
 from drivers.protocols import DeviceIdentity
 
@@ -28,6 +38,9 @@ AXES = "XYZABC"  # GRBL's axis order: $100 + index is the axis's steps/unit sett
 _VER_RE = re.compile(r"^\[VER:([^:\]]*):?(.*)\]$")
 _OPT_RE = re.compile(r"^\[OPT:(.*)\]$")
 _SETTING_RE = re.compile(r"^\$(\d+)=([-+0-9.]+)")
+_GC_RE = re.compile(r"^\[GC:(.*)\]$")
+_OFFSET_RE = re.compile(r"^\[(G5[4-9]|G92):([-0-9.,]+)\]$")
+MODAL_SETUP = "G21 G90 G94"  # mm, absolute, units/min: what the driver's lines assume
 _MOVE_MARGIN = 1.5  # a move's timeout: estimated duration times this, plus a fixed margin
 _MOVE_MARGIN_S = 2.0
 _HOLD_TIMEOUT_S = 10.0  # longest deceleration a feed hold may take before the reset
@@ -47,12 +60,15 @@ class GrblPlatformSettings:
     banner_timeout_s: float = 5.0
     motion_timeout_s: float = 120.0
     homing_timeout_s: float = 120.0
+    origin_deg: float = 0.0  # machine position (deg) of platform angle 0
 
     def __post_init__(self) -> None:
         if self.axis not in AXES:
             raise ValueError(f"axis {self.axis!r} must be one of {', '.join(AXES)}")
         if not self.steps_per_degree > 0:
             raise ValueError(f"steps_per_degree {self.steps_per_degree} must be > 0")
+        if not math.isfinite(self.origin_deg):
+            raise ValueError(f"origin_deg {self.origin_deg!r} must be a finite number")
         for name in ("response_timeout_s", "banner_timeout_s", "motion_timeout_s",
                      "homing_timeout_s"):
             if not getattr(self, name) > 0:
@@ -86,6 +102,8 @@ class GrblPlatform:
         self._protocol: GrblProtocol | None = None
         self._io_lock = threading.RLock()  # one exchange at a time; stop() may cut in
         self._warnings: list[str] = []
+        self._notes: list[str] = []  # what connect() found and did (station doctor)
+        self._modal: set[str] = set()  # the $G words read back on connect
         self.board_settings: dict[int, float] = {}
         self._axis_index = AXES.index(settings.axis)
 
@@ -93,9 +111,15 @@ class GrblPlatform:
     def warnings(self) -> list[str]:
         return self._warnings
 
+    @property
+    def notes(self) -> list[str]:
+        """What connect() found on the board and what it did about it."""
+        return self._notes
+
     # -- Platform ----------------------------------------------------------------------
     def connect(self) -> DeviceIdentity:
         self.close()
+        self._warnings, self._notes = [], []
         s = self.settings
         address = resolve_port(s.port)  # usb:VID:PID[:SERIAL] -> today's device path
         protocol = GrblProtocol(self._factory(address, s.baudrate))
@@ -103,6 +127,8 @@ class GrblPlatform:
         try:
             with self._io_lock:
                 version = protocol.handshake(s.banner_timeout_s)
+                self._refuse_old_firmware(version)
+                self._note_startup_blocks(protocol)
                 firmware, build, options = self._identify(protocol, version)
                 self.board_settings = self._read_settings(protocol)
                 self._check_settings()
@@ -110,6 +136,8 @@ class GrblPlatform:
                     self._home(protocol)
                 elif protocol.locked:
                     self._unlock_or_refuse(protocol)
+                self._establish_modal_state(protocol)
+                self._read_offsets(protocol)
         except BaseException:
             self.close()
             raise
@@ -128,27 +156,52 @@ class GrblPlatform:
     def move_to(self, angle_rad: float) -> None:
         if not math.isfinite(angle_rad):
             raise ValueError(f"target angle {angle_rad!r} rad is not a finite number")
-        target_deg = math.degrees(angle_rad)
         s = self.settings
+        machine_deg = math.degrees(angle_rad) + s.origin_deg
         with self._io_lock:
             protocol = self._require()
             protocol.clear_interrupt()  # a stop() before this call is over
             self._refuse_if_locked(protocol)
+            self._refuse_outside_travel(machine_deg)
             start_deg = self._axis_deg(protocol)
             self._refuse_if_locked(protocol)  # an alarm pushed since the last exchange
-            timeout = self._move_timeout_s(target_deg - start_deg)
-            protocol.command(f"G90 G0 {s.axis}{target_deg:.3f}", s.response_timeout_s)
-            protocol.command("G4 P0.01", timeout)  # its ok: planner empty, move complete
+            timeout = self._move_timeout_s(machine_deg - start_deg)
+            tolerance = 0.5 / max(s.steps_per_degree, 1e-9) + 1e-3
+
+            def at_target(report: GrblStatus) -> bool:
+                deg = protocol.machine_position(report)[self._axis_index]
+                return abs(deg - machine_deg) <= tolerance
+
+            def started_or_done(report: GrblStatus) -> bool:
+                return report.base_state == "Run" or (
+                    report.base_state == "Idle" and at_target(report))
+
+            def done(report: GrblStatus) -> bool:
+                return report.base_state == "Idle" and at_target(report)
+
+            # G21 on every move: a startup block or a sender may have left G20 (inches).
+            protocol.command(f"G21 G53 G0 {s.axis}{machine_deg:.3f}", s.response_timeout_s,
+                             confirm=started_or_done)
+            # its ok: planner empty, move complete
+            protocol.command("G4 P0.01", timeout, confirm=done)
 
     def position(self) -> float:
         with self._io_lock:
-            return math.radians(self._axis_deg(self._require()))
+            return math.radians(self._axis_deg(self._require()) - self.settings.origin_deg)
 
     def stop(self) -> None:
         protocol = self._protocol
         if protocol is None:
             return
         try:
+            if protocol.locked and protocol.alarm_code in CRITICAL_ALARMS:
+                # After a limit alarm GRBL answers no status query until reset, and has
+                # already stopped the motion: reset at once.
+                protocol.interrupt()
+                with self._io_lock:
+                    protocol.realtime(SOFT_RESET)
+                    protocol.wait_for_banner(self.settings.banner_timeout_s)
+                return
             # A move waiting for its completion gives up (and the lock, if in another
             # thread); the flag stays set so an interrupted wait in this thread gives up too.
             protocol.interrupt()
@@ -180,9 +233,82 @@ class GrblPlatform:
             raise PlatformError(f"GRBL platform on {self.settings.port} is not connected")
         return self._protocol
 
-    def _identify(self, protocol: GrblProtocol, version: str) -> tuple[str, str, str]:
+    def _refuse_old_firmware(self, version: str) -> None:
         if not version.startswith("1.1"):
-            self._warn(f"firmware announces Grbl {version}; this driver speaks GRBL 1.1")
+            raise PlatformError(
+                f"the board on {self.settings.port} runs Grbl {version}; this driver speaks "
+                "GRBL 1.1 only (0.9 reports positions and settings differently): flash "
+                "GRBL 1.1h (docs/hardware.md)"
+            )
+
+    def _note_startup_blocks(self, protocol: GrblProtocol) -> None:
+        for block, result in protocol.startup_blocks:
+            self._notes.append(
+                f"startup block {block!r} ran on reset ({result}); the station sets "
+                f"{MODAL_SETUP} after it and before every move"
+            )
+
+    def _establish_modal_state(self, protocol: GrblProtocol) -> None:
+        """Set mm, absolute, units/min and read the parser state back with $G."""
+        timeout = self.settings.response_timeout_s
+        before = self._modal_words(protocol)
+        protocol.command(MODAL_SETUP, timeout)
+        after = self._modal_words(protocol)
+        self._modal = after
+        missing = [w for w in MODAL_SETUP.split() if w not in after]
+        if missing:
+            raise PlatformError(
+                f"GRBL on {self.settings.port} did not take {' '.join(missing)} ($G gives "
+                f"{' '.join(sorted(after))}): the platform's units cannot be trusted"
+            )
+        if "G20" in before:
+            self._notes.append("the board was in inch mode (G20); set G21 (mm)")
+        if "G91" in before:
+            self._notes.append("the board was in incremental mode (G91); set G90")
+
+    def _modal_words(self, protocol: GrblProtocol) -> set[str]:
+        for line in protocol.command("$G", self.settings.response_timeout_s):
+            if (match := _GC_RE.match(line)) is not None:
+                return set(match.group(1).split())
+        raise PlatformError(f"GRBL on {self.settings.port} answered $G without [GC:...]")
+
+    def _read_offsets(self, protocol: GrblProtocol) -> None:
+        """Note stored work offsets (moves use G53, so they cannot shift the platform) and
+        seed the WCO, so a WPos report ($10=0) gives the machine position at once."""
+        offsets: dict[str, tuple[float, ...]] = {}
+        for line in protocol.command("$#", self.settings.response_timeout_s):
+            if (match := _OFFSET_RE.match(line)) is not None:
+                offsets[match.group(1)] = tuple(float(v) for v in match.group(2).split(","))
+        i = self._axis_index
+        for name, values in offsets.items():
+            if len(values) > i and values[i] != 0.0:
+                self._notes.append(
+                    f"work offset {name} {self.settings.axis}{values[i]:.3f} found on the "
+                    "board; left as it is: the station moves and reads in machine "
+                    "coordinates (G53, MPos)"
+                )
+        active = next((w for w in self._modal if w.startswith("G5")), "G54")
+        base = offsets.get(active)
+        g92 = offsets.get("G92")
+        if base is not None and g92 is not None and len(base) == len(g92):
+            protocol.wco = tuple(a + b for a, b in zip(base, g92, strict=True))
+
+    def _refuse_outside_travel(self, machine_deg: float) -> None:
+        """With soft limits on, GRBL raises ALARM:2 for a target outside [-$130, 0]."""
+        if self.board_settings.get(20, 0.0) != 1.0:
+            return
+        travel = self.board_settings.get(130 + self._axis_index, 0.0)
+        if -travel <= machine_deg <= 0.0:
+            return
+        angle = machine_deg - self.settings.origin_deg
+        raise PlatformError(
+            f"platform angle {angle:.1f} deg is machine position {machine_deg:.1f} deg, "
+            f"outside GRBL's soft-limit travel [{-travel:g}, 0] ($20=1, ${130 + self._axis_index}"
+            f"={travel:g}): set platform.origin_deg so the scan's angles fall inside "
+            "(docs/hardware.md)"
+        )
+
+    def _identify(self, protocol: GrblProtocol, version: str) -> tuple[str, str, str]:
         firmware, build, options = version, "", ""
         for line in protocol.command("$I", self.settings.response_timeout_s):
             if (ver := _VER_RE.match(line)) is not None:

@@ -13,6 +13,7 @@ import re
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -21,6 +22,8 @@ from drivers.grbl.codes import alarm_meaning, error_meaning
 from drivers.grbl.transport import ByteTransport
 
 log = logging.getLogger(__name__)
+# Every line sent and received, at DEBUG: `-v` shows it, `--trace-serial FILE` keeps it.
+trace = logging.getLogger("drivers.grbl.serial")
 
 SOFT_RESET = b"\x18"
 STATUS_QUERY = b"?"
@@ -32,12 +35,17 @@ MAX_LINE_CHARS = 80  # GRBL's line buffer; longer lines answer error:11
 STATES = ("Idle", "Run", "Hold", "Jog", "Alarm", "Door", "Check", "Home", "Sleep")
 _SUBSTATE_LIMITS = {"Hold": 1, "Door": 3}
 UNLOCK_REQUIRED_MSG = "'$H'|'$X' to unlock"
+CRITICAL_ALARMS = (1, 2)  # hard and soft limit: no status report until a reset
+_REALTIME_NAMES = {SOFT_RESET: "0x18 (soft reset)", STATUS_QUERY: "?", FEED_HOLD: "!",
+                   CYCLE_START: "~", JOG_CANCEL: "0x85 (jog cancel)"}
 
 _BANNER_RE = re.compile(r"Grbl (\d+\.\d+[a-z]?) \['\$' for help\]")
-_FEEDBACK_RE = re.compile(r"^\[([A-Za-z]+):(.*)\]$")
+_FEEDBACK_RE = re.compile(r"^\[([A-Za-z][A-Za-z0-9]*):(.*)\]$")  # [MSG:..], [G54:..]
 _SETTING_RE = re.compile(r"^\$N?\d+=.*$")
 _ERROR_RE = re.compile(r"^error:(\d+)$")
 _ALARM_RE = re.compile(r"^ALARM:(\d+)$")
+# report_execute_startup_message (report.c): `>` block `:` ok or error:N
+_STARTUP_RE = re.compile(r"^>(.*):(ok|error:\d+)$")
 _FIELD_NAME_RE = re.compile(r"^[A-Za-z]+$")
 
 
@@ -115,6 +123,7 @@ class LineKind(Enum):
     BANNER = "banner"
     FEEDBACK = "feedback"  # [MSG:...], [GC:...], [VER:...], [OPT:...], ...
     SETTING = "setting"  # $N=value, $Nn=startup line
+    STARTUP = "startup"  # >G20:ok, a startup block run after a reset
     EMPTY = "empty"
     GARBLED = "garbled"
 
@@ -152,6 +161,8 @@ def classify_line(raw: bytes) -> GrblLine:
         return GrblLine(kind, text, status=status)
     if _FEEDBACK_RE.match(text):
         return GrblLine(LineKind.FEEDBACK, text)
+    if _STARTUP_RE.match(text):
+        return GrblLine(LineKind.STARTUP, text)
     if _SETTING_RE.match(text):
         return GrblLine(LineKind.SETTING, text)
     return GrblLine(LineKind.GARBLED, text)
@@ -182,12 +193,15 @@ class GrblProtocol:
         self.banner_version: str | None = None
         self.messages: deque[str] = deque(maxlen=50)
         self.garbled_count = 0
+        # (block, "ok" | "error:N") of the startup blocks echoed since the last banner
+        self.startup_blocks: list[tuple[str, str]] = []
 
     # -- sending -----------------------------------------------------------------------
     def realtime(self, byte: bytes) -> None:
         """Send one real-time byte (`?`, `!`, `~`, 0x18, 0x85 ...); GRBL acts at once."""
         if len(byte) != 1:
             raise ValueError(f"a real-time command is one byte, got {byte!r}")
+        trace.debug("> %s", _REALTIME_NAMES.get(byte, repr(byte)))
         with self._write_lock:
             self._transport.write(byte)
 
@@ -203,6 +217,7 @@ class GrblProtocol:
             data = (line + "\n").encode("ascii")
         except UnicodeEncodeError as exc:
             raise ValueError(f"command {line!r} is not ASCII") from exc
+        trace.debug("> %s", line)
         with self._write_lock:
             self._transport.write(data)
 
@@ -242,8 +257,15 @@ class GrblProtocol:
             quiet_until = time.monotonic() + self._settle_s
         return self.banner_version or ""
 
-    def command(self, line: str, timeout_s: float) -> list[str]:
+    def command(
+        self, line: str, timeout_s: float,
+        confirm: Callable[[GrblStatus], bool] | None = None,
+    ) -> list[str]:
         """Send one line; return the informational lines received before its `ok`.
+
+        With `confirm`, an unreadable line while waiting may have been the answer: a status
+        query follows, and a report that `confirm` accepts stands for the `ok` (also
+        checked once more before a timeout is raised).
 
         Raises GrblError on error:N, GrblAlarm on ALARM:N, PlatformError when the board
         resets meanwhile, DeviceTimeoutError when no answer comes within `timeout_s`.
@@ -252,10 +274,24 @@ class GrblProtocol:
         self._send_line(line)
         deadline = time.monotonic() + timeout_s
         info: list[str] = []
+        garbled = False
         while True:
             reply = self._next(deadline, interruptible=True)
             if reply is None:
+                if garbled and confirm is not None and self._confirmed(confirm):
+                    log.warning("the answer to %r was unreadable; a status report confirms "
+                                "it was carried out", line)
+                    return info
                 raise DeviceTimeoutError(f"GRBL did not answer {line!r} within {timeout_s:.1f} s")
+            if reply.kind is LineKind.GARBLED and confirm is not None:
+                garbled = True
+                self.realtime(STATUS_QUERY)  # what state is the board really in?
+                continue
+            if (garbled and confirm is not None and reply.kind is LineKind.STATUS
+                    and reply.status is not None and confirm(reply.status)):
+                log.warning("the answer to %r was unreadable; the board's status %r "
+                            "confirms it was carried out", line, reply.text)
+                return info
             if reply.kind is LineKind.OK:
                 if line.strip().upper() in ("$X", "$H"):
                     self._unlocked()
@@ -283,6 +319,12 @@ class GrblProtocol:
                     log.warning("stray %r while waiting for a status report", reply.text)
             if time.monotonic() >= deadline:
                 raise DeviceTimeoutError(f"GRBL sent no status report within {timeout_s:.1f} s")
+
+    def _confirmed(self, confirm: Callable[[GrblStatus], bool]) -> bool:
+        try:
+            return confirm(self.status(self._status_poll_s * 3))
+        except DeviceTimeoutError:
+            return False
 
     def wait_for_state(self, states: set[str], timeout_s: float) -> GrblStatus:
         """Poll status (at the poll interval) until its state, full ("Hold:0") or base
@@ -321,6 +363,7 @@ class GrblProtocol:
                 return None
             raw = self._transport.read_line(min(remaining, self._SLICE_S))
             if raw is not None:
+                trace.debug("< %s", raw.decode("ascii", errors="backslashreplace"))
                 return self._note(classify_line(raw))
 
     def _note(self, line: GrblLine) -> GrblLine:
@@ -340,6 +383,13 @@ class GrblProtocol:
         elif line.kind is LineKind.BANNER:
             self.banner_version = line.version
             self.locked = False  # a lock message follows if it still is
+            self.startup_blocks = []
+        elif line.kind is LineKind.STARTUP:
+            match = _STARTUP_RE.match(line.text)
+            assert match is not None  # classify_line matched it
+            block, result = match.group(1), match.group(2)
+            self.startup_blocks.append((block, result))
+            log.info("GRBL ran its startup block %r: %s", block, result)
         elif line.kind is LineKind.FEEDBACK and line.text.startswith("[MSG:"):
             message = line.text[5:-1]
             self.messages.append(message)
@@ -361,6 +411,7 @@ class GrblProtocol:
         """Handle lines that arrived between exchanges: pushes are noted, stale answers
         dropped; a banner means the board reset behind our back."""
         while (raw := self._transport.read_line(0.0)) is not None:
+            trace.debug("< %s", raw.decode("ascii", errors="backslashreplace"))
             line = self._note(classify_line(raw))
             if line.kind is LineKind.BANNER:
                 raise PlatformError(

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from enum import Enum
 from types import TracebackType
 
+from drivers.grbl.transport import SerialTransport
 from drivers.sim.grbl_emulator_firmware import GrblFirmware
 from drivers.sim.rig import SimRig
 
@@ -56,10 +57,11 @@ class GrblEmulator:
         self, rig: SimRig | None = None, axis: str = "X", steps_per_degree: float = 8.889,
         max_rate_deg_per_min: float = 3600.0, accel_deg_per_s2: float = 120.0,
         homing_enabled: bool = False, tick_s: float = 0.003, boot_delay_s: float = 0.0,
+        firmware_version: str = "1.1h",
     ) -> None:
         self._firmware = GrblFirmware(
             self._emit, axis, steps_per_degree, max_rate_deg_per_min, accel_deg_per_s2,
-            homing_enabled,
+            homing_enabled, firmware_version,
         )
         self._rig = rig
         self._rig_last: tuple[float, bool] | None = None
@@ -74,6 +76,7 @@ class GrblEmulator:
         # then GRBL boots and prints its banner unasked.
         self._boot_delay_s = boot_delay_s
         self._boot_at: float | None = None
+        self._power_up_pending = False
 
     # -- lifecycle ---------------------------------------------------------------------
     def start(self) -> str:
@@ -93,6 +96,24 @@ class GrblEmulator:
             self._thread = threading.Thread(target=self._run, name="grbl-emulator", daemon=True)
             self._thread.start()
             return self._path
+
+    def power_cycle(self, boot_delay_s: float | None = None) -> None:
+        """Reset the board as an Arduino does when its port is opened (DTR): the bootloader
+        swallows input for `boot_delay_s` (default: the constructor's), then GRBL powers
+        up (position zeroed, locked if homing is enabled) and prints its banner."""
+        delay = self._boot_delay_s if boot_delay_s is None else boot_delay_s
+        with self._lock:
+            self._firmware.halt()
+            self._boot_at = time.monotonic() + max(0.0, delay)
+            self._power_up_pending = True
+            self._update_rig()
+
+    def open_port(self, port: str, baudrate: int) -> SerialTransport:
+        """A GrblPlatform transport factory for a board that resets when its port opens:
+        `GrblPlatform(settings, transport_factory=emulator.open_port)`."""
+        transport = SerialTransport(port, baudrate)
+        self.power_cycle()
+        return transport
 
     def stop(self) -> None:
         """Stop the firmware thread and close the pseudo-terminal; safe to call twice."""
@@ -175,6 +196,31 @@ class GrblEmulator:
         with self._lock:
             return dict(self._firmware.settings)
 
+    @property
+    def realtime_received(self) -> list[bytes]:
+        """Every real-time byte received (`?`, `!`, 0x18 ...), in order."""
+        with self._lock:
+            return list(self._firmware.realtime_received)
+
+    @property
+    def work_offset(self) -> tuple[float, ...]:
+        """The firmware's WCO (active coordinate system plus G92), machine units."""
+        with self._lock:
+            return self._firmware.modal.wco()
+
+    def configure(self, settings: dict[int, float] | None = None,
+                  startup_lines: list[str] | None = None,
+                  offsets: dict[int, tuple[float, ...]] | None = None) -> None:
+        """Set what a board's EEPROM would hold before the driver connects: settings,
+        `$N` startup blocks, stored coordinate systems (0: G54 ... 5: G59)."""
+        with self._lock:
+            self._firmware.settings.update(settings or {})
+            for i, line in enumerate(startup_lines or []):
+                self._firmware.startup_lines[i] = line
+            for index, offset in (offsets or {}).items():
+                padded = tuple(offset) + (0.0,) * (len(self._firmware.axes) - len(offset))
+                self._firmware.modal.coord_systems[index] = padded
+
     # -- the thread --------------------------------------------------------------------
     def _run(self) -> None:
         while not self._stop_requested.is_set():
@@ -193,7 +239,11 @@ class GrblEmulator:
                     if time.monotonic() < self._boot_at:
                         continue  # the bootloader: what arrives now is lost
                     self._boot_at = None
-                    self._firmware.boot()
+                    if self._power_up_pending:
+                        self._power_up_pending = False
+                        self._firmware.power_up()
+                    else:
+                        self._firmware.boot()
                     data = b""
                 self._firmware.feed(data, time.monotonic())
                 self._update_rig()

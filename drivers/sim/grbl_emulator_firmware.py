@@ -13,15 +13,24 @@ from collections import deque
 from collections.abc import Callable
 
 from drivers.sim import grbl_emulator_gcode as gc
+from drivers.sim.grbl_emulator_modal import ModalState
 from drivers.sim.grbl_emulator_motion import Segment, Vector
 
 BANNER = "Grbl 1.1h ['$' for help]"
+BANNER_09 = "Grbl 0.9j ['$' for help]"  # grbl 0.9: comma-separated status reports
 _MAX_LINE = 80
 _OVERFLOW = "\x00overflow"  # marks a received line longer than GRBL's buffer
 _SETTING_WRITE_RE = re.compile(r"^\$(\d+)=(.*)$")
-_ALLOWED_G = {0, 1, 4, 17, 20, 21, 54, 90, 91, 94}
+_STARTUP_WRITE_RE = re.compile(r"^\$N(\d+)=(.*)$")
+_ALLOWED_G = {0, 1, 4, 10, 17, 20, 21, 53, 54, 55, 56, 57, 58, 59, 90, 91, 92, 92.1, 94}
+_NON_MODAL = {4, 10, 53, 92, 92.1}  # modal group 0: one a block (error:21 otherwise)
+_WCO_IDLE_COUNT, _WCO_BUSY_COUNT = 10, 30  # config.h REPORT_WCO_REFRESH_*_COUNT
 _ALLOWED_M = {0, 1, 2, 3, 4, 5, 8, 9, 30}
 _MOVING = ("Run", "Hold:1", "Jog", "Home")
+
+
+class _Alarmed(Exception):
+    """A line raised an alarm (soft limit): GRBL answers it with no ok or error."""
 
 
 class GrblFirmware:
@@ -30,7 +39,11 @@ class GrblFirmware:
     def __init__(
         self, emit: Callable[[str], None], axis: str, steps_per_degree: float,
         max_rate_deg_per_min: float, accel_deg_per_s2: float, homing_enabled: bool,
+        version: str = "1.1h",
     ) -> None:
+        if version not in ("1.1h", "0.9j"):
+            raise ValueError(f"firmware version {version!r} must be 1.1h or 0.9j")
+        self.version = version
         if len(axis) != 1 or axis not in "XYZABC":
             raise ValueError(f"axis {axis!r} must be one of X, Y, Z, A, B, C")
         self._emit = emit
@@ -46,7 +59,8 @@ class GrblFirmware:
         self._segment: Segment | None = None
         self._resume: tuple[Vector, float, str] | None = None  # what a hold interrupted
         self.state = "Alarm" if homing_enabled else "Idle"
-        self._absolute, self._motion, self._feed = True, 0, 0.0
+        self.modal = ModalState(n)
+        self.startup_lines = ["", ""]  # $N0, $N1 (EEPROM)
         self._rx = bytearray()
         self._rx_overflow = False
         self._lines: deque[str] = deque()
@@ -59,7 +73,8 @@ class GrblFirmware:
         self._tripwire_origin: tuple[float, float] | None = None  # axis start, degrees
         self.tripped = False
         self.received: list[str] = []
-        self._reports = 0
+        self._wco_countdown = 0  # WCO in the next report when 0
+        self.realtime_received: list[bytes] = []
 
     # -- public ------------------------------------------------------------------------
     @property
@@ -72,12 +87,28 @@ class GrblFirmware:
         return self._segment is not None
 
     def boot(self) -> None:
-        """Power-up or reset message: banner, and the lock message when in alarm."""
+        """After power-up or reset (main.c, protocol_main_loop): banner; then the lock
+        message when in alarm, else the startup blocks, each echoed `>line:ok`."""
         self._emit("")
-        self._emit(BANNER)
+        self._emit(BANNER if self.version == "1.1h" else BANNER_09)
+        self._wco_countdown = 0
         if self.state == "Alarm":
-            self._emit("[MSG:'$H'|'$X' to unlock]")
-        self._reports = 0
+            lock = "'$H'|'$X' to unlock"
+            self._emit(f"[MSG:{lock}]" if self.version == "1.1h" else f"[{lock}]")
+            return
+        self._run_startup_lines()
+
+    def power_up(self) -> None:
+        """A power cycle or an Arduino reset by the port opening: position lost (zeroed),
+        parser reset and, with homing enabled, locked (HOMING_INIT_LOCK)."""
+        self.halt()
+        self._pos = self._planned = (0.0,) * len(self.axes)
+        self.modal.reset()
+        self._critical = False
+        self._lines.clear()
+        self._rx.clear()
+        self.state = "Alarm" if int(self.settings[22]) == 1 else "Idle"
+        self.boot()
 
     def feed(self, data: bytes, now: float) -> None:
         """Bytes received from the host; lines run unless a dwell or homing blocks."""
@@ -115,6 +146,7 @@ class GrblFirmware:
         realtime = {0x3F: self._report_status, 0x21: self._feed_hold, 0x7E: self._cycle_start,
                     0x18: self._soft_reset, 0x85: self._jog_cancel}
         if byte in realtime:
+            self.realtime_received.append(bytes([byte]))
             self._advance(now)
             realtime[byte](now)
         elif byte >= 0x80:
@@ -133,15 +165,30 @@ class GrblFirmware:
 
     # -- real-time commands ------------------------------------------------------------
     def _report_status(self, now: float) -> None:
+        if self._critical:
+            return  # the critical-event loop (protocol.c) serves nothing until reset
         mask = int(self.settings[10])
-        pos = ",".join(f"{x:.3f}" for x in self._quantised(self._pos))
+        mpos = self._quantised(self._pos)
+        wco = self.modal.wco()
+        wpos = tuple(m - o for m, o in zip(mpos, wco, strict=True))
         speed = self._segment.sample(now)[1] * 60.0 if self._segment else 0.0
-        fields = [self.state, f"{'MPos' if mask & 1 else 'WPos'}:{pos}", f"FS:{speed:.0f},0"]
+
+        def fmt(v: Vector) -> str:
+            return ",".join(f"{x:.3f}" for x in v)
+
+        if self.version != "1.1h":
+            self._emit(f"<{self.state.split(':')[0]},MPos:{fmt(mpos)},WPos:{fmt(wpos)}>")
+            return
+        fields = [self.state, f"MPos:{fmt(mpos)}" if mask & 1 else f"WPos:{fmt(wpos)}",
+                  f"FS:{speed:.0f},0"]
         if mask & 2:
             fields.append(f"Bf:{15 - len(self._queue)},128")
-        if self._reports % 10 == 0:
-            fields.append("WCO:" + ",".join("0.000" for _ in self.axes))
-        self._reports += 1
+        if self._wco_countdown > 0:
+            self._wco_countdown -= 1
+        else:  # report.c: WCO every 10 reports idle, 30 busy, and after any change
+            busy = self.state != "Idle" and self.state != "Alarm"
+            self._wco_countdown = (_WCO_BUSY_COUNT if busy else _WCO_IDLE_COUNT) - 1
+            fields.append(f"WCO:{fmt(wco)}")
         self._emit("<" + "|".join(fields) + ">")
 
     def _feed_hold(self, now: float) -> None:
@@ -176,8 +223,8 @@ class GrblFirmware:
         self._critical = False
         self._lines.clear()
         self._rx.clear()
-        self._absolute, self._motion = True, 0
-        if self.state != "Alarm":
+        self.modal.reset()
+        if self.state != "Alarm":  # main.c keeps the prior state: an alarm stays locked
             self.state = "Idle"
         self.boot()
 
@@ -200,7 +247,23 @@ class GrblFirmware:
         except gc.GcodeError as exc:
             self._emit(f"error:{exc.code}")
             return
+        except _Alarmed:
+            return
         self._emit("ok")
+
+    def _run_startup_lines(self) -> None:
+        for line in self.startup_lines:
+            if line:
+                self._emit(f">{line}:{self._startup_status(line)}")
+
+    def _startup_status(self, line: str) -> str:
+        try:
+            self._gcode(line)
+        except gc.GcodeError as exc:
+            return f"error:{exc.code}"
+        except _Alarmed:
+            return "ok"
+        return "ok"
 
     def _dollar(self, text: str, now: float) -> bool:
         """Run a $ command; False when its ok comes later."""
@@ -218,16 +281,23 @@ class GrblFirmware:
             self._emit("[VER:1.1h.20190825:]")
             self._emit("[OPT:V,15,128]")
         elif text == "$G":
-            mode = "G90" if self._absolute else "G91"
-            self._emit(f"[GC:G{self._motion} G54 G17 G21 {mode} G94 M5 M9 T0 F{self._feed:g} S0]")
+            self._emit(self.modal.gc_report())
         elif text == "$#":
-            zeros = ",".join("0.000" for _ in self.axes)
-            for name in ("G54", "G55", "G56", "G57", "G58", "G59", "G28", "G30", "G92"):
-                self._emit(f"[{name}:{zeros}]")
-            self._emit("[TLO:0.000]")
+            for line in self.modal.ngc_report():
+                self._emit(line)
         elif text == "$N":
-            self._emit("$N0=")
-            self._emit("$N1=")
+            for i, line in enumerate(self.startup_lines):
+                self._emit(f"$N{i}={line}")
+        elif (match := _STARTUP_WRITE_RE.match(text)) is not None:
+            # system.c: the block is executed to validate it, then stored
+            index, line = int(match.group(1)), match.group(2)
+            if index >= len(self.startup_lines):
+                raise gc.GcodeError(gc.E_DOLLAR)
+            if self.state != "Idle":
+                raise gc.GcodeError(gc.E_NOT_IDLE)
+            if not self._gcode(line):
+                raise gc.GcodeError(gc.E_DOLLAR)
+            self.startup_lines[index] = line
         elif text == "$X":
             if self.state == "Alarm":
                 self._emit("[MSG:Caution: Unlocked]")
@@ -236,7 +306,7 @@ class GrblFirmware:
             if int(self.settings[22]) != 1:
                 raise gc.GcodeError(gc.E_DISABLED)
             self.state, self._blocked = "Home", "home"
-            self._planned = (0.0,) * len(self.axes)
+            self._planned = self._home_position()
             self._queue.append((self._planned, self.settings[110 + self._axis] / 60.0, "home"))
             self._advance(now)
             return False
@@ -255,35 +325,70 @@ class GrblFirmware:
             raise gc.GcodeError(gc.E_NUMBER) from exc
         if value < 0:
             raise gc.GcodeError(gc.E_NEGATIVE)
+        if key == 20 and value and not int(self.settings[22]):
+            raise gc.GcodeError(gc.E_SOFT_LIMIT_NEEDS_HOMING)  # settings.c: error:10
         self.settings[key] = value
+        if key == 22 and not value:
+            self.settings[20] = 0  # settings.c: disabling homing forces soft limits off
+
+    def _home_position(self) -> Vector:
+        """Machine position after homing (limits.c, no HOMING_FORCE_SET_ORIGIN): -$27
+        pull-off for an axis homing toward +, -$130 + $27 toward - ($23 bit set)."""
+        pulloff, dir_mask = self.settings[27], int(self.settings[23])
+        return tuple(
+            -self.settings[130 + i] + pulloff if dir_mask & (1 << i) else -pulloff
+            for i in range(len(self.axes))
+        )
+
+    def _outside_travel(self, target: Vector) -> bool:
+        """system_check_travel_limits: legal machine positions are [-$130, 0]."""
+        return any(x > 0 or x < -self.settings[130 + i] for i, x in enumerate(target))
 
     def _gcode(self, text: str) -> bool:
         """Validate then apply one G-code block; False when its ok comes later (dwell)."""
         block = gc.parse_block(text, self.axes)
         motions = [g for g in block.g_codes if g in (0, 1)]
+        non_modal = [g for g in block.g_codes if g in _NON_MODAL]
         if any(g not in _ALLOWED_G for g in block.g_codes) or any(
             m not in _ALLOWED_M for m in block.m_codes
         ):
             raise gc.GcodeError(gc.E_UNSUPPORTED)
-        if len(motions) > 1 or (90 in block.g_codes and 91 in block.g_codes):
+        if len(motions) > 1 or len(non_modal) > 1 or (
+            90 in block.g_codes and 91 in block.g_codes
+        ) or (20 in block.g_codes and 21 in block.g_codes):
             raise gc.GcodeError(gc.E_MODAL)
-        dwell = 4 in block.g_codes
-        if dwell and "P" not in block.words:
+        command = non_modal[0] if non_modal else None
+        if command == 4 and "P" not in block.words:
             raise gc.GcodeError(gc.E_NO_P)
-        if dwell and block.words["P"] < 0:
+        if command == 4 and block.words["P"] < 0:
             raise gc.GcodeError(gc.E_NEGATIVE)
-        motion = int(motions[0]) if motions else self._motion
-        feed = block.words.get("F", self._feed)
+        motion = int(motions[0]) if motions else self.modal.motion
+        feed = block.words.get("F", self.modal.feed)
         axis_words = {a: block.words[a] for a in self.axes if a in block.words}
-        if axis_words and motion == 1 and feed <= 0:
+        if command == 53 and motion not in (0, 1):
+            raise gc.GcodeError(30)  # G53 needs G0 or G1
+        moves = bool(axis_words) and command not in (10, 92)
+        if moves and motion == 1 and feed <= 0:
             raise gc.GcodeError(gc.E_FEED)
-        # valid: apply atomically, as GRBL does
-        if 90 in block.g_codes or 91 in block.g_codes:
-            self._absolute = 90 in block.g_codes
-        self._motion, self._feed = motion, feed
-        if axis_words:
-            self._plan_move(axis_words, motion, "run")
-        if dwell:
+        if command in (10, 92) and not axis_words:
+            raise gc.GcodeError(26)
+        # valid: apply atomically, as GRBL does (units before the axis words are read)
+        self.modal.apply_modes(block)
+        self.modal.motion, self.modal.feed = motion, feed
+        here = self._quantised(self._planned)
+        if command == 10:
+            self.modal.set_coordinate_data(block, self.axes, here)
+            self._wco_countdown = 0
+        elif command == 92:
+            self.modal.set_g92(block, self.axes, here)
+            self._wco_countdown = 0
+        elif command == 92.1:
+            self.modal.g92 = (0.0,) * len(self.axes)
+            self._wco_countdown = 0
+        if moves:
+            target = self.modal.target(block, self.axes, self._planned, command == 53)
+            self._plan_move(target, motion, "run")
+        if command == 4:
             self._blocked, self._dwell_s, self._dwell_end = "dwell", block.words["P"], None
             return False
         return True
@@ -294,26 +399,27 @@ class GrblFirmware:
         block = gc.parse_block(gc.clean_line(text), self.axes)
         if "F" not in block.words:
             raise gc.GcodeError(gc.E_FEED)
-        axis_words = {a: block.words[a] for a in self.axes if a in block.words}
-        absolute = self._absolute
-        if 90 in block.g_codes or 91 in block.g_codes:
-            absolute = 90 in block.g_codes  # $J= distance mode applies to the jog only
-        saved, self._absolute = self._absolute, absolute
-        self._plan_move(axis_words, 1, "jog", feed=block.words["F"])
-        self._absolute = saved
+        saved = (self.modal.absolute, self.modal.inches)
+        self.modal.apply_modes(block)  # $J= distance and units modes apply to the jog only
+        target = self.modal.target(block, self.axes, self._planned, 53 in block.g_codes)
+        self.modal.absolute, self.modal.inches = saved
+        if int(self.settings[20]) and self._outside_travel(target):
+            raise gc.GcodeError(gc.E_TRAVEL_EXCEEDED)  # jogs are refused, not alarmed
+        self._plan_move(target, 1, "jog", feed=block.words["F"])
         return True
 
     def _plan_move(
-        self, axis_words: dict[str, float], motion: int, kind: str, feed: float | None = None
+        self, target: Vector, motion: int, kind: str, feed: float | None = None
     ) -> None:
-        target = list(self._planned)
-        for letter, value in axis_words.items():
-            i = self.axes.index(letter)
-            target[i] = value if self._absolute else target[i] + value
-        end = self._quantised(tuple(target))
+        end = self._quantised(target)
+        if kind == "run" and int(self.settings[20]) and self._outside_travel(end):
+            # limits_soft_check: a feed hold if moving (position kept), then ALARM:2 and
+            # the critical-event loop until reset.
+            self._alarm_now(2, critical=True)
+            raise _Alarmed
         rate = self.settings[110 + self._axis]
         if motion == 1:
-            rate = min(rate, feed if feed is not None else self._feed)
+            rate = min(rate, feed if feed is not None else self.modal.feed)
         self._queue.append((end, rate / 60.0, kind))
         self._planned = end
 
@@ -329,6 +435,7 @@ class GrblFirmware:
                     self.state = "Hold:0"
                 elif self.state == "Home":
                     self.state, self._blocked, self.position_lost = "Idle", None, False
+                    self._run_startup_lines()  # system.c: after a homing cycle
                     self._emit("ok")
         if self._segment is None and self.state in ("Idle", "Run", "Jog"):
             if self._queue:
@@ -367,7 +474,8 @@ class GrblFirmware:
 
     def _alarm_now(self, code: int, critical: bool) -> None:
         self._advance(time.monotonic())  # where the motor is right now
-        if self._segment is not None or code in (1, 3, 6):
+        # A soft limit decelerates first (limits_soft_check): its position is kept.
+        if code in (1, 3, 6) or (self._segment is not None and code != 2):
             self.position_lost = True
         self.halt()
         self.state = "Alarm"

@@ -14,7 +14,8 @@ _COMMENT_RE = re.compile(r"\([^)]*\)")
 
 # error codes, as GRBL answers them
 E_LETTER, E_NUMBER, E_DOLLAR, E_NEGATIVE, E_DISABLED = 1, 2, 3, 4, 5
-E_NOT_IDLE, E_LOCKED, E_OVERFLOW = 8, 9, 11
+E_NOT_IDLE, E_LOCKED, E_SOFT_LIMIT_NEEDS_HOMING, E_OVERFLOW = 8, 9, 10, 11
+E_TRAVEL_EXCEEDED = 15
 E_UNSUPPORTED, E_MODAL, E_FEED, E_REPEATED, E_NO_P = 20, 21, 22, 25, 28
 
 
@@ -81,7 +82,7 @@ def parse_block(line: str, axes: str) -> Block:
             g_codes.append(value)
         elif letter == "M":
             m_codes.append(value)
-        elif letter in axes or letter in "FPNST":
+        elif letter in axes or letter in "FLPNST":
             if letter in words:
                 raise GcodeError(E_REPEATED)
             words[letter] = value

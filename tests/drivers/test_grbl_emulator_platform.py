@@ -108,7 +108,7 @@ def test_connect_identifies_the_emulated_board(make_emulator, platforms) -> None
     assert identity.firmware == "1.1h.20190825"
     assert identity.address == emulator.port
     assert platform.warnings == []
-    assert emulator.received_lines == ["$I", "$$"]
+    assert emulator.received_lines == ["$I", "$$", "$G", "G21 G90 G94", "$G", "$#"]
 
 
 def test_moves_land_within_step_quantisation(make_emulator, platforms) -> None:
@@ -122,7 +122,7 @@ def test_moves_land_within_step_quantisation(make_emulator, platforms) -> None:
         assert abs(emulator.motor_deg - target_deg) <= STEP_DEG / 2 + 1e-9
         reported = math.degrees(platform.position())
         assert abs(reported - target_deg) <= STEP_DEG / 2 + 1e-3
-    assert "G90 G0 X180.300" in emulator.received_lines
+    assert "G21 G53 G0 X180.300" in emulator.received_lines
     assert emulator.received_lines.count("G4 P0.01") == 5
 
 
@@ -159,8 +159,9 @@ def test_homing_enabled_board_starts_locked(make_emulator, platforms) -> None:
     assert "$H" in emulator.received_lines
     homed.move_to(math.radians(120.0))
     homed.home()
-    assert emulator.motor_deg == 0.0
-    assert homed.position() == 0.0
+    # limits.c: homing toward + leaves the machine at -$27 (the pull-off, 1 deg here)
+    assert emulator.motor_deg == pytest.approx(-1.0, abs=STEP_DEG)
+    assert math.degrees(homed.position()) == pytest.approx(-1.0, abs=STEP_DEG)
 
 
 def test_unlock_on_request(make_emulator, platforms) -> None:
@@ -395,7 +396,7 @@ def test_rotary_axis_on_a_four_axis_board(make_emulator, platforms) -> None:
     platform.connect()
     assert platform.warnings == []
     platform.move_to(math.radians(72.0))
-    assert "G90 G0 A72.000" in emulator.received_lines
+    assert "G21 G53 G0 A72.000" in emulator.received_lines
     assert math.degrees(platform.position()) == pytest.approx(72.0, abs=STEP_DEG)
 
 

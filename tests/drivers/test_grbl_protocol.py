@@ -63,6 +63,21 @@ HANDSHAKE: Pair = (b"\x18", BANNER)
 IDENTIFY: Pair = (b"$I\n", [b"[VER:1.1h.20190825:turntable-7]", b"[OPT:V,15,128]", b"ok"])
 
 
+GC_MM: Pair = (b"$G\n", [b"[GC:G0 G54 G17 G21 G90 G94 M5 M9 T0 F0 S0]", b"ok"])
+MODAL: Pair = (b"G21 G90 G94\n", [b"ok"])
+
+
+def offsets_pair(g54: str = "0.000,0.000,0.000", g92: str = "0.000,0.000,0.000") -> Pair:
+    zeros = b"0.000,0.000,0.000"
+    lines = [f"[G54:{g54}]".encode(), *(b"[G5%d:%s]" % (i, zeros) for i in range(5, 10)),
+             b"[G28:" + zeros + b"]", b"[G30:" + zeros + b"]", f"[G92:{g92}]".encode(),
+             b"[TLO:0.000]", b"[PRB:0.000,0.000,0.000:0]", b"ok"]
+    return (b"$#\n", lines)
+
+
+MODAL_SETUP: list[Pair] = [GC_MM, MODAL, GC_MM, offsets_pair()]
+
+
 def settings_pair(steps: str = "8.889", homing: str = "0") -> Pair:
     lines = [b"$0=10", b"$10=1", f"$22={homing}".encode(), f"$100={steps}".encode(),
              b"$101=250.000", b"$102=250.000", b"$110=3600.000", b"$120=120.000", b"ok"]
@@ -74,7 +89,7 @@ def idle_at(deg: float) -> Pair:
 
 
 def connected(script: list[Pair], **overrides: object) -> tuple[GrblPlatform, ScriptedTransport]:
-    transport = ScriptedTransport([HANDSHAKE, IDENTIFY, settings_pair(), *script])
+    transport = ScriptedTransport([HANDSHAKE, IDENTIFY, settings_pair(), *MODAL_SETUP, *script])
     platform = make_platform(transport, **overrides)
     platform.connect()
     return platform, transport
@@ -90,7 +105,7 @@ def make_platform(transport: ScriptedTransport, **overrides: object) -> GrblPlat
 
 # -- connect ---------------------------------------------------------------------------
 def test_connect_handshakes_and_identifies() -> None:
-    transport = ScriptedTransport([HANDSHAKE, IDENTIFY, settings_pair()])
+    transport = ScriptedTransport([HANDSHAKE, IDENTIFY, settings_pair(), *MODAL_SETUP])
     platform = make_platform(transport)
     identity = platform.connect()
     transport.assert_used()
@@ -106,13 +121,13 @@ def test_connect_handshakes_and_identifies() -> None:
 
 def test_noise_before_the_banner_is_tolerated() -> None:
     noisy = (b"\x18", [b"\xff\xfe\x00", b"[MSG:jun", b"\x00Grbl 1.1h ['$' for help]"])
-    transport = ScriptedTransport([noisy, IDENTIFY, settings_pair()])
+    transport = ScriptedTransport([noisy, IDENTIFY, settings_pair(), *MODAL_SETUP])
     assert make_platform(transport).connect().firmware == "1.1h.20190825"
     transport.assert_used()
 
 
 def test_steps_per_degree_mismatch_is_a_warning() -> None:
-    transport = ScriptedTransport([HANDSHAKE, IDENTIFY, settings_pair(steps="80.000")])
+    transport = ScriptedTransport([HANDSHAKE, IDENTIFY, settings_pair(steps="80.000"), *MODAL_SETUP])
     platform = make_platform(transport)
     platform.connect()
     transport.assert_used()
@@ -122,7 +137,7 @@ def test_steps_per_degree_mismatch_is_a_warning() -> None:
 
 
 def test_axis_missing_from_stock_grbl_is_a_warning() -> None:
-    transport = ScriptedTransport([HANDSHAKE, IDENTIFY, settings_pair()])
+    transport = ScriptedTransport([HANDSHAKE, IDENTIFY, settings_pair(), *MODAL_SETUP])
     platform = make_platform(transport, axis="A")
     platform.connect()
     assert any("$103" in w and "X, Y and Z" in w for w in platform.warnings)
@@ -141,7 +156,7 @@ def test_board_locked_at_start_is_refused_with_the_fix() -> None:
 def test_board_locked_at_start_is_unlocked_on_request() -> None:
     locked = (b"\x18", [*BANNER, b"[MSG:'$H'|'$X' to unlock]"])
     unlock = (b"$X\n", [b"[MSG:Caution: Unlocked]", b"ok"])
-    transport = ScriptedTransport([locked, IDENTIFY, settings_pair(homing="1"), unlock])
+    transport = ScriptedTransport([locked, IDENTIFY, settings_pair(homing="1"), unlock, *MODAL_SETUP])
     platform = make_platform(transport, unlock_alarm=True)
     platform.connect()
     transport.assert_used()
@@ -151,7 +166,7 @@ def test_board_locked_at_start_is_unlocked_on_request() -> None:
 def test_homing_on_connect() -> None:
     locked = (b"\x18", [*BANNER, b"[MSG:'$H'|'$X' to unlock]"])
     home = (b"$H\n", [b"ok"])
-    transport = ScriptedTransport([locked, IDENTIFY, settings_pair(homing="1"), home])
+    transport = ScriptedTransport([locked, IDENTIFY, settings_pair(homing="1"), home, *MODAL_SETUP])
     make_platform(transport, homing=True).connect()
     transport.assert_used()
 
@@ -173,7 +188,7 @@ def test_no_banner_times_out() -> None:
 
 # -- moves -----------------------------------------------------------------------------
 def test_move_is_complete_when_the_dwell_answers() -> None:
-    move = (b"G90 G0 X90.000\n", [b"ok"])
+    move = (b"G21 G53 G0 X90.000\n", [b"ok"])
     dwell = (b"G4 P0.01\n", [b"<Run|MPos:45.000,0.000,0.000|FS:3600,0>", b"ok"])
     platform, transport = connected([idle_at(0.0), move, dwell, idle_at(90.0)])
     platform.move_to(math.pi / 2)
@@ -182,7 +197,7 @@ def test_move_is_complete_when_the_dwell_answers() -> None:
 
 
 def test_move_on_another_axis_with_negative_angle() -> None:
-    move = (b"G90 G0 Y-45.500\n", [b"ok"])
+    move = (b"G21 G53 G0 Y-45.500\n", [b"ok"])
     platform, transport = connected(
         [(b"?", [b"<Idle|MPos:0.000,10.000,0.000>"]), move, (b"G4 P0.01\n", [b"ok"])],
         axis="Y",
@@ -192,17 +207,17 @@ def test_move_on_another_axis_with_negative_angle() -> None:
 
 
 def test_error_is_raised_with_code_and_meaning() -> None:
-    platform, transport = connected([idle_at(0.0), (b"G90 G0 X10.000\n", [b"error:20"])])
+    platform, transport = connected([idle_at(0.0), (b"G21 G53 G0 X10.000\n", [b"error:20"])])
     with pytest.raises(GrblError) as info:
         platform.move_to(math.radians(10.0))
     assert info.value.code == 20
     assert "unsupported" in info.value.meaning
-    assert info.value.command == "G90 G0 X10.000"
+    assert info.value.command == "G21 G53 G0 X10.000"
     transport.assert_used()
 
 
 def test_alarm_pushed_during_a_move_is_raised_and_remembered() -> None:
-    move = (b"G90 G0 X90.000\n", [b"ok"])
+    move = (b"G21 G53 G0 X90.000\n", [b"ok"])
     dwell = (b"G4 P0.01\n", [b"ALARM:1", b"[MSG:Reset to continue]"])
     platform, transport = connected([idle_at(0.0), move, dwell])
     with pytest.raises(GrblAlarm) as info:
@@ -216,7 +231,7 @@ def test_alarm_pushed_during_a_move_is_raised_and_remembered() -> None:
 
 
 def test_reset_banner_during_a_move_is_a_platform_error() -> None:
-    move = (b"G90 G0 X90.000\n", [b"ok"])
+    move = (b"G21 G53 G0 X90.000\n", [b"ok"])
     dwell = (b"G4 P0.01\n", BANNER)
     platform, transport = connected([idle_at(0.0), move, dwell])
     with pytest.raises(PlatformError, match="reset"):
