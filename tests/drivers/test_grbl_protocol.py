@@ -127,7 +127,8 @@ def test_noise_before_the_banner_is_tolerated() -> None:
 
 
 def test_steps_per_degree_mismatch_is_a_warning() -> None:
-    transport = ScriptedTransport([HANDSHAKE, IDENTIFY, settings_pair(steps="80.000"), *MODAL_SETUP])
+    transport = ScriptedTransport(
+        [HANDSHAKE, IDENTIFY, settings_pair(steps="80.000"), *MODAL_SETUP])
     platform = make_platform(transport)
     platform.connect()
     transport.assert_used()
@@ -156,7 +157,8 @@ def test_board_locked_at_start_is_refused_with_the_fix() -> None:
 def test_board_locked_at_start_is_unlocked_on_request() -> None:
     locked = (b"\x18", [*BANNER, b"[MSG:'$H'|'$X' to unlock]"])
     unlock = (b"$X\n", [b"[MSG:Caution: Unlocked]", b"ok"])
-    transport = ScriptedTransport([locked, IDENTIFY, settings_pair(homing="1"), unlock, *MODAL_SETUP])
+    transport = ScriptedTransport(
+        [locked, IDENTIFY, settings_pair(homing="1"), unlock, *MODAL_SETUP])
     platform = make_platform(transport, unlock_alarm=True)
     platform.connect()
     transport.assert_used()
@@ -307,6 +309,54 @@ def test_stop_holds_then_resets() -> None:
     platform, transport = connected([hold, held, reset])
     platform.stop()
     transport.assert_used()
+
+
+def test_stop_after_a_limit_alarm_is_a_reset_without_a_status_query() -> None:
+    move = (b"G21 G53 G0 X90.000\n", [b"ok"])
+    dwell = (b"G4 P0.01\n", [b"ALARM:1", b"[MSG:Reset to continue]"])
+    reset = (b"\x18", [*BANNER, b"[MSG:'$H'|'$X' to unlock]"])
+    platform, transport = connected([idle_at(0.0), move, dwell, reset])
+    with pytest.raises(GrblAlarm):
+        platform.move_to(math.pi / 2)
+    platform.stop()  # a "!" or "?" here would break the script
+    transport.assert_used()
+
+
+def test_a_garbled_completion_is_confirmed_by_a_status_query() -> None:
+    move = (b"G21 G53 G0 X90.000\n", [b"ok"])
+    dwell = (b"G4 P0.01\n", [b"o\xffk"])
+    confirm = (b"?", [b"<Idle|MPos:90.000,0.000,0.000|FS:0,0>"])
+    platform, transport = connected([idle_at(0.0), move, dwell, confirm])
+    platform.move_to(math.pi / 2)
+    transport.assert_used()
+
+
+def test_a_garbled_line_while_still_moving_is_not_taken_for_the_ok() -> None:
+    move = (b"G21 G53 G0 X90.000\n", [b"ok"])
+    dwell = (b"G4 P0.01\n", [b"[MSG:\xff]"])
+    running = (b"?", [b"<Run|MPos:40.000,0.000,0.000|FS:3600,0>", b"ok"])
+    platform, transport = connected([idle_at(0.0), move, dwell, running])
+    platform.move_to(math.pi / 2)  # returns on the real ok, after the Run report
+    transport.assert_used()
+
+
+def test_old_firmware_is_refused() -> None:
+    transport = ScriptedTransport([(b"\x18", [b"", b"Grbl 0.9j ['$' for help]"])])
+    with pytest.raises(PlatformError, match=r"0\.9j.*GRBL 1\.1 only"):
+        make_platform(transport).connect()
+    transport.assert_used()
+
+
+def test_a_work_offset_and_startup_block_are_noted() -> None:
+    handshake = (b"\x18", [*BANNER, b">G20:ok"])
+    inches = (b"$G\n", [b"[GC:G0 G54 G17 G20 G90 G94 M5 M9 T0 F0 S0]", b"ok"])
+    transport = ScriptedTransport([handshake, IDENTIFY, settings_pair(), inches, MODAL, GC_MM,
+                                   offsets_pair(g54="30.000,0.000,0.000")])
+    platform = make_platform(transport)
+    platform.connect()
+    transport.assert_used()
+    notes = " / ".join(platform.notes)
+    assert "startup block 'G20'" in notes and "inch mode" in notes and "G54 X30.000" in notes
 
 
 def test_stop_on_a_dead_link_does_not_raise() -> None:
