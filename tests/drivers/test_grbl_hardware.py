@@ -1,23 +1,48 @@
-"""On a real GRBL platform, opt-in: pytest --platform /dev/ttyACM0 (or usb:VID:PID).
+"""On a real GRBL platform, opt-in: pytest --platform=/dev/ttyACM0 (or usb:VID:PID).
 
-The platform turns by a few degrees and back: keep hands and cables clear.
+The platform turns by a few degrees and back: keep hands and cables clear. The scenarios
+(tests/drivers/grbl_scenarios.py) are the ones test_grbl_board_behaviour.py runs on the
+emulator; each restores the EEPROM values it changes ($N0, the G54 offset).
 """
 
+from __future__ import annotations
+
 import math
+from collections.abc import Callable, Iterator
 
 import pytest
 
 from drivers.grbl.platform import GrblPlatform, GrblPlatformSettings
+from tests.drivers import grbl_scenarios as scenarios
 
 pytestmark = pytest.mark.platform
+STEP_TOLERANCE_DEG = 0.2
 
 
 @pytest.fixture
-def platform(request: pytest.FixtureRequest) -> GrblPlatform:
-    port = request.config.getoption("--platform")
-    p = GrblPlatform(GrblPlatformSettings(port=port))
-    yield p
-    p.close()
+def port(request: pytest.FixtureRequest) -> str:
+    return str(request.config.getoption("--platform"))
+
+
+@pytest.fixture
+def make() -> Iterator[Callable[..., GrblPlatform]]:
+    made: list[GrblPlatform] = []
+
+    def build(port: str, **overrides: object) -> GrblPlatform:
+        options: dict[str, object] = {"port": port, "unlock_alarm": True}
+        options.update(overrides)
+        platform = GrblPlatform(GrblPlatformSettings(**options))  # type: ignore[arg-type]
+        made.append(platform)
+        return platform
+
+    yield build
+    for platform in made:
+        platform.close()
+
+
+@pytest.fixture
+def platform(port: str, make: Callable[..., GrblPlatform]) -> GrblPlatform:
+    return make(port)
 
 
 def test_identify_move_and_return(platform: GrblPlatform) -> None:
@@ -25,9 +50,9 @@ def test_identify_move_and_return(platform: GrblPlatform) -> None:
     assert identity.firmware.startswith("1.1")
     start = platform.position()
     platform.move_to(start + math.radians(5.0))
-    assert abs(math.degrees(platform.position() - start) - 5.0) < 0.2
+    assert abs(math.degrees(platform.position() - start) - 5.0) < STEP_TOLERANCE_DEG
     platform.move_to(start)
-    assert abs(math.degrees(platform.position() - start)) < 0.2
+    assert abs(math.degrees(platform.position() - start)) < STEP_TOLERANCE_DEG
 
 
 def test_stop_leaves_the_board_responsive(platform: GrblPlatform) -> None:
@@ -35,3 +60,24 @@ def test_stop_leaves_the_board_responsive(platform: GrblPlatform) -> None:
     platform.stop()
     platform.connect()  # a fresh handshake after the reset
     assert math.isfinite(platform.position())
+
+
+def test_a_stored_work_offset_does_not_shift_the_platform(port: str, make) -> None:
+    position, notes = scenarios.with_stored_work_offset(port, make, 30.0, 5.0)
+    assert abs(position - 5.0) < STEP_TOLERANCE_DEG
+    assert any("G54 X30.000" in n for n in notes)
+
+
+def test_an_inch_startup_block_is_overridden(port: str, make) -> None:
+    position, notes = scenarios.with_inch_startup_block(port, make, 2.0)
+    assert abs(position - 2.0) < STEP_TOLERANCE_DEG
+    assert any("'G20'" in n for n in notes)
+
+
+def test_stop_after_a_soft_limit_alarm(port: str, make) -> None:
+    platform = make(port)
+    platform.connect()
+    if platform.board_settings.get(20) != 1.0:
+        pytest.skip("soft limits are off on this board ($20=0)")
+    duration = scenarios.stop_after_soft_limit_alarm(platform, 10.0)  # machine +10: past 0
+    assert duration < 2.0, f"stop() took {duration:.2f} s after ALARM:2"
