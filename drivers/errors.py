@@ -60,3 +60,9 @@ class CameraError(DeviceError):
 
 class CameraUnavailableError(CameraError):
     """No usable camera driver or device (library missing, no device attached)."""
+
+
+def is_missing_device(exc: BaseException) -> bool:
+    """A device that is not there (or held by another program) rather than one that
+    failed while in use: the CLI answers these with its one missing-device exit code."""
+    return isinstance(exc, (CameraUnavailableError, PortNotFoundError, PortBusyError))

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from drivers.errors import DeviceError
+from drivers.errors import DeviceError, is_missing_device
 from drivers.protocols import Camera, Platform
 from station.burst_checks import CheckResult, check_burst
 from station.config import StationConfig
@@ -112,6 +112,7 @@ class ScanOutcome:
     session_dir: Path
     captured: list[str] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)
+    device_missing: bool = False  # a device was not there (CLI exit 3, not 4)
 
     @property
     def ok(self) -> bool:
@@ -219,7 +220,7 @@ def run_scan(
     """Capture every missing view of `writer`'s session; always records the outcome."""
     scan = _Scan(platform, camera, writer, plan, observer or NullObserver())
     writer.begin_run(resumed)
-    outcome, reason = OUTCOME_FAILED, ""
+    outcome, reason, device_missing = OUTCOME_FAILED, "", False
     try:
         scan.run()
         missing = writer.missing_views()
@@ -233,6 +234,7 @@ def run_scan(
         reason = f"interrupted by the operator (Ctrl-C) during '{scan.current_step}'"
     except (DeviceError, StationError, OSError) as exc:
         reason = f"{scan.current_step}: {exc}"
+        device_missing = is_missing_device(exc)
     except Exception as exc:  # a bug: record it, then let it surface
         reason = f"internal error during '{scan.current_step}': {exc!r}"
         with sigint_deferred():
@@ -244,7 +246,8 @@ def run_scan(
         writer.end_run(outcome, reason)
     missing_labels = [lbl for lbl, _ in writer.missing_views()]
     captured = [lbl for lbl, v in writer.manifest["views"].items() if v["accepted"]]
-    return ScanOutcome(outcome, reason, writer.directory, captured, missing_labels)
+    return ScanOutcome(outcome, reason, writer.directory, captured, missing_labels,
+                       device_missing)
 
 
 def _failed_checks(writer: SessionWriter, missing: list[tuple[str, float]]) -> str:

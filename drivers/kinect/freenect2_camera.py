@@ -36,6 +36,7 @@ import numpy as np
 
 from drivers.errors import CameraError, CameraUnavailableError, DeviceTimeoutError
 from drivers.kinect.frames import Burst, Frame, FrameFormatError, RawFrame, normalise_raw
+from drivers.kinect.library_logging import configure_library_logging
 from drivers.protocols import DeviceIdentity
 from geometry.kinect_params import (
     COLOR_WIDTH,
@@ -89,12 +90,14 @@ class Freenect2Settings:
 def load_module() -> ModuleType:
     """Import pylibfreenect2, or say exactly what to install."""
     try:
-        return importlib.import_module("pylibfreenect2")
+        module = importlib.import_module("pylibfreenect2")
     except ImportError as exc:  # also a libfreenect2.so the binding cannot find
         raise CameraUnavailableError(
             f"the Kinect V2 needs pylibfreenect2, which cannot be imported ({exc}): "
             f"{INSTALL_ADVICE}; or run with --sim"
         ) from exc
+    configure_library_logging(module)  # before the first call prints its [Info] lines
+    return module
 
 
 def available_pipelines(module: Any) -> list[str]:
@@ -291,6 +294,7 @@ class Freenect2Camera:
         self._listener: Any = None
         self._started = False
         self._hung = False
+        self._frames_since_start = 0
         self._identity: DeviceIdentity | None = None
         self._params: CameraParams | None = None
         self.last_frame_checks: dict[str, Any] = {}  # sequence/timestamp findings of a burst
@@ -302,6 +306,7 @@ class Freenect2Camera:
             return self._identity
         module = self._module if self._module is not None else load_module()
         self._module = module
+        configure_library_logging(module)
         try:
             context = module.Freenect2()
             serials = enumerate_serials(context)
@@ -332,9 +337,11 @@ class Freenect2Camera:
                 module.FrameType.Color | module.FrameType.Ir | module.FrameType.Depth)
             device.setColorFrameListener(self._listener)
             device.setIrAndDepthFrameListener(self._listener)
-            if device.start() is False:
-                raise CameraError("the Kinect V2 did not start streaming")
+            # The binding returns None whether libfreenect2 started or not (the .pyx drops
+            # the C++ bool): a failed start shows as no first frame (_next_raw).
+            device.start()
             self._started = True
+            self._frames_since_start = 0
             # Valid only now that streaming has started.
             mirrored = raw_params(device.getIrCameraParams(), device.getColorCameraParams())
             check_params(mirrored)
@@ -419,6 +426,14 @@ class Freenect2Camera:
             )
         return names.index(wanted)
 
+    def _start_failure_hint(self) -> str:
+        if self._frames_since_start:
+            return ""
+        serial = self._identity.serial if self._identity is not None else "?"
+        return (f"the Kinect V2 {serial} did not start streaming (libfreenect2's start() "
+                "failed; the binding does not report it): check the USB 3 link and "
+                "controller, replug, and run with -v to see libfreenect2's messages; ")
+
     def _require_open(self) -> None:
         if self._hung:
             raise CameraError("the Kinect V2 hung in a frame wait earlier: close and reopen "
@@ -435,20 +450,26 @@ class Freenect2Camera:
         if not wait.wait(bound):
             self._hung = True  # the worker is stuck inside libfreenect2
             raise DeviceTimeoutError(
-                f"the Kinect V2 frame wait did not return within {bound:.1f} s (it ignores "
-                f"its timeout in libfreenect2 builds without -DENABLE_CXX11=ON); the camera "
-                f"is unusable until reopened"
+                f"{self._start_failure_hint()}the Kinect V2 frame wait did not return within "
+                f"{bound:.1f} s (it ignores its timeout in libfreenect2 builds without "
+                f"-DENABLE_CXX11=ON); the camera is unusable until reopened"
             )
         if wait.error is not None:
             raise CameraError(f"waiting for a Kinect V2 frame failed: {wait.error}") \
                 from wait.error
         frames = wait.result
+        if frames is None and self._frames_since_start == 0:
+            raise CameraError(
+                f"{self._start_failure_hint()}no frame within "
+                f"{self.settings.frame_timeout_s:.2f} s of starting"
+            )
         if frames is None:
             raise DeviceTimeoutError(
                 f"no frame from the Kinect V2 within {self.settings.frame_timeout_s:.2f} s "
                 f"(check the USB 3 link; 'skipping depth packet' in the log means the "
                 f"pipeline is too slow)"
             )
+        self._frames_since_start += 1
         try:
             return _copy_raw(frames)  # views on libfreenect2's buffers: copy before release
         except Exception as exc:

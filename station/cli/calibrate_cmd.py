@@ -18,6 +18,7 @@ from station.cli.common import (
     SetOption,
     SimOption,
     err_console,
+    escape,
     expected_errors,
     fail,
     load_station_config,
@@ -180,13 +181,13 @@ def list_(
         cfg = load_station_config(config, set_)
         root = Path(cfg.calibration.root)
         if not root.is_dir():
-            err_console.print(f"no calibrations yet: {root} does not exist")
+            err_console.print(f"no calibrations yet: {escape(str(root))} does not exist")
             return
         records, problems = scan_calibrations(root)
     for problem in problems:
-        err_console.print(f"[bold red]damaged:[/] {problem}", soft_wrap=True)
+        err_console.print(f"[bold red]damaged:[/] {escape(str(problem))}", soft_wrap=True)
     if not records:
-        err_console.print(f"no calibrations under {root}")
+        err_console.print(f"no calibrations under {escape(str(root))}")
         return
     table = Table(title=f"calibrations under {root} (<camera>/<kind>.json)",
                   title_justify="left")

@@ -18,7 +18,9 @@ from station.cli.common import (
     SessionsOption,
     SetOption,
     SimOption,
+    TraceSerialOption,
     err_console,
+    escape,
     expected_errors,
     fail,
     load_station_config,
@@ -68,13 +70,14 @@ def platform(
     sessions: SessionsOption = None,
     verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log device traffic.")
                        ] = False,
+    trace_serial: TraceSerialOption = None,
 ) -> None:
     """Calibrate the platform: scan the three target balls at several platform angles,
     fit the rotation axis and the view-0 camera pose, and store them for this camera.
 
     The saved calibration file's path is the last line of stdout.
     """
-    setup_logging(verbose)
+    setup_logging(verbose, trace_serial)
     with expected_errors():
         angle_list = parse_angles(angles)
         tree_id = parse_tree_id(tree)
@@ -117,7 +120,7 @@ def _scan(cfg: StationConfig, sim: bool, tree_id: int) -> Path:
         fail(f"calibration scan interrupted: {outcome.reason}", exit_codes.INTERRUPTED)
     if not outcome.ok:
         fail(f"calibration scan incomplete ({outcome.session_dir}): {outcome.reason}",
-             exit_codes.SCAN_INCOMPLETE)
+             exit_codes.DEVICE if outcome.device_missing else exit_codes.SCAN_INCOMPLETE)
     return outcome.session_dir
 
 
@@ -159,4 +162,4 @@ def _show(result: PlatformCalibration, serial: str) -> None:
                        _mm(max(v.residuals_m)) if v.residuals_m else "")
     err_console.print(angles)
     for note in result.notes:
-        err_console.print(f"[yellow]note:[/] {note}", soft_wrap=True)
+        err_console.print(f"[yellow]note:[/] {escape(note)}", soft_wrap=True)

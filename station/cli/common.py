@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Annotated, NoReturn
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from calibration.errors import CalibrationError
 from station.cli import exit_codes
@@ -78,7 +79,8 @@ def parse_tree_id(text: str) -> int:
 
 
 def fail(message: str, code: int) -> NoReturn:
-    err_console.print(f"[bold red]error:[/] {message}", soft_wrap=True)
+    """One line on stderr; `message` is plain text (brackets are printed as they are)."""
+    err_console.print(f"[bold red]error:[/] {escape(message)}", soft_wrap=True)
     raise typer.Exit(code)
 
 
@@ -105,12 +107,43 @@ def expected_errors() -> Iterator[None]:
         fail("interrupted", exit_codes.INTERRUPTED)
 
 
-def setup_logging(verbose: bool) -> None:
+TraceSerialOption = Annotated[
+    Path | None,
+    typer.Option("--trace-serial", help="Write every line sent to and received from the "
+                 "GRBL board to FILE, with timestamps (to send with a bug report).",
+                 show_default=False, metavar="FILE"),
+]
+SERIAL_TRACE_LOGGER = "drivers.grbl.serial"  # drivers/grbl/protocol.py logs every line here
+# libfreenect2's own messages ([Info] ...) go through this logger; shown with -v only.
+KINECT_LIBRARY_LOGGER = "drivers.kinect.libfreenect2"
+
+
+def setup_logging(verbose: bool, trace_serial: Path | None = None) -> None:
+    """WARNING and up on stderr (everything with -v, the serial trace included); with
+    `trace_serial`, the serial trace also goes to that file, timestamped."""
     from rich.logging import RichHandler
 
-    handler = RichHandler(console=err_console, show_time=False, show_path=False)
+    handler = RichHandler(console=err_console, show_time=verbose, show_path=False,
+                          markup=False)
+    handler.setLevel(logging.DEBUG if verbose else logging.WARNING)
+    handlers: list[logging.Handler] = [handler]
+    trace = logging.getLogger(SERIAL_TRACE_LOGGER)
+    for old in [h for h in trace.handlers if getattr(h, "_station_trace", False)]:
+        trace.removeHandler(old)
+        old.close()
+    if trace_serial is not None:
+        try:
+            file_handler = logging.FileHandler(trace_serial, mode="w", encoding="utf-8")
+        except OSError as exc:
+            fail(f"cannot write the serial trace {escape(str(trace_serial))}: "
+                 f"{escape(str(exc))}", exit_codes.BAD_INPUT)
+        file_handler.setFormatter(logging.Formatter("%(asctime)s.%(msecs)03d %(message)s",
+                                                    datefmt="%Y-%m-%dT%H:%M:%S"))
+        file_handler._station_trace = True  # type: ignore[attr-defined]
+        trace.addHandler(file_handler)
+    trace.setLevel(logging.DEBUG if (verbose or trace_serial is not None) else logging.INFO)
     logging.basicConfig(
-        level=logging.DEBUG if verbose else logging.WARNING, handlers=[handler], force=True,
+        level=logging.DEBUG if verbose else logging.WARNING, handlers=handlers, force=True,
         format="%(message)s",
     )
 

@@ -13,8 +13,10 @@ from station.cli.common import (
     PipelineOption,
     SetOption,
     SimOption,
+    TraceSerialOption,
     device_overrides,
     err_console,
+    escape,
     expected_errors,
     load_station_config,
     setup_logging,
@@ -27,7 +29,9 @@ def doctor(
     set_: SetOption = None,
     camera: CameraSerialOption = None,
     pipeline: PipelineOption = None,
-    verbose: Annotated[bool, typer.Option("--verbose", "-v")] = False,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log device traffic.")
+                       ] = False,
+    trace_serial: TraceSerialOption = None,
 ) -> None:
     """Check the station's devices (or, with --sim, the simulated pair)."""
     from rich.console import Console
@@ -35,7 +39,7 @@ def doctor(
 
     from station import doctor as checks
 
-    setup_logging(verbose)
+    setup_logging(verbose, trace_serial)
     with expected_errors():
         cfg = load_station_config(config, [*(set_ or []), *device_overrides(camera, pipeline)])
         findings: list[checks.Finding] = []
@@ -63,7 +67,8 @@ def doctor(
     for column in ("item", "", "detail", "what to do"):
         table.add_column(column, overflow="fold")
     for f in findings:
-        table.add_row(f.item, "[green]ok[/]" if f.ok else "[red]no[/]", f.detail, f.advice)
+        table.add_row(escape(f.item), "[green]ok[/]" if f.ok else "[red]no[/]",
+                      escape(f.detail), escape(f.advice))
     Console().print(table)
     if not all(f.ok for f in findings):
         err_console.print("[yellow]some checks failed: see 'what to do'[/]")

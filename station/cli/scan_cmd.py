@@ -19,8 +19,10 @@ from station.cli.common import (
     SessionsOption,
     SetOption,
     SimOption,
+    TraceSerialOption,
     device_overrides,
     err_console,
+    escape,
     expected_errors,
     fail,
     load_station_config,
@@ -54,13 +56,14 @@ def scan(
     process: Annotated[bool, typer.Option(
         "--process/--no-process", help="Process the session once every view is in.")] = True,
     verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log device traffic.")] = False,
+    trace_serial: TraceSerialOption = None,
 ) -> None:
     """Scan one tree: turn the platform, capture every view, store a session, and (unless
     --no-process) find its pruning points.
 
     The session's path is the last line of stdout.
     """
-    setup_logging(verbose)
+    setup_logging(verbose, trace_serial)
     set_ = [*(set_ or []), *device_overrides(camera, pipeline)]
     with expected_errors():
         outcome = _scan(tree, (sim or sim_platform, sim or sim_camera), scene, resume, config,
@@ -72,7 +75,8 @@ def scan(
         raise typer.Exit(exit_codes.INTERRUPTED)
     if not outcome.ok:
         print_result_path(outcome.session_dir)
-        raise typer.Exit(exit_codes.SCAN_INCOMPLETE)
+        raise typer.Exit(exit_codes.DEVICE if outcome.device_missing
+                         else exit_codes.SCAN_INCOMPLETE)
     code = _process(outcome.session_dir, config, set_) if process else exit_codes.OK
     print_result_path(outcome.session_dir)
     raise typer.Exit(code)
@@ -92,8 +96,9 @@ def _process(session_dir: Path, config: Path | None, set_: list[str] | None) -> 
             result = process_session(session_dir, None, config, list(set_ or []),
                                      progress=lambda s: status.update(f"processing: {s}"))
     except (StationError, CalibrationError, DeviceError) as exc:
-        err_console.print(f"[bold red]error:[/] processing failed: {exc}", soft_wrap=True)
-        err_console.print(f"the capture is kept: station process {session_dir}")
+        err_console.print(f"[bold red]error:[/] processing failed: {escape(str(exc))}",
+                          soft_wrap=True)
+        err_console.print(f"the capture is kept: station process {escape(str(session_dir))}")
         return exit_codes.QUALITY
     show_verdict(err_console, result)
     return exit_codes.OK if result.ok else exit_codes.QUALITY

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from rich.console import Console
+from rich.markup import escape
 from rich.panel import Panel
 from rich.status import Status
 from rich.table import Table
@@ -28,18 +29,18 @@ class RichScanDisplay:
     def step(self, text: str) -> None:
         self._clear()
         if self.console.is_terminal:
-            self._status = self.console.status(f"{text} ...")
+            self._status = self.console.status(f"{escape(text)} ...")
             self._status.start()
         else:
-            self.console.print(f"[dim]…[/] {text}")
+            self.console.print(f"[dim]…[/] {escape(text)}")
 
     def step_done(self, text: str) -> None:
         self._clear()
-        self.console.print(f"[green]✔[/] {text}", soft_wrap=True)
+        self.console.print(f"[green]✔[/] {escape(text)}", soft_wrap=True)
 
     def warning(self, text: str) -> None:
         self._clear()
-        self.console.print(f"[yellow]![/] {text}")
+        self.console.print(f"[yellow]![/] {escape(text)}")
 
     def checks(self, label: str, attempt: int, results: list[CheckResult]) -> None:
         self._clear()
@@ -58,7 +59,7 @@ class RichScanDisplay:
         table.add_column("detail", overflow="fold")
         for r in results:
             verdict = "[green]pass[/]" if r.passed else "[bold red]FAIL[/]"
-            table.add_row(r.name, verdict, r.detail)
+            table.add_row(r.name, verdict, escape(r.detail))
         self.console.print(table)
 
     def view_stored(self, label: str, record: dict[str, Any]) -> None:
@@ -73,7 +74,7 @@ class RichScanDisplay:
         style = "green" if outcome.ok else ("yellow" if outcome.outcome == "interrupted"
                                              else "red")
         lines = [
-            f"[bold]{outcome.outcome.upper()}[/]: {outcome.reason}",
+            f"[bold]{outcome.outcome.upper()}[/]: {escape(outcome.reason)}",
             f"views captured: {', '.join(outcome.captured) or 'none'}",
         ]
         if outcome.missing:

@@ -2,7 +2,11 @@
 the traps: bytes serials, a null-pointer device from a failed open, pipelines missing
 from the build, a frame wait that ignores its timeout, frame buffers that are views and
 get overwritten once released, a listener that drops frames until release, parameters
-that are garbage before start().
+that are garbage before start(), and start/stop/close returning None whatever happened
+(pylibfreenect2/libfreenect2.pyx calls `self.ptr.start()` and drops the C++ bool).
+The logger API is the binding's: LoggerLevel (pylibfreenect2/__init__.py),
+createConsoleLogger, createConsoleLoggerWithDefaultLevel, getGlobalLogger, setGlobalLogger
+(None disables libfreenect2's logging).
 
 Frames carry recognisable patterns, generated in the TRUE (un-mirrored) view and then
 mirrored as the sensor delivers them; `true_*` give the expected normalised images.
@@ -10,6 +14,7 @@ mirrored as the sensor delivers them; `true_*` give the expected normalised imag
 
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from collections.abc import Iterable
@@ -76,11 +81,19 @@ def true_ir(sequence: int) -> np.ndarray:
 
 def true_color(sequence: int) -> np.ndarray:
     """Expected normalised colour, BGR: B = column, G = row, R = the frame."""
+    bgr = _color_base().copy()
+    bgr[..., 2] = (7 * sequence) % 256
+    return bgr
+
+
+@functools.lru_cache(maxsize=1)
+def _color_base() -> np.ndarray:
+    """The frame-independent part of true_color (made once: it is 6 MB)."""
     rows, cols = np.mgrid[0:COLOR_SHAPE[0], 0:COLOR_SHAPE[1]]
-    bgr = np.empty((*COLOR_SHAPE[:2], 3), dtype=np.uint8)
+    bgr = np.zeros((*COLOR_SHAPE[:2], 3), dtype=np.uint8)
     bgr[..., 0] = cols % 256
     bgr[..., 1] = rows % 256
-    bgr[..., 2] = (7 * sequence) % 256
+    bgr.flags.writeable = False
     return bgr
 
 
@@ -96,6 +109,9 @@ class FakeConfig:
     stop_hangs: bool = False  # device.stop() never returns (a dead USB link)
     corrupt_depth_shape_at: tuple[int, ...] = ()  # frames whose depth has a wrong shape
     asarray_raises_at: tuple[int, ...] = ()  # frames whose asarray() fails
+    # libfreenect2's start() reads the parameters, then fails to start the streams (a bad
+    # USB 3 link: "failed to submit transfer"); the binding still returns None.
+    start_fails: bool = False
 
 
 @dataclass
@@ -109,6 +125,8 @@ class FakeState:
     devices: list[Any] = field(default_factory=list)
     listeners: list[Any] = field(default_factory=list)
     waits: int = 0  # waitForNewFrame calls over all listeners
+    global_logger: Any = "default"  # what setGlobalLogger was last given
+    logged: list[tuple[int, str]] = field(default_factory=list)  # what the library printed
     unblock: threading.Event = field(default_factory=threading.Event)  # ends hung waits
 
     def violate(self, message: str) -> None:
@@ -142,7 +160,60 @@ def make_module(
 
     mod.SyncMultiFrameListener = SyncMultiFrameListener  # type: ignore[attr-defined]
     mod.Freenect2 = Freenect2  # type: ignore[attr-defined]
+    mod.LoggerLevel = LoggerLevel  # type: ignore[attr-defined]
+    mod.Logger = Logger  # type: ignore[attr-defined]
+
+    def createConsoleLogger(level: int) -> Logger:
+        return Logger(int(level))
+
+    def createConsoleLoggerWithDefaultLevel() -> Logger:
+        return Logger(int(LoggerLevel.Info))  # libfreenect2's default without the env var
+
+    def getGlobalLogger() -> Any:
+        return state.global_logger
+
+    def setGlobalLogger(logger: Logger | None = None) -> None:
+        if logger is not None and not isinstance(logger, Logger):
+            raise TypeError("Argument 'logger' has incorrect type")  # a cdef class argument
+        state.global_logger = logger
+
+    mod.createConsoleLogger = createConsoleLogger  # type: ignore[attr-defined]
+    mod.createConsoleLoggerWithDefaultLevel = createConsoleLoggerWithDefaultLevel  # type: ignore[attr-defined]
+    mod.getGlobalLogger = getGlobalLogger  # type: ignore[attr-defined]
+    mod.setGlobalLogger = setGlobalLogger  # type: ignore[attr-defined]
     return mod
+
+
+class LoggerLevel(IntEnum):
+    """pylibfreenect2/__init__.py: libfreenect2::Logger::Level."""
+
+    NONE = 0
+    Error = 1
+    Warning = 2
+    Info = 3
+    Debug = 4
+
+
+class Logger:
+    """The binding's Logger: level() and log(level, message)."""
+
+    def __init__(self, level: int) -> None:
+        self._level = level
+
+    def level(self) -> int:
+        return self._level
+
+    def log(self, level: int, message: str) -> None:
+        pass
+
+
+def _library_log(state: FakeState, level: int, message: str) -> None:
+    """What libfreenect2 prints through its global logger ("[Info] ..." lines)."""
+    logger = state.global_logger
+    if logger == "default":
+        logger = Logger(int(LoggerLevel.Info))
+    if logger is not None and level <= logger.level():
+        state.logged.append((level, message))
 
 
 def _pipeline_class(name: str, state: FakeState) -> type:
@@ -160,6 +231,8 @@ class _Context:
 
     def enumerateDevices(self) -> int:
         self._state.calls.append("enumerateDevices")
+        _library_log(self._state, LoggerLevel.Info,
+                     f"[Freenect2Impl] {len(self._config.serials)} devices connected")
         self._enumerated = True
         return len(self._config.serials)
 
@@ -208,7 +281,8 @@ class _Device:
                  config: FakeConfig) -> None:
         self.serial, self.pipeline = serial, pipeline
         self._state, self._config = state, config
-        self.started = False
+        self.started = False  # streaming
+        self.params_read = False
         self.closed = False
         self.listeners: list[Any] = []
         self.counts = {"start": 0, "stop": 0, "close": 0}
@@ -234,34 +308,38 @@ class _Device:
         self._check("setIrAndDepthFrameListener")
         listener.attach(self, "ir+depth")
 
-    def start(self) -> bool:
+    # The binding returns None from all three, whether libfreenect2 succeeded or not.
+    def start(self) -> None:
         self._check("start")
         self.counts["start"] += 1
+        self.params_read = True
+        _library_log(self._state, LoggerLevel.Info, "[Freenect2DeviceImpl] starting")
+        if self._config.start_fails:
+            _library_log(self._state, LoggerLevel.Error,
+                         "[UsbIsoTransferPool] failed to submit transfer: LIBUSB_ERROR_IO")
+            return
         self.started = True
-        return True
 
-    def stop(self) -> bool:
+    def stop(self) -> None:
         self._check("stop")
         self.counts["stop"] += 1
         if self._config.stop_hangs:
             self._state.unblock.wait()
         self.started = False
-        return True
 
-    def close(self) -> bool:
+    def close(self) -> None:
         self._check("close")
         self.counts["close"] += 1
         self.closed = True
-        return True
 
     # Parameters are read from the device at start; before that they are zeros.
     def getIrCameraParams(self) -> SimpleNamespace:
         self._check("getIrCameraParams")
-        return _params(IR_PARAMS, self.started)
+        return _params(IR_PARAMS, self.params_read)
 
     def getColorCameraParams(self) -> SimpleNamespace:
         self._check("getColorCameraParams")
-        return _params(COLOR_PARAMS, self.started)
+        return _params(COLOR_PARAMS, self.params_read)
 
 
 class _FakeFrame:

@@ -465,20 +465,69 @@ def test_burst_needs_a_frame(modules: list[Any]) -> None:
     cam.close()
 
 
-def test_start_failure_closes_the_device(modules: list[Any]) -> None:
-    mod = module(modules)
-    real_context = mod.Freenect2
-
-    class FailingStart(real_context):  # type: ignore[misc, valid-type]
-        def openDevice(self, name: Any, pipeline: Any = None) -> Any:
-            device = super().openDevice(name, pipeline=pipeline)
-            device.start = lambda: False
-            return device
-
-    mod.Freenect2 = FailingStart
-    with pytest.raises(CameraError, match="did not start"):
-        camera(mod).open()
+def test_a_failed_start_is_reported_at_the_first_frame_wait(modules: list[Any]) -> None:
+    mod = module(modules, start_fails=True)
+    cam = camera(mod)
+    cam.open()  # start() returned None, as the real binding does: nothing to see yet
+    assert mod.state.devices[0].start() is None
+    with pytest.raises(CameraError, match="did not start streaming.*USB 3"):
+        cam.capture_burst(1)
+    cam.close()
     assert mod.state.devices[0].counts["close"] == 1
+
+
+def test_the_stand_in_returns_what_the_binding_returns(modules: list[Any]) -> None:
+    """pylibfreenect2.pyx: start/stop/close return None; the logger API exists."""
+    mod = module(modules)
+    context = mod.Freenect2()
+    assert context.enumerateDevices() == 1
+    device = context.openDevice(b"000123", pipeline=mod.CpuPacketPipeline())
+    assert (device.start(), device.stop(), device.close()) == (None, None, None)
+    assert [lvl.name for lvl in mod.LoggerLevel] == ["NONE", "Error", "Warning", "Info",
+                                                     "Debug"]
+    assert mod.createConsoleLogger(mod.LoggerLevel.Debug).level() == 4
+    with pytest.raises(TypeError):
+        mod.setGlobalLogger("not a logger")
+
+
+@pytest.mark.parametrize(("verbose", "expected", "printed"),
+                         [(False, "silenced", 0), (True, "debug", 2)])
+def test_libfreenect2_logging_silenced_unless_verbose(
+        modules: list[Any], verbose: bool, expected: str, printed: int) -> None:
+    from drivers.kinect.library_logging import configure_library_logging
+
+    mod = module(modules)
+    assert configure_library_logging(mod, verbose) == expected
+    cam = camera(mod)
+    with _debug_logging(verbose):
+        cam.open()
+    cam.close()
+    assert len(mod.state.logged) == printed  # enumerate + start lines, or none
+
+
+def test_load_module_silences_the_library(monkeypatch: pytest.MonkeyPatch,
+                                          modules: list[Any]) -> None:
+    import sys
+
+    mod = module(modules)
+    monkeypatch.setitem(sys.modules, "pylibfreenect2", mod)
+    assert fc.load_module() is mod
+    assert mod.state.global_logger is None
+
+
+class _debug_logging:
+    """Set the Kinect package's loggers to DEBUG (as -v does) for a block."""
+
+    def __init__(self, on: bool) -> None:
+        self._on = on
+        self._logger = logging.getLogger("drivers.kinect")
+        self._saved = self._logger.level
+
+    def __enter__(self) -> None:
+        self._logger.setLevel(logging.DEBUG if self._on else logging.WARNING)
+
+    def __exit__(self, *exc: object) -> None:
+        self._logger.setLevel(self._saved)
 
 
 def test_settings_carry_schema_metadata() -> None:
