@@ -36,7 +36,7 @@ def grbl_settings(cfg: PlatformConfig, port: str | None = None) -> GrblPlatformS
         steps_per_degree=cfg.steps_per_degree, homing=cfg.homing,
         unlock_alarm=cfg.unlock_alarm, response_timeout_s=cfg.response_timeout_s,
         banner_timeout_s=cfg.banner_timeout_s, motion_timeout_s=cfg.motion_timeout_s,
-        homing_timeout_s=cfg.homing_timeout_s,
+        homing_timeout_s=cfg.homing_timeout_s, origin_deg=cfg.origin_deg,
     )
 
 

@@ -79,8 +79,15 @@ def platform_finding(platform: Platform, label: str, try_move: bool) -> Finding:
             platform.move_to(math.radians(5.0))
             platform.move_to(0.0)
             detail += f"; test move ok, now at {math.degrees(platform.position()):.2f}°"
+        # What the driver found on the board (startup blocks, work offsets, inch mode)
+        # and what it did about it.
+        notes = "; ".join(getattr(platform, "notes", []))
         warnings = "; ".join(platform.warnings)
-        return Finding(label, True, detail + (f" (warning: {warnings})" if warnings else ""))
+        if notes:
+            detail += f"; found: {notes}"
+        return Finding(label, True, detail + (f" (warning: {warnings})" if warnings else ""),
+                       "clear the startup block ($N0=) or the offset in your G-code sender "
+                       "if the board is shared; the station needs neither" if notes else "")
     except PortNotFoundError as exc:
         return Finding(label, False, str(exc),
                        "check the cable, or set platform.port (station doctor lists ports)")

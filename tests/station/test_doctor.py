@@ -38,3 +38,18 @@ def test_serial_ports_show_the_spec_to_find_them_again(monkeypatch: pytest.Monke
         port_finder.PortCandidate("/dev/ttyACM0", "Arduino", 0x2341, 0x0043, "A1", None)])
     (finding,) = doctor.serial_port_findings()
     assert "2341:0043" in finding.detail and "platform.port=usb:2341:0043:A1" in finding.advice
+
+
+def test_platform_finding_reports_what_the_board_had_and_what_was_done() -> None:
+    from drivers.grbl.platform import GrblPlatform, GrblPlatformSettings
+    from drivers.sim.grbl_emulator import GrblEmulator
+
+    with GrblEmulator(max_rate_deg_per_min=360000, accel_deg_per_s2=100000) as board:
+        board.configure(startup_lines=["G20"], offsets={0: (30.0,)})
+        platform = GrblPlatform(GrblPlatformSettings(port=board.port, banner_timeout_s=1.0))
+        finding = doctor.platform_finding(platform, "platform", try_move=True)
+    assert finding.ok, finding.detail
+    assert "startup block 'G20'" in finding.detail and "G21" in finding.detail
+    assert "inch mode" in finding.detail
+    assert "G54 X30.000" in finding.detail and "G53" in finding.detail
+    assert "test move ok, now at 0.00°" in finding.detail
