@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from geometry.kinect_params import CameraParams
+from geometry.pinhole_color import PinholeColor
 from pipeline.burst_fusion import FusionConfig
 from pipeline.cleaning import CleaningConfig, clean_view, target_mask
 from pipeline.errors import ReconstructionError
@@ -61,6 +62,7 @@ def reconstruct(
     cleaning: CleaningConfig,
     registration: RegistrationConfig,
     seed: int = 0,
+    color_model: PinholeColor | None = None,
 ) -> Reconstruction:
     timings: dict[str, float] = {}
 
@@ -79,7 +81,7 @@ def reconstruct(
         t = time.perf_counter()
         # NaN / inf depths are no data: the burst fusion drops them.
         vc = build_view_cloud(view.depth_frames_mm, view.color_bgr, params, fusion,
-                              view0_pose, fusion.undistortion)
+                              view0_pose, fusion.undistortion, color_model)
         t = tick("view_cloud", t)
         if len(vc) == 0:
             raise ReconstructionError(

@@ -21,6 +21,7 @@ from geometry.kinect_color_map import (
 )
 from geometry.kinect_params import CameraParams
 from geometry.kinect_undistort import KinectImageError, undistort_depth
+from geometry.pinhole_color import PinholeColor
 from pipeline.burst_fusion import FusionConfig, fuse_depth_burst
 from pipeline.depth_points import depth_to_points, raw_depth_to_points
 
@@ -54,18 +55,27 @@ def build_view_cloud(
     fusion: FusionConfig,
     camera_to_station: np.ndarray,
     undistortion: str = "exact",
+    color_model: PinholeColor | None = None,
 ) -> ViewCloud:
     """Coloured cloud of one view from its (F, 424, 512) depth burst (normalised frames,
     mm) and one (1080, 1920, 3) BGR colour image; points in the station frame via the
-    caller's camera pose. Points without colour are kept (colour is for display)."""
+    caller's camera pose. Points without colour are kept (colour is for display).
+    With `color_model` (a stored colour calibration) colours come from it instead of
+    libfreenect2's factory polynomial."""
     pose = _check_pose(camera_to_station)
     fused = fuse_depth_burst(depth_frames_mm, fusion)
     if undistortion == "nearest":
         depth = undistort_depth(fused, params.ir)
         points_cam, pixel_index = depth_to_points(depth, params.ir)
-        rgb, mask = sample_colors(color_bgr, map_depth_to_color(depth, params))
-        has_color = mask.ravel()[pixel_index]
-        colors = rgb.reshape(-1, 3)[pixel_index]
+        if color_model is not None:
+            colors, has_color = _pinhole_colors(points_cam, color_bgr, color_model)
+        else:
+            rgb, mask = sample_colors(color_bgr, map_depth_to_color(depth, params))
+            has_color = mask.ravel()[pixel_index]
+            colors = rgb.reshape(-1, 3)[pixel_index]
+    elif undistortion == "exact" and color_model is not None:
+        points_cam, pixel_index, _, _ = raw_depth_to_points(fused, params.ir)
+        colors, has_color = _pinhole_colors(points_cam, color_bgr, color_model)
     elif undistortion == "exact":
         points_cam, pixel_index, x, y = raw_depth_to_points(fused, params.ir)
         rx, ry = rays_at(x, y, params.ir, params.color)
@@ -78,6 +88,15 @@ def build_view_cloud(
     colors[~has_color] = NO_COLOR_RGB
     points = points_cam @ pose[:3, :3].T + pose[:3, 3]
     return ViewCloud(points=points, colors=colors, has_color=has_color, pixel_index=pixel_index)
+
+
+def _pinhole_colors(points_cam: np.ndarray, color_bgr: np.ndarray,
+                    color_model: PinholeColor) -> tuple[np.ndarray, np.ndarray]:
+    _check_color(color_bgr)
+    col, row, has_color = color_model.project(points_cam)
+    colors = np.zeros((len(points_cam), 3), dtype=np.uint8)
+    colors[has_color] = color_bgr[row[has_color], col[has_color], ::-1]
+    return colors, has_color
 
 
 def _check_color(color_bgr: np.ndarray) -> None:

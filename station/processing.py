@@ -26,7 +26,7 @@ from pipeline.reconstruction import Reconstruction, ViewInput, reconstruct
 from pipeline.skeleton_errors import NoTrunkError
 from pipeline.tree_analysis import TreeResult, analyse_tree
 from station import __version__
-from station.calibration_usage import resolve_view0_pose
+from station.calibration_usage import resolve_camera_params, resolve_view0_pose
 from station.cloud_reader import read_cloud
 from station.config import StationConfig, capture_part, load_config
 from station.errors import StationError
@@ -74,17 +74,17 @@ def process_session(
     progress("reconstruct")
     serial = (session.manifest.get("devices") or {}).get("camera", {}).get("serial")
     pose, pose_source = resolve_view0_pose(cfg, serial)
+    params, color_model, params_source = resolve_camera_params(cfg, serial, params)
     try:
         rec = reconstruct(views, params, pose, cfg.targets.ball_radius, cfg.fusion, cfg.cleaning,
-                          cfg.registration, seed=cfg.processing.seed)
+                          cfg.registration, seed=cfg.processing.seed, color_model=color_model)
     except (PipelineError, GeometryError) as exc:
         raise ProcessingError(f"session {session_dir}: {exc}") from None
     timings.update({f"reconstruction.{k}": v for k, v in rec.timings_s.items()})
     out = Path(out_dir) if out_dir is not None else Path(session_dir) / "results"
     source = {"kind": "session", "path": str(session_dir), "tree_id": session.tree_id,
               "session_status": session.status, "views": labels,
-              "calibration": {**pose_source,
-                              "camera_params": "session manifest (device factory values)"}}
+              "calibration": {**pose_source, **params_source}}
     return _finish(rec.points, rec.colors, rec, cfg, out, source, session.tree_id, timings,
                    progress)
 
