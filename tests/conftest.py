@@ -8,7 +8,11 @@ import pytest
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--kinect", action="store_true", help="run tests on a real Kinect V2")
     parser.addoption("--platform", metavar="PORT", default=None,
-                     help="run tests on a real GRBL platform at PORT")
+                     help="run tests on a real GRBL platform at PORT (--platform=PORT; with "
+                     "a space, put a test path after it)")
+    parser.addoption("--platform-origin", metavar="DEG", type=float, default=0.0,
+                     help="platform.origin_deg of the board under test (soft limits on: "
+                     "docs/hardware.md)")
 
 
 def pytest_configure(config: pytest.Config) -> None:

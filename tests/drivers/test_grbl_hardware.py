@@ -12,6 +12,7 @@ from collections.abc import Callable, Iterator
 
 import pytest
 
+from drivers.errors import PlatformError
 from drivers.grbl.platform import GrblPlatform, GrblPlatformSettings
 from tests.drivers import grbl_scenarios as scenarios
 
@@ -25,11 +26,13 @@ def port(request: pytest.FixtureRequest) -> str:
 
 
 @pytest.fixture
-def make() -> Iterator[Callable[..., GrblPlatform]]:
+def make(request: pytest.FixtureRequest) -> Iterator[Callable[..., GrblPlatform]]:
     made: list[GrblPlatform] = []
+    origin = float(request.config.getoption("--platform-origin"))
 
     def build(port: str, **overrides: object) -> GrblPlatform:
-        options: dict[str, object] = {"port": port, "unlock_alarm": True}
+        options: dict[str, object] = {"port": port, "unlock_alarm": True,
+                                      "origin_deg": origin}
         options.update(overrides)
         platform = GrblPlatform(GrblPlatformSettings(**options))  # type: ignore[arg-type]
         made.append(platform)
@@ -49,8 +52,9 @@ def test_identify_move_and_return(platform: GrblPlatform) -> None:
     identity = platform.connect()
     assert identity.firmware.startswith("1.1")
     start = platform.position()
-    platform.move_to(start + math.radians(5.0))
-    assert abs(math.degrees(platform.position() - start) - 5.0) < STEP_TOLERANCE_DEG
+    step = -5.0 if math.degrees(start) > 90.0 else 5.0  # inward, inside any soft limits
+    platform.move_to(start + math.radians(step))
+    assert abs(math.degrees(platform.position() - start) - step) < STEP_TOLERANCE_DEG
     platform.move_to(start)
     assert abs(math.degrees(platform.position() - start)) < STEP_TOLERANCE_DEG
 
@@ -81,3 +85,17 @@ def test_stop_after_a_soft_limit_alarm(port: str, make) -> None:
         pytest.skip("soft limits are off on this board ($20=0)")
     duration = scenarios.stop_after_soft_limit_alarm(platform, 10.0)  # machine +10: past 0
     assert duration < 2.0, f"stop() took {duration:.2f} s after ALARM:2"
+
+
+def test_reopening_an_arduino_locks_it_again_when_homing_is_on(port: str, make) -> None:
+    platform = make(port)
+    platform.connect()
+    if platform.board_settings.get(22) != 1.0:
+        pytest.skip("homing is off on this board ($22=0): it never starts locked")
+    platform.close()
+    try:
+        make(port, unlock_alarm=False).connect()
+    except PlatformError as exc:  # the port opening reset the board: locked again
+        assert "starts locked" in str(exc)
+    else:
+        pytest.skip("the board did not reset when its port opened (no DTR auto-reset)")
