@@ -23,7 +23,6 @@ from drivers.errors import DeviceError, GrblAlarm, GrblError, PlatformError, Por
 from drivers.grbl.codes import alarm_meaning
 from drivers.grbl.port_finder import resolve_port
 from drivers.grbl.protocol import (
-    CRITICAL_ALARMS,
     FEED_HOLD,
     SOFT_RESET,
     GrblProtocol,
@@ -194,7 +193,7 @@ class GrblPlatform:
         if protocol is None:
             return
         try:
-            if protocol.locked and protocol.alarm_code in CRITICAL_ALARMS:
+            if protocol.in_critical_alarm:
                 # After a limit alarm GRBL answers no status query until reset, and has
                 # already stopped the motion: reset at once.
                 protocol.interrupt()

@@ -173,7 +173,9 @@ class GrblProtocol:
 
     Attributes kept up to date from whatever arrives: `last_status`, `wco` (last work
     coordinate offset seen), `locked` (in alarm, G-code refused), `alarm_code` (last
-    ALARM:N while locked), `banner_version`, `messages` (recent [MSG:...] texts).
+    ALARM:N while locked), `in_critical_alarm` (ALARM:1/2 until the next banner: no
+    status reports), `banner_version`, `messages` (recent [MSG:...] texts),
+    `startup_blocks` (the `>block:ok` echoes since the last banner).
     """
 
     _SLICE_S = 0.1  # longest blocking read, so stop() from another thread is seen soon
@@ -193,6 +195,8 @@ class GrblProtocol:
         self.banner_version: str | None = None
         self.messages: deque[str] = deque(maxlen=50)
         self.garbled_count = 0
+        # After ALARM:1/2 until the next banner: GRBL answers nothing, not even `?`.
+        self.in_critical_alarm = False
         # (block, "ok" | "error:N") of the startup blocks echoed since the last banner
         self.startup_blocks: list[tuple[str, str]] = []
 
@@ -305,8 +309,11 @@ class GrblProtocol:
 
     def status(self, timeout_s: float) -> GrblStatus:
         """Send `?` and return the first status report received after it (re-polling at
-        the poll interval, since a corrupted report is dropped)."""
+        the poll interval, since a corrupted report is dropped). After a limit alarm GRBL
+        sends none until reset: GrblAlarm at once instead of a timeout."""
         self._drain()
+        if self.in_critical_alarm and self.alarm_code is not None:
+            raise GrblAlarm(self.alarm_code, alarm_meaning(self.alarm_code))
         deadline = time.monotonic() + timeout_s
         while True:
             self.realtime(STATUS_QUERY)
@@ -379,10 +386,12 @@ class GrblProtocol:
         elif line.kind is LineKind.ALARM:
             self.locked = True
             self.alarm_code = line.code
+            self.in_critical_alarm = line.code in CRITICAL_ALARMS
             log.warning("GRBL %s (%s)", line.text, alarm_meaning(line.code or 0))
         elif line.kind is LineKind.BANNER:
             self.banner_version = line.version
             self.locked = False  # a lock message follows if it still is
+            self.in_critical_alarm = False  # a reset ends the critical-event loop
             self.startup_blocks = []
         elif line.kind is LineKind.STARTUP:
             match = _STARTUP_RE.match(line.text)
@@ -406,6 +415,7 @@ class GrblProtocol:
     def _unlocked(self) -> None:
         self.locked = False
         self.alarm_code = None
+        self.in_critical_alarm = False
 
     def _drain(self) -> None:
         """Handle lines that arrived between exchanges: pushes are noted, stale answers

@@ -12,7 +12,7 @@ from collections.abc import Callable, Iterator
 
 import pytest
 
-from drivers.errors import DeviceTimeoutError, GrblAlarm, GrblError, PlatformError
+from drivers.errors import GrblAlarm, GrblError, PlatformError
 from drivers.grbl.platform import GrblPlatform, GrblPlatformSettings
 from drivers.grbl.protocol import GrblProtocol
 from drivers.grbl.transport import SerialTransport
@@ -133,8 +133,12 @@ def test_no_status_report_in_a_limit_alarm_until_reset(emulator) -> None:
         emulator.inject(Fault.HARD_LIMIT_ALARM)
         with pytest.raises(GrblAlarm):  # the pushed ALARM:1
             protocol.status(0.3)
-        with pytest.raises(DeviceTimeoutError):  # then silence, whatever is asked
+        with pytest.raises(GrblAlarm):  # the driver knows no report will come
             protocol.status(0.3)
+        protocol.realtime(b"?")  # and indeed the board answers nothing
+        deadline = time.monotonic() + 0.3
+        while time.monotonic() < deadline:
+            assert protocol._transport.read_line(0.05) is None
         protocol.handshake(1.0)  # the reset ends the critical-event loop, still locked
         assert protocol.locked
         assert protocol.status(0.5).base_state == "Alarm"
