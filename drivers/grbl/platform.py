@@ -143,7 +143,8 @@ class GrblPlatform:
         return DeviceIdentity(
             kind="grbl", model="GRBL", serial=build, firmware=firmware, address=address,
             extra={"banner_version": version, "options": options, "axis": s.axis,
-                   "port_spec": s.port},
+                   "port_spec": s.port, "origin_deg": s.origin_deg,
+                   "notes": list(self._notes)},
         )
 
     def home(self) -> None:

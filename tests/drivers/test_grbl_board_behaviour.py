@@ -70,7 +70,8 @@ def test_a_stored_work_offset_does_not_shift_the_platform(emulator, make) -> Non
 def test_the_motor_goes_where_asked_with_an_offset_and_wpos_reports(emulator, make) -> None:
     emulator.configure(settings={10: 0}, offsets={0: (30.0,)})  # WPos reports, G54 X30
     platform = make(emulator.port)
-    platform.connect()
+    identity = platform.connect()
+    assert any("G54 X30.000" in n for n in identity.extra["notes"])  # into the manifest
     platform.move_to(math.radians(90.0))
     assert emulator.motor_deg == pytest.approx(90.0, abs=STEP_DEG)
     # WPos + WCO: right from the first report (WCO seeded from $#)
