@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from drivers.errors import DeviceError, GrblAlarm, GrblError, PlatformError, PortError
+from drivers.grbl import board_setup
 from drivers.grbl.codes import alarm_meaning
 from drivers.grbl.port_finder import resolve_port
 from drivers.grbl.protocol import (
@@ -37,9 +38,6 @@ AXES = "XYZABC"  # GRBL's axis order: $100 + index is the axis's steps/unit sett
 _VER_RE = re.compile(r"^\[VER:([^:\]]*):?(.*)\]$")
 _OPT_RE = re.compile(r"^\[OPT:(.*)\]$")
 _SETTING_RE = re.compile(r"^\$(\d+)=([-+0-9.]+)")
-_GC_RE = re.compile(r"^\[GC:(.*)\]$")
-_OFFSET_RE = re.compile(r"^\[(G5[4-9]|G92):([-0-9.,]+)\]$")
-MODAL_SETUP = "G21 G90 G94"  # mm, absolute, units/min: what the driver's lines assume
 _MOVE_MARGIN = 1.5  # a move's timeout: estimated duration times this, plus a fixed margin
 _MOVE_MARGIN_S = 2.0
 _HOLD_TIMEOUT_S = 10.0  # longest deceleration a feed hold may take before the reset
@@ -102,7 +100,6 @@ class GrblPlatform:
         self._io_lock = threading.RLock()  # one exchange at a time; stop() may cut in
         self._warnings: list[str] = []
         self._notes: list[str] = []  # what connect() found and did (station doctor)
-        self._modal: set[str] = set()  # the $G words read back on connect
         self.board_settings: dict[int, float] = {}
         self._axis_index = AXES.index(settings.axis)
 
@@ -126,8 +123,8 @@ class GrblPlatform:
         try:
             with self._io_lock:
                 version = protocol.handshake(s.banner_timeout_s)
-                self._refuse_old_firmware(version)
-                self._note_startup_blocks(protocol)
+                board_setup.refuse_old_firmware(version, s.port)
+                self._notes += board_setup.startup_block_notes(protocol)
                 firmware, build, options = self._identify(protocol, version)
                 self.board_settings = self._read_settings(protocol)
                 self._check_settings()
@@ -135,8 +132,11 @@ class GrblPlatform:
                     self._home(protocol)
                 elif protocol.locked:
                     self._unlock_or_refuse(protocol)
-                self._establish_modal_state(protocol)
-                self._read_offsets(protocol)
+                modal, notes = board_setup.establish_modal_state(
+                    protocol, s.port, s.response_timeout_s)
+                self._notes += notes
+                self._notes += board_setup.read_offsets(
+                    protocol, modal, s.axis, self._axis_index, s.response_timeout_s)
         except BaseException:
             self.close()
             raise
@@ -232,66 +232,6 @@ class GrblPlatform:
         if self._protocol is None:
             raise PlatformError(f"GRBL platform on {self.settings.port} is not connected")
         return self._protocol
-
-    def _refuse_old_firmware(self, version: str) -> None:
-        if not version.startswith("1.1"):
-            raise PlatformError(
-                f"the board on {self.settings.port} runs Grbl {version}; this driver speaks "
-                "GRBL 1.1 only (0.9 reports positions and settings differently): flash "
-                "GRBL 1.1h (docs/hardware.md)"
-            )
-
-    def _note_startup_blocks(self, protocol: GrblProtocol) -> None:
-        for block, result in protocol.startup_blocks:
-            self._notes.append(
-                f"startup block {block!r} ran on reset ({result}); the station sets "
-                f"{MODAL_SETUP} after it and before every move"
-            )
-
-    def _establish_modal_state(self, protocol: GrblProtocol) -> None:
-        """Set mm, absolute, units/min and read the parser state back with $G."""
-        timeout = self.settings.response_timeout_s
-        before = self._modal_words(protocol)
-        protocol.command(MODAL_SETUP, timeout)
-        after = self._modal_words(protocol)
-        self._modal = after
-        missing = [w for w in MODAL_SETUP.split() if w not in after]
-        if missing:
-            raise PlatformError(
-                f"GRBL on {self.settings.port} did not take {' '.join(missing)} ($G gives "
-                f"{' '.join(sorted(after))}): the platform's units cannot be trusted"
-            )
-        if "G20" in before:
-            self._notes.append("the board was in inch mode (G20); set G21 (mm)")
-        if "G91" in before:
-            self._notes.append("the board was in incremental mode (G91); set G90")
-
-    def _modal_words(self, protocol: GrblProtocol) -> set[str]:
-        for line in protocol.command("$G", self.settings.response_timeout_s):
-            if (match := _GC_RE.match(line)) is not None:
-                return set(match.group(1).split())
-        raise PlatformError(f"GRBL on {self.settings.port} answered $G without [GC:...]")
-
-    def _read_offsets(self, protocol: GrblProtocol) -> None:
-        """Note stored work offsets (moves use G53, so they cannot shift the platform) and
-        seed the WCO, so a WPos report ($10=0) gives the machine position at once."""
-        offsets: dict[str, tuple[float, ...]] = {}
-        for line in protocol.command("$#", self.settings.response_timeout_s):
-            if (match := _OFFSET_RE.match(line)) is not None:
-                offsets[match.group(1)] = tuple(float(v) for v in match.group(2).split(","))
-        i = self._axis_index
-        for name, values in offsets.items():
-            if len(values) > i and values[i] != 0.0:
-                self._notes.append(
-                    f"work offset {name} {self.settings.axis}{values[i]:.3f} found on the "
-                    "board; left as it is: the station moves and reads in machine "
-                    "coordinates (G53, MPos)"
-                )
-        active = next((w for w in self._modal if w.startswith("G5")), "G54")
-        base = offsets.get(active)
-        g92 = offsets.get("G92")
-        if base is not None and g92 is not None and len(base) == len(g92):
-            protocol.wco = tuple(a + b for a, b in zip(base, g92, strict=True))
 
     def _refuse_outside_travel(self, machine_deg: float) -> None:
         """With soft limits on, GRBL raises ALARM:2 for a target outside [-$130, 0]."""
