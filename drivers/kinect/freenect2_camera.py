@@ -426,13 +426,14 @@ class Freenect2Camera:
             )
         return names.index(wanted)
 
-    def _start_failure_hint(self) -> str:
+    def _start_failure_hint(self, certain: bool = True) -> str:
         if self._frames_since_start:
             return ""
         serial = self._identity.serial if self._identity is not None else "?"
-        return (f"the Kinect V2 {serial} did not start streaming (libfreenect2's start() "
-                "failed; the binding does not report it): check the USB 3 link and "
-                "controller, replug, and run with -v to see libfreenect2's messages; ")
+        did = "did not start streaming" if certain else "sent no frame since it started"
+        return (f"the Kinect V2 {serial} {did} (a failed libfreenect2 start(), which the "
+                "binding does not report): check the USB 3 link and controller, replug, "
+                "and run with -v to see libfreenect2's messages; ")
 
     def _require_open(self) -> None:
         if self._hung:
@@ -450,8 +451,8 @@ class Freenect2Camera:
         if not wait.wait(bound):
             self._hung = True  # the worker is stuck inside libfreenect2
             raise DeviceTimeoutError(
-                f"{self._start_failure_hint()}the Kinect V2 frame wait did not return within "
-                f"{bound:.1f} s (it ignores its timeout in libfreenect2 builds without "
+                f"{self._start_failure_hint(certain=False)}the Kinect V2 frame wait did not "
+                f"return within {bound:.1f} s (it ignores its timeout in libfreenect2 builds without "
                 f"-DENABLE_CXX11=ON); the camera is unusable until reopened"
             )
         if wait.error is not None:

@@ -60,9 +60,15 @@ class FrameType(IntEnum):
     Depth = 4
 
 
+@functools.lru_cache(maxsize=1)
+def _ir_grid() -> tuple[np.ndarray, np.ndarray]:
+    rows, cols = np.mgrid[0:IR_SHAPE[0], 0:IR_SHAPE[1]]
+    return rows.astype(np.float32), cols.astype(np.float32)
+
+
 def true_depth(sequence: int) -> np.ndarray:
     """Expected normalised depth (mm, 0 = no data) of frame `sequence`."""
-    rows, cols = np.mgrid[0:IR_SHAPE[0], 0:IR_SHAPE[1]]
+    rows, cols = _ir_grid()
     depth = (600.0 + 5.0 * cols + rows + sequence % 7).astype(np.float32)
     depth[0, :5] = 0.0  # the no-data values below all normalise to 0
     return depth
@@ -75,7 +81,7 @@ def _raw_true_depth(sequence: int) -> np.ndarray:
 
 
 def true_ir(sequence: int) -> np.ndarray:
-    rows, cols = np.mgrid[0:IR_SHAPE[0], 0:IR_SHAPE[1]]
+    rows, cols = _ir_grid()
     return (100.0 * cols + rows + sequence % 5).astype(np.float32)
 
 
@@ -141,6 +147,7 @@ def make_module(
 ) -> ModuleType:
     """A pylibfreenect2 stand-in; `module.state` records what happened."""
     config = FakeConfig(pipelines=tuple(pipelines), serials=tuple(serials), **options)
+    _color_base(), _ir_grid()  # made now, so a first frame is as quick as the others
     state = FakeState()
     mod = ModuleType("pylibfreenect2")
     mod.state = state  # type: ignore[attr-defined]
