@@ -452,8 +452,8 @@ class Freenect2Camera:
             self._hung = True  # the worker is stuck inside libfreenect2
             raise DeviceTimeoutError(
                 f"{self._start_failure_hint(certain=False)}the Kinect V2 frame wait did not "
-                f"return within {bound:.1f} s (it ignores its timeout in libfreenect2 builds without "
-                f"-DENABLE_CXX11=ON); the camera is unusable until reopened"
+                f"return within {bound:.1f} s (it ignores its timeout in libfreenect2 builds "
+                f"without -DENABLE_CXX11=ON); the camera is unusable until reopened"
             )
         if wait.error is not None:
             raise CameraError(f"waiting for a Kinect V2 frame failed: {wait.error}") \
