@@ -194,25 +194,25 @@ class GrblPlatform:
         if protocol is None:
             return
         try:
-            if protocol.in_critical_alarm:
-                # After a limit alarm GRBL answers no status query until reset, and has
-                # already stopped the motion: reset at once.
-                protocol.interrupt()
-                with self._io_lock:
-                    protocol.realtime(SOFT_RESET)
-                    protocol.wait_for_banner(self.settings.banner_timeout_s)
-                return
+            # After a limit alarm GRBL has stopped the motion and answers no status query
+            # until reset: no feed hold, no waiting for Hold:0, reset at once.
+            critical = protocol.in_critical_alarm
             # A move waiting for its completion gives up (and the lock, if in another
             # thread); the flag stays set so an interrupted wait in this thread gives up too.
             protocol.interrupt()
-            protocol.realtime(FEED_HOLD)  # decelerate without losing steps
+            if not critical:
+                protocol.realtime(FEED_HOLD)  # decelerate without losing steps
             if not self._io_lock.acquire(timeout=self.settings.response_timeout_s + 1.0):
                 # Another thread still reads the link: reset blind rather than not at all.
                 log.warning("stop(): %s busy; soft reset without waiting", self.settings.port)
                 protocol.realtime(SOFT_RESET)
                 return
             try:
-                self._hold_then_reset(protocol)
+                if critical:
+                    protocol.realtime(SOFT_RESET)
+                    protocol.wait_for_banner(self.settings.banner_timeout_s)
+                else:
+                    self._hold_then_reset(protocol)
             finally:
                 self._io_lock.release()
         except (DeviceError, OSError) as exc:  # a dead link has nothing left to stop
