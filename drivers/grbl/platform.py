@@ -1,9 +1,13 @@
 """The rotating platform on a GRBL 1.1 board: drivers.protocols.Platform in radians,
 spoken to the firmware in degrees (the only place the two meet).
 
-One move at a time, send-response: `G90 G0 X<deg>` is only queued by its `ok`; the
-following `G4 P0.01` is answered once the planner is empty, that is, when the move is
-complete.
+Coordinates: every move is `G21 G53 G0 X<deg>`, in machine coordinates and millimetre
+mode, and every read is the machine position (MPos, or WPos + WCO), so a work offset
+(G10/G92) or an inch startup block left on the board cannot shift the platform. Platform
+angle a is machine position a + origin_deg (soft limits allow only [-$130, 0]).
+
+One move at a time, send-response: the move is only queued by its `ok`; the following
+`G4 P0.01` is answered once the planner is empty, that is, when the move is complete.
 """
 
 from __future__ import annotations
@@ -16,9 +20,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from drivers.errors import DeviceError, GrblAlarm, GrblError, PlatformError, PortError
+from drivers.grbl import board_setup
 from drivers.grbl.codes import alarm_meaning
 from drivers.grbl.port_finder import resolve_port
-from drivers.grbl.protocol import FEED_HOLD, SOFT_RESET, GrblProtocol
+from drivers.grbl.protocol import (
+    FEED_HOLD,
+    SOFT_RESET,
+    GrblProtocol,
+    GrblStatus,
+)
 from drivers.grbl.transport import ByteTransport, SerialTransport
 from drivers.protocols import DeviceIdentity
 
@@ -47,12 +57,15 @@ class GrblPlatformSettings:
     banner_timeout_s: float = 5.0
     motion_timeout_s: float = 120.0
     homing_timeout_s: float = 120.0
+    origin_deg: float = 0.0  # machine position (deg) of platform angle 0
 
     def __post_init__(self) -> None:
         if self.axis not in AXES:
             raise ValueError(f"axis {self.axis!r} must be one of {', '.join(AXES)}")
         if not self.steps_per_degree > 0:
             raise ValueError(f"steps_per_degree {self.steps_per_degree} must be > 0")
+        if not math.isfinite(self.origin_deg):
+            raise ValueError(f"origin_deg {self.origin_deg!r} must be a finite number")
         for name in ("response_timeout_s", "banner_timeout_s", "motion_timeout_s",
                      "homing_timeout_s"):
             if not getattr(self, name) > 0:
@@ -86,6 +99,7 @@ class GrblPlatform:
         self._protocol: GrblProtocol | None = None
         self._io_lock = threading.RLock()  # one exchange at a time; stop() may cut in
         self._warnings: list[str] = []
+        self._notes: list[str] = []  # what connect() found and did (station doctor)
         self.board_settings: dict[int, float] = {}
         self._axis_index = AXES.index(settings.axis)
 
@@ -93,9 +107,15 @@ class GrblPlatform:
     def warnings(self) -> list[str]:
         return self._warnings
 
+    @property
+    def notes(self) -> list[str]:
+        """What connect() found on the board and what it did about it."""
+        return self._notes
+
     # -- Platform ----------------------------------------------------------------------
     def connect(self) -> DeviceIdentity:
         self.close()
+        self._warnings, self._notes = [], []
         s = self.settings
         address = resolve_port(s.port)  # usb:VID:PID[:SERIAL] -> today's device path
         protocol = GrblProtocol(self._factory(address, s.baudrate))
@@ -103,6 +123,8 @@ class GrblPlatform:
         try:
             with self._io_lock:
                 version = protocol.handshake(s.banner_timeout_s)
+                board_setup.refuse_old_firmware(version, s.port)
+                self._notes += board_setup.startup_block_notes(protocol)
                 firmware, build, options = self._identify(protocol, version)
                 self.board_settings = self._read_settings(protocol)
                 self._check_settings()
@@ -110,13 +132,19 @@ class GrblPlatform:
                     self._home(protocol)
                 elif protocol.locked:
                     self._unlock_or_refuse(protocol)
+                modal, notes = board_setup.establish_modal_state(
+                    protocol, s.port, s.response_timeout_s)
+                self._notes += notes
+                self._notes += board_setup.read_offsets(
+                    protocol, modal, s.axis, self._axis_index, s.response_timeout_s)
         except BaseException:
             self.close()
             raise
         return DeviceIdentity(
             kind="grbl", model="GRBL", serial=build, firmware=firmware, address=address,
             extra={"banner_version": version, "options": options, "axis": s.axis,
-                   "port_spec": s.port},
+                   "port_spec": s.port, "origin_deg": s.origin_deg,
+                   "notes": list(self._notes)},
         )
 
     def home(self) -> None:
@@ -128,38 +156,63 @@ class GrblPlatform:
     def move_to(self, angle_rad: float) -> None:
         if not math.isfinite(angle_rad):
             raise ValueError(f"target angle {angle_rad!r} rad is not a finite number")
-        target_deg = math.degrees(angle_rad)
         s = self.settings
+        machine_deg = math.degrees(angle_rad) + s.origin_deg
         with self._io_lock:
             protocol = self._require()
             protocol.clear_interrupt()  # a stop() before this call is over
             self._refuse_if_locked(protocol)
+            self._refuse_outside_travel(machine_deg)
             start_deg = self._axis_deg(protocol)
             self._refuse_if_locked(protocol)  # an alarm pushed since the last exchange
-            timeout = self._move_timeout_s(target_deg - start_deg)
-            protocol.command(f"G90 G0 {s.axis}{target_deg:.3f}", s.response_timeout_s)
-            protocol.command("G4 P0.01", timeout)  # its ok: planner empty, move complete
+            timeout = self._move_timeout_s(machine_deg - start_deg)
+            tolerance = 0.5 / max(s.steps_per_degree, 1e-9) + 1e-3
+
+            def at_target(report: GrblStatus) -> bool:
+                deg = protocol.machine_position(report)[self._axis_index]
+                return abs(deg - machine_deg) <= tolerance
+
+            def started_or_done(report: GrblStatus) -> bool:
+                return report.base_state == "Run" or (
+                    report.base_state == "Idle" and at_target(report))
+
+            def done(report: GrblStatus) -> bool:
+                return report.base_state == "Idle" and at_target(report)
+
+            # G21 on every move: a startup block or a sender may have left G20 (inches).
+            protocol.command(f"G21 G53 G0 {s.axis}{machine_deg:.3f}", s.response_timeout_s,
+                             confirm=started_or_done)
+            # its ok: planner empty, move complete
+            protocol.command("G4 P0.01", timeout, confirm=done)
 
     def position(self) -> float:
         with self._io_lock:
-            return math.radians(self._axis_deg(self._require()))
+            return math.radians(self._axis_deg(self._require()) - self.settings.origin_deg)
 
     def stop(self) -> None:
         protocol = self._protocol
         if protocol is None:
             return
         try:
+            # After a limit alarm GRBL has stopped the motion and answers no status query
+            # until reset: no feed hold, no waiting for Hold:0, reset at once.
+            critical = protocol.in_critical_alarm
             # A move waiting for its completion gives up (and the lock, if in another
             # thread); the flag stays set so an interrupted wait in this thread gives up too.
             protocol.interrupt()
-            protocol.realtime(FEED_HOLD)  # decelerate without losing steps
+            if not critical:
+                protocol.realtime(FEED_HOLD)  # decelerate without losing steps
             if not self._io_lock.acquire(timeout=self.settings.response_timeout_s + 1.0):
                 # Another thread still reads the link: reset blind rather than not at all.
                 log.warning("stop(): %s busy; soft reset without waiting", self.settings.port)
                 protocol.realtime(SOFT_RESET)
                 return
             try:
-                self._hold_then_reset(protocol)
+                if critical:
+                    protocol.realtime(SOFT_RESET)
+                    protocol.wait_for_banner(self.settings.banner_timeout_s)
+                else:
+                    self._hold_then_reset(protocol)
             finally:
                 self._io_lock.release()
         except (DeviceError, OSError) as exc:  # a dead link has nothing left to stop
@@ -180,9 +233,22 @@ class GrblPlatform:
             raise PlatformError(f"GRBL platform on {self.settings.port} is not connected")
         return self._protocol
 
+    def _refuse_outside_travel(self, machine_deg: float) -> None:
+        """With soft limits on, GRBL raises ALARM:2 for a target outside [-$130, 0]."""
+        if self.board_settings.get(20, 0.0) != 1.0:
+            return
+        travel = self.board_settings.get(130 + self._axis_index, 0.0)
+        if -travel <= machine_deg <= 0.0:
+            return
+        angle = machine_deg - self.settings.origin_deg
+        raise PlatformError(
+            f"platform angle {angle:.1f} deg is machine position {machine_deg:.1f} deg, "
+            f"outside GRBL's soft-limit travel [{-travel:g}, 0] ($20=1, ${130 + self._axis_index}"
+            f"={travel:g}): set platform.origin_deg so the scan's angles fall inside "
+            "(docs/hardware.md)"
+        )
+
     def _identify(self, protocol: GrblProtocol, version: str) -> tuple[str, str, str]:
-        if not version.startswith("1.1"):
-            self._warn(f"firmware announces Grbl {version}; this driver speaks GRBL 1.1")
         firmware, build, options = version, "", ""
         for line in protocol.command("$I", self.settings.response_timeout_s):
             if (ver := _VER_RE.match(line)) is not None:
