@@ -11,6 +11,7 @@ import numpy as np
 
 from pipeline.skeleton_analysis import TreeStructure
 from pipeline.space_colonization import Skeleton, validate_cloud
+from pipeline.voxel_thinning import thin_to_voxels
 
 
 @dataclass(frozen=True)
@@ -124,20 +125,52 @@ def prune_with_radii(skeleton: Skeleton, structure: TreeStructure,
 
 def alpha_shape_mesh(points: np.ndarray,
                      config: MeshConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Alpha-shape triangulation of a cloud (open3d) after a voxel thinning and a point
-    cap: vertices (V, 3), triangles (T, 3). Fewer than 4 points give empty arrays."""
-    import open3d as o3d  # heavy import: only when a surface is asked for
-
+    """Alpha-shape surface of a cloud after a voxel thinning and a point cap: vertices
+    (V, 3), triangles (T, 3) wound outwards. The Delaunay tetrahedra whose circumsphere
+    is smaller than `alpha` are kept and their boundary faces (faces of exactly one kept
+    tetrahedron) returned. scipy's Qhull, not Open3D: same surface, no 0.4 s import.
+    Fewer than 4 points (or all coplanar) give empty arrays."""
     cfg = config or MeshConfig()
     pts = validate_cloud(points)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     if cfg.alpha_voxel > 0:
-        pcd = pcd.voxel_down_sample(cfg.alpha_voxel)
-    thinned = np.asarray(pcd.points)
-    if len(thinned) > cfg.alpha_max_points:
-        thinned = thinned[:: int(np.ceil(len(thinned) / cfg.alpha_max_points))]
-    if len(thinned) < 4:
-        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(thinned))
-    mesh = o3d.geometry.TriangleMesh.create_from_point_cloud_alpha_shape(pcd, cfg.alpha)
-    return np.asarray(mesh.vertices).copy(), np.asarray(mesh.triangles).astype(np.int64)
+        pts = thin_to_voxels(pts, None, cfg.alpha_voxel).points
+    if len(pts) > cfg.alpha_max_points:
+        pts = pts[:: int(np.ceil(len(pts) / cfg.alpha_max_points))]
+    empty = np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    if len(pts) < 4:
+        return empty
+    from scipy.spatial import Delaunay, QhullError
+
+    try:
+        tets = Delaunay(pts).simplices
+    except (QhullError, ValueError):  # coplanar or otherwise degenerate
+        return empty
+    kept = tets[_circumradii(pts[tets]) < cfg.alpha]
+    if len(kept) == 0:
+        return empty
+    # Face i of a tetrahedron leaves out vertex i, which lies inside that face.
+    leave_out = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
+    faces = np.concatenate([kept[:, list(f)] for f in leave_out])
+    inner = np.concatenate([kept[:, i] for i in range(4)])
+    _, first, counts = np.unique(np.sort(faces, axis=1), axis=0, return_index=True,
+                                 return_counts=True)
+    boundary = first[counts == 1]
+    faces, inner = faces[boundary], inner[boundary]
+    a, b, c = pts[faces[:, 0]], pts[faces[:, 1]], pts[faces[:, 2]]
+    inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), pts[inner] - a) > 0
+    faces[inward] = faces[inward][:, [0, 2, 1]]
+    used, remap = np.unique(faces, return_inverse=True)
+    return pts[used].copy(), remap.reshape(faces.shape).astype(np.int64)
+
+
+def _circumradii(tet: np.ndarray) -> np.ndarray:
+    """Circumsphere radius of each (T, 4, 3) tetrahedron; inf for flat ones."""
+    edges = tet[:, 1:] - tet[:, :1]  # (T, 3, 3)
+    rhs = 0.5 * np.einsum("tij,tij->ti", edges, edges)
+    det = np.linalg.det(edges)
+    ok = np.abs(det) > 1e-15
+    radii = np.full(len(tet), np.inf)
+    if np.any(ok):
+        centre = np.linalg.solve(edges[ok], rhs[ok][..., None])[..., 0]
+        radii[ok] = np.linalg.norm(centre, axis=1)
+    return radii

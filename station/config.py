@@ -128,6 +128,11 @@ class ProcessingConfig:
     max_points: int = opt(
         300_000, "clouds larger than this are voxel-thinned before the skeleton", min=1000
     )
+    thin_voxel: float = opt(
+        0.004, "voxel edge (m) the tree cloud is thinned to first (centroid and mean colour "
+        "per voxel), so cost stops growing with density; 0 keeps every point "
+        "(benchmarks/density.py measured the default)", min=0.0, max=0.05
+    )
     min_primaries_ok: int = opt(2, "fewer primaries than this makes the verdict 'check'", min=0)
     max_ball_residual_ok: float = opt(
         0.005, "ball residual (m) above which the verdict is 'check'", min=0.0

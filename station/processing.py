@@ -25,6 +25,7 @@ from pipeline.errors import PipelineError
 from pipeline.reconstruction import Reconstruction, ViewInput, reconstruct
 from pipeline.skeleton_errors import NoTrunkError
 from pipeline.tree_analysis import TreeResult, analyse_tree
+from pipeline.voxel_thinning import thin_to_voxels
 from station import __version__
 from station.calibration_usage import resolve_view0_pose
 from station.cloud_reader import read_cloud
@@ -105,7 +106,8 @@ def process_cloud(
     t = time.perf_counter()
     read = len(points)
     notes: list[str] = []
-    if read > cfg.processing.max_points:
+    points, colors = _thin_early(points, colors, cfg, notes)
+    if len(points) > cfg.processing.max_points:
         # Bound time and memory before anything costly: thin with a voxel grid.
         points, colors, voxel = _thin(points, colors, cfg.processing.max_points)
         notes.append(f"cloud of {read} points thinned to {len(points)} "
@@ -138,6 +140,8 @@ def _finish(
 ) -> ProcessOutcome:
     notes = (list(rec.notes) if rec is not None else []) + list(notes or [])
     label = source["path"]
+    if rec is not None:
+        points, colors = _thin_early(points, colors, cfg, notes)
     if len(points) > cfg.processing.max_points:
         points, colors, voxel = _thin(points, colors, cfg.processing.max_points)
         notes.append(f"cloud thinned to {len(points)} points (voxel {voxel * 1000:.1f} mm)")
@@ -179,6 +183,22 @@ def _finish(
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return outcome
+
+
+def _thin_early(points: np.ndarray, colors: np.ndarray | None, cfg: StationConfig,
+                notes: list[str]) -> tuple[np.ndarray, np.ndarray | None]:
+    """Voxel centroids (processing.thin_voxel) before the O(N log N) steps; see
+    pipeline/voxel_thinning.py."""
+    if cfg.processing.thin_voxel <= 0.0 or len(points) == 0:
+        return points, colors
+    try:
+        thinned = thin_to_voxels(points, colors, cfg.processing.thin_voxel)
+    except PipelineError as exc:
+        raise ProcessingError(f"cannot thin the cloud: {exc}") from None
+    if len(thinned.points) < len(points):
+        notes.append(f"{len(points)} points thinned to {len(thinned.points)} voxel centroids "
+                     f"({cfg.processing.thin_voxel * 1000:.1f} mm)")
+    return thinned.points, thinned.colors
 
 
 def _thin(points: np.ndarray, colors: np.ndarray | None,
