@@ -1,64 +1,121 @@
-"""Many sessions in parallel processes, a progress bar and a summary table.
+"""Many sessions on Dask: a LocalCluster of --jobs worker processes, or a running
+cluster at --scheduler; a progress bar from the futures and a summary table.
 
-One failing session does not stop the others; the table says why it failed.
+One task per session and variant (station/batch_runs.py). One failing session does not
+stop the others; the table says why it failed. --jobs 1 without --scheduler runs the same
+task function in this process (no cluster to start).
 """
 
 from __future__ import annotations
 
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import csv
+import io
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from fileio.atomic_io import write_bytes_atomic
+from station.batch_runs import TaskSpec, Variant, run_task
 from station.cli import exit_codes
 from station.cli.common import err_console
 
+CONNECT_TIMEOUT_S = 10
 
-def _one(session: Path, config: Path | None, overrides: list[str]) -> dict[str, Any]:
-    """Runs in a worker: never raises for an expected failure, returns what happened."""
-    from calibration.errors import CalibrationError
-    from drivers.errors import DeviceError
+
+@contextmanager
+def _client(scheduler: str | None, jobs: int) -> Iterator[Any]:
+    """A distributed.Client on the given scheduler or on a LocalCluster of `jobs` worker
+    processes (one thread each: the pipeline is numpy-bound and holds the GIL often)."""
+    import dask
+    from distributed import Client, LocalCluster
+
     from station.errors import StationError
-    from station.processing import process_session
 
-    try:
-        outcome = process_session(session, None, config, overrides)
-    except (StationError, CalibrationError, DeviceError) as exc:
-        return {"session": str(session), "level": "error", "verdict": str(exc), "out": ""}
-    return {"session": str(session), "level": outcome.verdict_level,
-            "verdict": outcome.verdict, "out": str(outcome.out_dir)}
+    # Workers are separate processes; keep their chatter off the operator's terminal.
+    dask.config.set({"distributed.worker.daemon": False, "logging.distributed": "error"})
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError) as exc:
+            raise StationError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=50) as cluster, \
+            Client(cluster) as client:
+        yield client
 
 
-def run_batch(sessions: list[Path], config: Path | None, overrides: list[str],
-              jobs: int) -> int:
+def _run(specs: list[TaskSpec], scheduler: str | None, jobs: int) -> list[dict[str, Any]]:
     results: list[dict[str, Any]] = []
     columns = (TextColumn("processing"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
-    # spawn: a clean interpreter per worker (Open3D and forked threads do not mix well).
-    ctx = multiprocessing.get_context("spawn")
-    with Progress(*columns, console=err_console) as bar, ProcessPoolExecutor(
-        max_workers=jobs, mp_context=ctx
-    ) as pool:
-        task = bar.add_task("sessions", total=len(sessions))
-        futures = {pool.submit(_one, s, config, overrides): s for s in sessions}
-        for future in as_completed(futures):
-            try:
-                results.append(future.result())
-            except Exception as exc:  # a crashed worker: report it, keep going
-                results.append({"session": str(futures[future]), "level": "error",
-                                "verdict": f"worker failed: {exc!r}", "out": ""})
-            bar.advance(task)
-    results.sort(key=lambda r: r["session"])
-    table = Table(title=f"{len(results)} sessions", title_justify="left")
-    for column in ("session", "verdict", "details"):
-        table.add_column(column, overflow="fold")
-    style = {"ok": "green", "check": "yellow", "fail": "red", "error": "red"}
-    for r in results:
-        table.add_row(r["session"], f"[{style[r['level']]}]{r['level'].upper()}[/]",
-                      r["verdict"])
-    err_console.print(table)
+    if scheduler is None and jobs == 1:
+        with Progress(*columns, console=err_console) as bar:
+            task = bar.add_task("sessions", total=len(specs))
+            for spec in specs:
+                results.append(_guarded(spec))
+                bar.advance(task)
+        return results
+    from distributed import as_completed
+
+    with _client(scheduler, jobs) as client:
+        if scheduler:
+            link = client.dashboard_link if _has_dashboard(client) else "none (no bokeh)"
+            err_console.print(f"Dask scheduler {scheduler}; dashboard: {link}")
+        # pure=False: a rerun with --force must run again, not reuse a cached future.
+        futures = {client.submit(run_task, spec, pure=False, key=f"station-{i}"): spec
+                   for i, spec in enumerate(specs)}
+        with Progress(*columns, console=err_console) as bar:
+            task = bar.add_task("sessions", total=len(specs))
+            for future in as_completed(futures):
+                spec = futures[future]
+                try:
+                    results.append(future.result())
+                except Exception as exc:  # a crashed task or worker: report it, keep going
+                    results.append(_error_row(spec, f"worker failed: {exc!r}"))
+                bar.advance(task)
+    return results
+
+
+def _has_dashboard(client: Any) -> bool:
+    try:
+        return bool(client.scheduler_info().get("services", {}).get("dashboard"))
+    except Exception:  # an older scheduler without the info: say nothing
+        return False
+
+
+def _guarded(spec: TaskSpec) -> dict[str, Any]:
+    try:
+        return run_task(spec)
+    except Exception as exc:  # same contract as a worker: one session never stops the rest
+        return _error_row(spec, f"failed: {exc!r}")
+
+
+def _error_row(spec: TaskSpec, why: str) -> dict[str, Any]:
+    return {"session": spec.session, "variant": spec.variant.name,
+            "values": spec.variant.values, "level": "error", "verdict": why, "out": "",
+            "primaries": None, "pruning_points": None, "skipped": False, "seconds": 0.0}
+
+
+def run_batch(sessions: list[Path], config: Path | None, overrides: list[str], jobs: int,
+              scheduler: str | None = None, force: bool = False,
+              variants: list[Variant] | None = None, sweep_table: Path | None = None) -> int:
+    variants = variants or [Variant()]
+    specs = [TaskSpec(str(s), v, str(config) if config else None, tuple(overrides), force)
+             for s in sessions for v in variants]
+    results = _run(specs, scheduler, jobs)
+    results.sort(key=lambda r: (r["session"], r["variant"]))
+    _print_table(results, len(variants) > 1)
+    if len(variants) > 1 and sweep_table is not None:
+        _write_sweep_csv(sweep_table, results, variants)
+        err_console.print(f"sweep table: {sweep_table}")
     for r in results:
         if r["out"]:
             print(r["out"])
@@ -67,3 +124,36 @@ def run_batch(sessions: list[Path], config: Path | None, overrides: list[str],
     if any(r["level"] == "fail" for r in results):
         return exit_codes.QUALITY
     return exit_codes.OK
+
+
+def _print_table(results: list[dict[str, Any]], sweep: bool) -> None:
+    skipped = sum(1 for r in results if r.get("skipped"))
+    title = f"{len(results)} runs" + (f" ({skipped} current, not rerun)" if skipped else "")
+    table = Table(title=title, title_justify="left")
+    columns = ["session", *(["variant"] if sweep else []), "verdict", "details"]
+    for column in columns:
+        table.add_column(column, overflow="fold")
+    style = {"ok": "green", "check": "yellow", "fail": "red", "error": "red"}
+    for r in results:
+        level = f"[{style[r['level']]}]{r['level'].upper()}[/]"
+        variant = [r["variant"]] if sweep else []
+        table.add_row(r["session"], *variant, level, r["verdict"])
+    err_console.print(table)
+
+
+SWEEP_COLUMNS = ("session", "variant", "verdict", "primaries", "pruning_points", "seconds",
+                 "skipped", "details")
+
+
+def _write_sweep_csv(path: Path, results: list[dict[str, Any]],
+                     variants: list[Variant]) -> None:
+    """One row per session and variant, the swept values as their own columns."""
+    keys = list(variants[0].values)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow([*keys, *SWEEP_COLUMNS])
+    for r in results:
+        writer.writerow([*(r["values"].get(k, "") for k in keys), r["session"], r["variant"],
+                         r["level"], r["primaries"], r["pruning_points"],
+                         f"{r['seconds']:.2f}", int(bool(r.get("skipped"))), r["verdict"]])
+    write_bytes_atomic(path, buf.getvalue().encode())

@@ -32,6 +32,18 @@ def process(
         "--out", help="Results directory (default: SESSION/results).", show_default=False)] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, max=64,
                                       help="Sessions processed in parallel.")] = 1,
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Send one task per session to this running Dask scheduler "
+        "(tcp://HOST:8786); sessions must be on a path every worker sees.",
+        show_default=False)] = None,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Reprocess sessions whose results are current for this "
+        "configuration (batch runs skip them).")] = False,
+    sweep: Annotated[list[str] | None, typer.Option(
+        "--sweep", help="Process every value of a key, e.g. --sweep "
+        "skeleton.search_radius=0.06,0.082,0.1 (repeatable: every combination); each "
+        "variant writes SESSION/results-KEY=VALUE/ and a sweep CSV compares them.",
+        show_default=False)] = None,
     config: ConfigOption = None,
     set_: SetOption = None,
     verbose: Annotated[bool, typer.Option("--verbose", "-v")] = False,
@@ -69,7 +81,15 @@ def process(
         if out is not None and len(sessions) > 1:
             fail("--out takes one session; several write into their own results/",
                  exit_codes.BAD_INPUT)
-        if len(sessions) == 1:
+        variants = None
+        if sweep:
+            from station.batch_runs import sweep_variants
+
+            if out is not None:
+                fail("--sweep writes SESSION/results-KEY=VALUE/; it takes no --out",
+                     exit_codes.BAD_INPUT)
+            variants = sweep_variants(list(sweep))
+        if len(sessions) == 1 and variants is None and scheduler is None:
             from station.processing import process_session
 
             with err_console.status("processing") as status:
@@ -80,7 +100,12 @@ def process(
             raise typer.Exit(exit_codes.OK if outcome.ok else exit_codes.QUALITY)
     from station.cli.process_batch import run_batch
 
-    code = run_batch(sessions, config, overrides, jobs)
+    table = None
+    if variants is not None:
+        root = sources[0] if sources else sessions[0]
+        table = root / f"sweep-{'+'.join(sorted(variants[0].values))}.csv"
+    with expected_errors():
+        code = run_batch(sessions, config, overrides, jobs, scheduler, force, variants, table)
     raise typer.Exit(code)
 
 

@@ -1,0 +1,157 @@
+"""Batch reprocessing on Dask: a two-worker LocalCluster and a scheduler address give the
+same results as --jobs 1; one failing session does not stop the others; current results
+are skipped unless --force; parameter sweeps write their own results directories."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from station.cli import exit_codes
+from station.cli.app import app
+
+runner = CliRunner()
+DASK = str(Path(sys.executable).with_name("dask"))
+
+
+def _copy(session: Path, root: Path, tree: int) -> Path:
+    dest = root / f"tree-{tree:04d}" / session.name
+    shutil.copytree(session, dest, ignore=shutil.ignore_patterns("results*"))
+    return dest
+
+
+@pytest.fixture(scope="module")
+def root(sim_session_12: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two good sessions and one with a broken depth frame."""
+    base = tmp_path_factory.mktemp("dask") / "root"
+    _copy(sim_session_12, base, 12)
+    _copy(sim_session_12, base, 14)
+    bad = _copy(sim_session_12, base, 13)
+    next((bad / "views" / "180").glob("a1_f00_depth.png")).write_bytes(b"broken")
+    return base
+
+
+def _results(root: Path, name: str = "results") -> dict[str, str]:
+    return {p.parents[2].name: p.read_text()
+            for p in sorted(root.glob(f"tree-*/*/{name}/pruning_points.json"))}
+
+
+def _fresh(root: Path, dest: Path) -> Path:
+    shutil.copytree(root, dest, ignore=shutil.ignore_patterns("results*"))
+    return dest
+
+
+@pytest.fixture(scope="module")
+def serial(root: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
+    """Pruning points of the good sessions from --jobs 1 (in-process)."""
+    copy = _fresh(root, tmp_path_factory.mktemp("serial") / "root")
+    result = runner.invoke(app, ["process", str(copy), "--jobs", "1"])
+    assert result.exit_code == exit_codes.BAD_INPUT, result.stderr
+    found = _results(copy)
+    assert set(found) == {"tree-0012", "tree-0014"}
+    return found
+
+
+@pytest.mark.slow
+def test_local_cluster_of_two_workers_matches_jobs_1(root: Path, serial: dict[str, str],
+                                                     tmp_path: Path) -> None:
+    copy = _fresh(root, tmp_path / "root")
+    result = runner.invoke(app, ["process", str(copy), "--jobs", "2"])
+    assert result.exit_code == exit_codes.BAD_INPUT  # the broken session
+    assert "a1_f00_depth.png" in result.stderr  # the summary says why
+    assert _results(copy) == serial  # the good ones still processed, identically
+    assert not list((copy / "tree-0013").glob("*/results"))
+
+    # A rerun with the same configuration skips both good sessions...
+    stamps = {p: p.stat().st_mtime_ns for p in copy.glob("tree-*/*/results/result.json")}
+    again = runner.invoke(app, ["process", str(copy), "--jobs", "1"])
+    assert "2 current, not rerun" in again.stderr
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+    # ...another configuration or --force processes them again.
+    changed = runner.invoke(app, ["process", str(copy), "--set", "processing.seed=1"])
+    assert "current, not rerun" not in changed.stderr
+    forced = runner.invoke(app, ["process", str(copy), "--force"])
+    assert "current, not rerun" not in forced.stderr
+    assert all(p.stat().st_mtime_ns != t for p, t in stamps.items())
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.slow
+def test_scheduler_address_matches_jobs_1(root: Path, serial: dict[str, str],
+                                          tmp_path: Path) -> None:
+    copy = _fresh(root, tmp_path / "root")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    logs = (tmp_path / "scheduler.log").open("w")
+    procs = [subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], stdout=logs, stderr=logs, cwd=tmp_path)]
+    try:
+        procs.append(subprocess.Popen(
+            [DASK, "worker", address, "--nworkers", "1", "--nthreads", "1",
+             "--no-dashboard", "--host", "127.0.0.1"],
+            stdout=logs, stderr=logs, cwd=tmp_path))
+        result = runner.invoke(app, ["process", str(copy), "--scheduler", address])
+        assert result.exit_code == exit_codes.BAD_INPUT, result.stderr
+        assert f"Dask scheduler {address}" in result.stderr
+        assert _results(copy) == serial
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in procs:
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        logs.close()
+
+
+@pytest.mark.slow
+def test_unreachable_scheduler_is_one_line(root: Path, tmp_path: Path) -> None:
+    t = time.perf_counter()
+    result = runner.invoke(app, ["process", str(root), "--scheduler",
+                                 f"tcp://127.0.0.1:{_free_port()}"])
+    assert result.exit_code != 0
+    assert "cannot reach the Dask scheduler" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert time.perf_counter() - t < 30
+
+
+@pytest.mark.slow
+def test_sweep_writes_each_variant_and_a_table(root: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "root"
+    copy.mkdir()
+    session = next((root / "tree-0012").iterdir())
+    shutil.copytree(session, copy / "tree-0012" / session.name,
+                    ignore=shutil.ignore_patterns("results*"))
+    result = runner.invoke(app, ["process", str(copy), "--sweep",
+                                 "skeleton.search_radius=0.082,0.1"])
+    assert result.exit_code == exit_codes.OK, result.stderr
+    out = copy / "tree-0012" / session.name
+    for value in ("0.082", "0.1"):
+        saved = json.loads((out / f"results-skeleton.search_radius={value}" /
+                            "result.json").read_text())
+        assert saved["config"]["skeleton"]["search_radius"] == pytest.approx(float(value))
+    assert not (out / "results").exists()  # the default results are not touched
+    rows = list(csv.DictReader((copy / "sweep-skeleton.search_radius.csv").open()))
+    assert [r["skeleton.search_radius"] for r in rows] == ["0.082", "0.1"]
+    assert all(r["verdict"] in ("ok", "check") and int(r["primaries"]) >= 1 for r in rows)
+
+
+def test_bad_sweep_is_refused(root: Path) -> None:
+    result = runner.invoke(app, ["process", str(root), "--sweep", "skeleton.search_radius"])
+    assert result.exit_code == exit_codes.BAD_INPUT
+    assert "key=value1,value2" in result.stderr
