@@ -1,4 +1,4 @@
-"""The `station` command: scan trees, check devices, list sessions."""
+"""The `station` command: scan trees, check devices, list sessions, the orchard view."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import typer
 
 from station.cli.calibrate_cmd import calibrate_app
 from station.cli.doctor_cmd import doctor
+from station.cli.orchard_cmd import orchard
 from station.cli.process_cmd import process
 from station.cli.scan_cmd import scan
 from station.cli.sessions_cmd import sessions
@@ -21,6 +22,7 @@ app.command()(scan)
 app.command()(process)
 app.command()(doctor)
 app.command("sessions")(sessions)
+app.command()(orchard)
 app.add_typer(calibrate_app, name="calibrate")
 
 
