@@ -6,7 +6,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from station.errors import SessionError
-from station.session_loader import load_session
 from station.session_manifest import MANIFEST_NAME
 
 
@@ -29,6 +28,8 @@ def find_session_dirs(root: Path) -> list[Path]:
 
 
 def summarise(directory: Path) -> SessionSummary:
+    from station.session_loader import load_session  # numpy and OpenCV: only when listing
+
     try:
         session = load_session(directory, verify_checksums=False)
     except SessionError as exc:
