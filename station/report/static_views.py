@@ -244,8 +244,9 @@ def render_static_image(data: ReportData, size: tuple[int, int] = (1400, 800)) -
 
 def render_static_png(data: ReportData, size: tuple[int, int] = (1400, 800)) -> bytes:
     """The picture as PNG bytes (the same bytes for the same data)."""
+    # zlib level 6: a quarter of level 9's time for a file about 2 % larger.
     ok, buf = cv2.imencode(".png", render_static_image(data, size),
-                           [cv2.IMWRITE_PNG_COMPRESSION, 9])
+                           [cv2.IMWRITE_PNG_COMPRESSION, 6])
     if not ok:
         raise RuntimeError("OpenCV could not encode the report picture as PNG")
     return buf.tobytes()
