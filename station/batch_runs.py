@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from station import __version__
 from fileio.atomic_io import write_json_atomic
+from station import __version__
 
 RUN_KEY_NAME = "run_key.json"
 DEFAULT_RESULTS = "results"

@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from station.atomic_io import write_bytes_atomic
+from fileio.atomic_io import write_bytes_atomic
 from station.batch_runs import DEFAULT_RESULTS
 from station.errors import StationError
 from station.session_index import find_session_dirs
