@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -163,6 +164,8 @@ def print_table(rows: list[dict[str, Any]]) -> None:
               f"{r['cloud_cover'] * 100:.1f} % | {r['mean_dist_mm']:.1f} | "
               f"{r['axis_cover'] * 100:.1f} % | {r['primaries']} |{peer}")
     print()
+    print(f"load average now: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores "
+          "(whole-process figures are only comparable on a quiet machine)")
     print(f"targets: first size <= {TARGET_SMALL_S} s: "
           f"{'met' if small <= TARGET_SMALL_S else 'MISSED'} ({small:.2f} s)")
     for r in rows:

@@ -31,7 +31,8 @@ def process(
     out: Annotated[Path | None, typer.Option(
         "--out", help="Results directory (default: SESSION/results).", show_default=False)] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, max=64,
-                                      help="Sessions processed in parallel.")] = 1,
+                                      help="Sessions processed in parallel: N > 1 starts a Dask "
+                                      "LocalCluster of N worker processes.")] = 1,
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", help="Send one task per session to this running Dask scheduler "
         "(tcp://HOST:8786); sessions must be on a path every worker sees.",
