@@ -29,18 +29,46 @@ class ThinnedCloud:
 def _voxel_keys(pts: np.ndarray, voxel: float) -> np.ndarray:
     """One int64 key per point naming its voxel, built column by column (no (N, 3) int
     array: memory stays one int64 per point)."""
-    lo = pts.min(axis=0)
-    hi = pts.max(axis=0)
-    dims = np.floor((hi - lo) / voxel).astype(np.int64) + 1
+    # Column by column: a strided 1-D reduction is several times faster than axis=0.
+    lo = np.array([pts[:, a].min() for a in range(3)])
+    hi = np.array([pts[:, a].max() for a in range(3)])
+    inv = 1.0 / voxel
+    # The same operations as for the points (monotonic rounding): no cell reaches dims.
+    dims = ((hi - lo) * inv).astype(np.int64) + 1
     if float(np.prod(dims.astype(float))) >= 2.0**62:
         raise InvalidPointsError(
             f"voxel {voxel} m is too small for a cloud {np.round(hi - lo, 3)} m across"
         )
-    key = np.floor((pts[:, 0] - lo[0]) / voxel).astype(np.int64)
+
+    def cell(axis: int) -> np.ndarray:  # values are >= 0: truncation is the floor
+        return ((pts[:, axis] - lo[axis]) * inv).astype(np.int64)
+
+    key = cell(0)
     for axis in (1, 2):
         key *= dims[axis]
-        key += np.floor((pts[:, axis] - lo[axis]) / voxel).astype(np.int64)
+        key += cell(axis)
     return key
+
+
+def _voxel_labels(key: np.ndarray) -> tuple[np.ndarray, int]:
+    """(label of each point's voxel, number of voxels); labels number the voxels in the
+    order of their first point, so a cloud sparser than the grid keeps its order. One
+    sort; the rest is linear (bincount-friendly labels instead of sorted copies)."""
+    n = key.size
+    order = np.argsort(key)
+    sorted_key = key[order]
+    new = np.empty(n, dtype=bool)
+    new[0] = True
+    np.not_equal(sorted_key[1:], sorted_key[:-1], out=new[1:])
+    del sorted_key
+    starts = np.flatnonzero(new)
+    del new
+    first = np.minimum.reduceat(order, starts)  # each voxel's first input point
+    rank = np.empty(first.size, dtype=np.int64)
+    rank[np.argsort(first)] = np.arange(first.size)  # voxels by first appearance
+    labels = np.empty(n, dtype=np.int64)
+    labels[order] = np.repeat(rank, np.diff(np.append(starts, n)))
+    return labels, int(first.size)
 
 
 def thin_to_voxels(points: np.ndarray, colors: np.ndarray | None,
@@ -56,24 +84,16 @@ def thin_to_voxels(points: np.ndarray, colors: np.ndarray | None,
     if voxel <= 0.0 or n == 0:
         cols = None if colors is None else np.asarray(colors, dtype=np.uint8)
         return ThinnedCloud(pts, cols, np.ones(n, dtype=np.int64), 0.0)
-    key = _voxel_keys(pts, voxel)
-    order = np.argsort(key, kind="stable")
-    sorted_key = key[order]
-    del key
-    starts = np.flatnonzero(np.r_[True, sorted_key[1:] != sorted_key[:-1]])
-    del sorted_key
-    counts = np.diff(np.r_[starts, n])
-    # Voxels in the order of their first input point (the stable sort puts it first):
-    # a cloud sparser than the grid comes back unchanged, order included.
-    by_first = np.argsort(order[starts], kind="stable")
-    centroids = np.empty((starts.size, 3))
+    inverse, m = _voxel_labels(_voxel_keys(pts, voxel))
+    counts = np.bincount(inverse, minlength=m)
+    centroids = np.empty((m, 3))
     for axis in range(3):
-        centroids[:, axis] = (np.add.reduceat(pts[order, axis], starts) / counts)[by_first]
+        centroids[:, axis] = np.bincount(inverse, weights=pts[:, axis], minlength=m) / counts
     mean_colors = None
     if colors is not None:
         c = np.asarray(colors)
-        mean_colors = np.empty((starts.size, 3), dtype=np.uint8)
+        mean_colors = np.empty((m, 3), dtype=np.uint8)
         for ch in range(3):
-            sums = np.add.reduceat(c[order, ch].astype(np.int64), starts)
-            mean_colors[:, ch] = np.rint(sums / counts)[by_first].astype(np.uint8)
-    return ThinnedCloud(centroids, mean_colors, counts[by_first], float(voxel))
+            sums = np.bincount(inverse, weights=c[:, ch], minlength=m)
+            mean_colors[:, ch] = np.rint(sums / counts).astype(np.uint8)
+    return ThinnedCloud(centroids, mean_colors, counts, float(voxel))
