@@ -43,17 +43,25 @@ TARGET_MB = {200_000: 250.0, 5_000_000: 800.0}
 TARGET_5M_S = 5.0
 
 
-def run_measured(cmd: list[str]) -> tuple[float, float, int]:
-    """(wall seconds, peak RSS MB, exit code) of one child process. The peak comes from
-    GNU time's %M: a child forked from this (large) interpreter would report the
-    parent's high-water mark in its own ru_maxrss."""
+def run_measured(cmd: list[str]) -> tuple[float, float, int, float]:
+    """(wall seconds, peak RSS MB, exit code, CPU seconds user + system) of one child.
+    The peak comes from GNU time's %M: a child forked from this (large) interpreter
+    would report the parent's high-water mark in its own ru_maxrss. CPU time is what a
+    quiet machine's wall time would be for this single-threaded work when others load
+    the machine (BLAS/OpenMP are pinned to one thread below)."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+           "MKL_NUM_THREADS": "1"}
     with tempfile.NamedTemporaryFile("r", suffix=".time") as fh:
         t = time.perf_counter()
-        rc = subprocess.call(["/usr/bin/time", "-f", "%M", "-o", fh.name, *cmd],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        rc = subprocess.call(["/usr/bin/time", "-f", "%M %U %S", "-o", fh.name, *cmd],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
         wall = time.perf_counter() - t
-        lines = [x for x in fh.read().split() if x.isdigit()]
-    return wall, (int(lines[-1]) / 1024.0 if lines else float("nan")), rc
+        fields = fh.read().split()[-3:]
+    try:
+        peak, cpu = int(fields[0]) / 1024.0, float(fields[1]) + float(fields[2])
+    except (IndexError, ValueError):
+        peak, cpu = float("nan"), float("nan")
+    return wall, peak, rc, cpu
 
 
 def base_cloud(tree: int, work: Path) -> tuple[np.ndarray, np.ndarray | None, dict[str, Any]]:
@@ -95,7 +103,7 @@ def pytlidar_seconds(cloud: Path) -> float | None:
         import pytlidar  # noqa: F401
     except ImportError:
         return None
-    wall, _, rc = run_measured([sys.executable, "-c", code, str(cloud)])
+    wall, _, rc, _ = run_measured([sys.executable, "-c", code, str(cloud)])
     return wall if rc == 0 else None
 
 
@@ -123,13 +131,14 @@ def main() -> None:
         for o in args.overrides:
             cmd += ["--set", o]
         runs = [run_measured(cmd) for _ in range(args.repeat)]
-        if any(rc not in (0, 2) for _, _, rc in runs):
+        if any(r[2] not in (0, 5) for r in runs):
             print(f"{size}: station process failed (exit {runs[0][2]})", file=sys.stderr)
             continue
         result = json.loads((out / "result.json").read_text())
         timings = result["outcome"]["timings_s"]
         row: dict[str, Any] = {
             "points": max(size, len(points)), "wall_s": statistics.median(r[0] for r in runs),
+            "cpu_s": statistics.median(r[3] for r in runs),
             "peak_mb": max(r[1] for r in runs), "verdict": result["outcome"]["verdict_level"],
             "stages": {k: timings[k] for k in ("load", "cleaning", "tree.skeleton",
                                                "tree.surface", "write") if k in timings},
@@ -146,11 +155,11 @@ def print_table(rows: list[dict[str, Any]]) -> None:
     if not rows:
         return
     small = rows[0]["wall_s"]
-    print("| points | whole process (s) | growth | peak memory (MB) | load / cleaning / "
+    print("| points | whole process (s) | CPU (s) | growth | peak memory (MB) | load / cleaning / "
           "skeleton / surface / write (s, in-process) | skeleton length (m) | cloud within "
           "3 cm | mean dist to truth (mm) | true axes covered | primaries |"
           + (" PyTLidar (s) |" if any("pytlidar_s" in r for r in rows) else ""))
-    print("|---|---|---|---|---|---|---|---|---|---|"
+    print("|---|---|---|---|---|---|---|---|---|---|---|"
           + ("---|" if any("pytlidar_s" in r for r in rows) else ""))
     for r in rows:
         st = r["stages"]
@@ -159,28 +168,33 @@ def print_table(rows: list[dict[str, Any]]) -> None:
         peer = ""
         if "pytlidar_s" in r:
             peer = f" {r['pytlidar_s']:.2f} ({r['pytlidar_s'] / r['wall_s']:.1f}x) |"
-        print(f"| {r['points']:,} | {r['wall_s']:.2f} | {r['wall_s'] / small:.2f}x | "
+        print(f"| {r['points']:,} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | "
+              f"{r['wall_s'] / small:.2f}x | "
               f"{r['peak_mb']:.0f} | {stages} | {r['length_m']:.2f} | "
               f"{r['cloud_cover'] * 100:.1f} % | {r['mean_dist_mm']:.1f} | "
               f"{r['axis_cover'] * 100:.1f} % | {r['primaries']} |{peer}")
     print()
     print(f"load average now: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores "
           "(whole-process figures are only comparable on a quiet machine)")
-    print(f"targets: first size <= {TARGET_SMALL_S} s: "
-          f"{'met' if small <= TARGET_SMALL_S else 'MISSED'} ({small:.2f} s)")
+    small_cpu = rows[0]["cpu_s"]
+    print(f"targets (wall; CPU in brackets): first size <= {TARGET_SMALL_S} s: "
+          f"{'met' if small <= TARGET_SMALL_S else 'MISSED'} ({small:.2f} s; "
+          f"CPU {small_cpu:.2f} s)")
     for r in rows:
         n = r["points"]
         if 150_000 <= n <= 250_000:
             g = r["wall_s"] / small
             met = "met" if g <= TARGET_GROWTH else "MISSED"
             print(f"  {n:,}: growth <= {TARGET_GROWTH}x: {met}"
-                  f" ({g:.2f}x); peak <= {TARGET_MB[200_000]:.0f} MB: "
+                  f" ({g:.2f}x; CPU {r['cpu_s'] / small_cpu:.2f}x); "
+                  f"peak <= {TARGET_MB[200_000]:.0f} MB: "
                   f"{'met' if r['peak_mb'] <= TARGET_MB[200_000] else 'MISSED'} "
                   f"({r['peak_mb']:.0f} MB)")
         if n >= 4_000_000:
             met = "met" if r["wall_s"] <= TARGET_5M_S else "MISSED"
             print(f"  {n:,}: <= {TARGET_5M_S} s: {met}"
-                  f" ({r['wall_s']:.2f} s); peak <= {TARGET_MB[5_000_000]:.0f} MB: "
+                  f" ({r['wall_s']:.2f} s; CPU {r['cpu_s']:.2f} s); "
+                  f"peak <= {TARGET_MB[5_000_000]:.0f} MB: "
                   f"{'met' if r['peak_mb'] <= TARGET_MB[5_000_000] else 'MISSED'} "
                   f"({r['peak_mb']:.0f} MB)")
 

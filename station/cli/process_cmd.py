@@ -59,6 +59,8 @@ def process(
                      exit_codes.BAD_INPUT)
             if out is None:
                 fail("--cloud needs --out DIR for its results", exit_codes.BAD_INPUT)
+            if sweep or scheduler:
+                fail("--sweep and --scheduler take sessions, not --cloud", exit_codes.BAD_INPUT)
             from station.processing import process_cloud
 
             with err_console.status("processing cloud") as status:
@@ -86,10 +88,10 @@ def process(
         if sweep:
             from station.batch_runs import sweep_variants
 
-            if out is not None:
-                fail("--sweep writes SESSION/results-KEY=VALUE/; it takes no --out",
-                     exit_codes.BAD_INPUT)
             variants = sweep_variants(list(sweep))
+        if out is not None and (variants or scheduler):
+            fail("--out is for one session processed here; --sweep and --scheduler write "
+                 "SESSION/results*/", exit_codes.BAD_INPUT)
         if len(sessions) == 1 and variants is None and scheduler is None:
             from station.processing import process_session
 

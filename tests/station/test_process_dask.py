@@ -155,3 +155,16 @@ def test_bad_sweep_is_refused(root: Path) -> None:
     result = runner.invoke(app, ["process", str(root), "--sweep", "skeleton.search_radius"])
     assert result.exit_code == exit_codes.BAD_INPUT
     assert "key=value1,value2" in result.stderr
+
+
+def test_batch_options_that_do_not_fit_are_refused(root: Path, tmp_path: Path) -> None:
+    session = next((root / "tree-0012").iterdir())
+    for args in (["--cloud", str(tmp_path / "x.ply"), "--out", str(tmp_path / "o"),
+                  "--sweep", "skeleton.search_radius=0.1"],
+                 [str(session), "--out", str(tmp_path / "o"), "--scheduler", "tcp://x:1"],
+                 [str(session), "--out", str(tmp_path / "o"), "--sweep",
+                  "skeleton.search_radius=0.1"]):
+        result = runner.invoke(app, ["process", *args])
+        assert result.exit_code == exit_codes.BAD_INPUT, args
+        assert "Traceback" not in result.stderr
+    assert not (tmp_path / "o").exists()
