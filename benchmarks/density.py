@@ -11,8 +11,10 @@ Whole process: `station process --cloud` as a subprocess, median of --repeat run
 RSS of that child (GNU time's %M). In-process: the stage times from its result.json. Quality:
 skeleton length, coverage of the base cloud (points within 3 cm of a skeleton edge) and,
 against the simulator's truth, skeleton mean distance, true trunk + primary axis
-coverage (2 cm) and matched primaries. When PyTLidar is importable it runs on the same
-clouds and the ratio is printed (optional, never a dependency).
+coverage (2 cm) and matched primaries. When PyTLidar is importable (here, or by the
+interpreter given as --peer-python: it pins its own numpy and numba, so give it a venv of
+its own) its TreeQSM runs on the same clouds and the ratio is printed (optional, never a
+dependency; its first run includes numba's compilation).
 Targets (issue 11): <= 0.8 s at ~10 k points; 200 k <= 1.2x the 10 k time with peak
 memory <= 250 MB; 5 M points <= 5 s and <= 800 MB (add 5000000 to --sizes).
 """
@@ -94,17 +96,35 @@ def quality(out: Path, base: np.ndarray, truth: dict[str, Any]) -> dict[str, flo
             "primaries": f"{score.matched_primaries}/{score.true_primaries}"}
 
 
-def pytlidar_seconds(cloud: Path) -> float | None:
-    """Whole-process time of PyTLidar's TreeQSM on the cloud, if it is installed."""
-    code = ("import sys, numpy as np; from station.cloud_reader import read_cloud;"
-            "from pytlidar.treeqsm import treeqsm, define_input;"  # PyTLidar's entry point
-            "p, _ = read_cloud(sys.argv[1]); treeqsm(p, define_input(p, 1, 1, 1)[0])")
-    try:
-        import pytlidar  # noqa: F401
-    except ImportError:
-        return None
-    wall, _, rc, _ = run_measured([sys.executable, "-c", code, str(cloud)])
-    return wall if rc == 0 else None
+PEER_CODE = """
+import sys, tempfile
+from PyTLidar.pipeline import build_inputs, load_cloud, run_qsm
+points = load_cloud(sys.argv[1])
+inputs = build_inputs(points, savemat=0, savetxt=0, plot=0, disp=0, savepdf=0)[0]
+with tempfile.TemporaryDirectory() as out:
+    run_qsm(points, inputs, results_dir=out)
+"""
+
+
+def peer_python(requested: str | None) -> str | None:
+    """An interpreter that can import PyTLidar (TreeQSM), or None: this one, or --peer-python
+    (PyTLidar pins its own numpy/numba: give it a venv of its own, never the project's)."""
+    for python in ([requested] if requested else []) + [sys.executable]:
+        ok = subprocess.call([python, "-c", "import PyTLidar"], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL) == 0
+        if ok:
+            return python
+    return None
+
+
+def pytlidar_seconds(python: str, cloud: Path, work: Path) -> tuple[float, float] | None:
+    """(wall, CPU) seconds of PyTLidar's TreeQSM on the cloud (its default parameters from
+    define_input, no plots or files kept), whole process."""
+    work.mkdir(parents=True, exist_ok=True)
+    script = work / "pytlidar_run.py"
+    script.write_text(PEER_CODE)
+    wall, _, rc, cpu = run_measured([python, str(script), str(cloud)])
+    return (wall, cpu) if rc == 0 else None
 
 
 def main() -> None:
@@ -114,10 +134,14 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--work", type=Path, default=Path("/tmp/jujube-density"))
     parser.add_argument("--set", dest="overrides", action="append", default=[])
+    parser.add_argument("--peer-python", default=None,
+                        help="interpreter with PyTLidar installed (default: this one, if it "
+                        "has it); the peer runs once per size")
     args = parser.parse_args()
     work: Path = args.work
     work.mkdir(parents=True, exist_ok=True)
     points, colors, truth = base_cloud(args.tree, work)
+    peer = peer_python(args.peer_python)
     from station.ply_io import write_cloud_ply
 
     rows: list[dict[str, Any]] = []
@@ -143,9 +167,9 @@ def main() -> None:
             "stages": {k: timings[k] for k in ("load", "cleaning", "tree.skeleton",
                                                "tree.surface", "write") if k in timings},
             **quality(out, points, truth)}
-        peer = pytlidar_seconds(cloud)
-        if peer is not None:
-            row["pytlidar_s"] = peer
+        timed = pytlidar_seconds(peer, cloud, work / "peer") if peer else None
+        if timed is not None:
+            row["pytlidar_s"], row["pytlidar_cpu_s"] = timed
         rows.append(row)
         print(json.dumps(row), file=sys.stderr)
     print_table(rows)
@@ -158,7 +182,7 @@ def print_table(rows: list[dict[str, Any]]) -> None:
     print("| points | whole process (s) | CPU (s) | growth | peak memory (MB) | load / cleaning / "
           "skeleton / surface / write (s, in-process) | skeleton length (m) | cloud within "
           "3 cm | mean dist to truth (mm) | true axes covered | primaries |"
-          + (" PyTLidar (s) |" if any("pytlidar_s" in r for r in rows) else ""))
+          + (" PyTLidar TreeQSM (s) |" if any("pytlidar_s" in r for r in rows) else ""))
     print("|---|---|---|---|---|---|---|---|---|---|---|"
           + ("---|" if any("pytlidar_s" in r for r in rows) else ""))
     for r in rows:
@@ -167,7 +191,8 @@ def print_table(rows: list[dict[str, Any]]) -> None:
                             ("load", "cleaning", "tree.skeleton", "tree.surface", "write"))
         peer = ""
         if "pytlidar_s" in r:
-            peer = f" {r['pytlidar_s']:.2f} ({r['pytlidar_s'] / r['wall_s']:.1f}x) |"
+            peer = (f" {r['pytlidar_s']:.2f} (CPU {r['pytlidar_cpu_s']:.2f}; "
+                    f"{r['pytlidar_s'] / r['wall_s']:.1f}x ours) |")
         print(f"| {r['points']:,} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | "
               f"{r['wall_s'] / small:.2f}x | "
               f"{r['peak_mb']:.0f} | {stages} | {r['length_m']:.2f} | "
