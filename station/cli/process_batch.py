@@ -35,8 +35,8 @@ def _client(scheduler: str | None, jobs: int) -> Iterator[Any]:
 
     from station.errors import StationError
 
-    # Workers are separate processes; keep their chatter off the operator's terminal.
-    dask.config.set({"distributed.worker.daemon": False, "logging.distributed": "error"})
+    # The client's own log lines (reconnects, warnings) would break the progress bar.
+    dask.config.set({"logging.distributed": "error"})
     if scheduler:
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
