@@ -195,7 +195,7 @@ def _thin_early(points: np.ndarray, colors: np.ndarray | None, cfg: StationConfi
         thinned = thin_to_voxels(points, colors, cfg.processing.thin_voxel)
     except PipelineError as exc:
         raise ProcessingError(f"cannot thin the cloud: {exc}") from None
-    if len(thinned.points) < len(points):
+    if 2 * len(thinned.points) < len(points):  # a dense cloud; the Kinect's loses ~1 %
         notes.append(f"{len(points)} points thinned to {len(thinned.points)} voxel centroids "
                      f"({cfg.processing.thin_voxel * 1000:.1f} mm)")
     return thinned.points, thinned.colors
