@@ -54,6 +54,27 @@ def taper_ratio(branch: Branch, fit: SkeletonFit) -> float | None:
     return None if radii is None else radii[1] / max(radii[0], 1e-6)
 
 
+def _subtree_nodes(parent: np.ndarray, top: int) -> np.ndarray:
+    """`top` and every node below it."""
+    inside = np.zeros(len(parent), dtype=bool)
+    inside[top] = True
+    frontier = np.array([top])
+    while frontier.size:
+        frontier = np.flatnonzero(np.isin(parent, frontier) & ~inside)
+        inside[frontier] = True
+    return inside
+
+
+def _subtree_touches_box(branch: Branch, skeleton: Skeleton, points: np.ndarray,
+                         fit: SkeletonFit, lo: np.ndarray, hi: np.ndarray,
+                         margin: float) -> bool:
+    if len(branch.nodes) < 2:
+        return False
+    inside = _subtree_nodes(np.asarray(skeleton.parent), int(branch.nodes[1]))
+    own = points[fit.near & inside[fit.nearest]]
+    return bool(len(own)) and float(np.minimum(own - lo, hi - own).min()) <= margin
+
+
 def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
                      fit: SkeletonFit, unreached: np.ndarray, crop_box: Box | None,
                      cfg: AnalysisConfig) -> list[str]:
@@ -62,9 +83,20 @@ def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
     if crop_box is not None:
         lo, hi = np.asarray(crop_box[0], float), np.asarray(crop_box[1], float)
         gap = float(min((tip - lo).min(), (hi - tip).min()))
+        # The tip node sits up to a step inside the wood's end (and thinning moves points
+        # by half a voxel), so also ask whether the tip node's own points touch a face.
+        tip_points = points[fit.near & (fit.nearest == branch.nodes[-1])]
+        if len(tip_points):
+            face = np.minimum(tip_points - lo, hi - tip_points).min()
+            gap = min(gap, float(face) + cfg.flag_box_margin - cfg.flag_box_points_margin)
         if gap <= cfg.flag_box_margin:
             reasons.append("its tip is at the pass-through box's face (the cloud was cut "
                            "there)")
+        elif _subtree_touches_box(branch, skeleton, points, fit, lo, hi,
+                                  cfg.flag_box_points_margin):
+            # A continuation cut short by the box may have lost the fork to a lateral.
+            reasons.append("part of its branch system is cut by the pass-through box "
+                           "face, so its true continuation and length are unknown")
     back = branch.polyline[max(0, len(branch.polyline) - 1 - 2 * cfg.turn_window)]
     ahead = tip - back
     norm = float(np.linalg.norm(ahead))

@@ -88,6 +88,9 @@ class AnalysisConfig:
     flag_box_margin: float = field(default=0.03, metadata={
         "doc": "a primary whose tip is this close to a pass-through box face is flagged "
                "far_end_unseen, m", "min": 0.0})
+    flag_box_points_margin: float = field(default=0.01, metadata={
+        "doc": "a primary whose tip node's own cloud points come this close to a "
+               "pass-through box face is flagged far_end_unseen, m", "min": 0.0})
     flag_tip_reach: float = field(default=0.30, metadata={
         "doc": "unreached points this close beyond a primary's tip count toward "
                "far_end_unseen, m", "min": 0.0})
