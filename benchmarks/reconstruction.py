@@ -1,10 +1,15 @@
 """Two-view reconstruction against the simulator's true platform transforms.
 
     .venv/bin/python -m benchmarks.reconstruction [--trees 20] [--sessions DIR]
+        [--fallback]
+
+--fallback also registers every tree with the balls ignored (registration.use_balls =
+false), so the platform fallback's refinement is measured over the same trees.
 
 Per tree: the registration method, the mean and max displacement (cm) of the tree's
 points between the estimated and the true transform, the ball-centre residual, and the
-time of each stage. Targets (issue 3): mean <= 0.3 cm and max <= 0.5 cm over 20 trees;
+time of each stage. Targets (issue 3): mean <= 0.3 cm and max <= 0.5 cm over 20 trees
+(issue 8: mean <= 0.1 cm, max <= 0.3 cm, fallback cases included);
 reconstruction <= 0.5 s per session on one core (this script pins BLAS/OpenMP to one
 thread). The paper reports mean 0.66 cm, max 0.91 cm on 15 real trees.
 """
@@ -17,6 +22,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import statistics  # noqa: E402
@@ -30,6 +36,7 @@ from benchmarks.sim_sessions import sessions_for  # noqa: E402
 from benchmarks.truth_metrics import registration_error  # noqa: E402
 from geometry.station_pose import view0_camera_pose  # noqa: E402
 from pipeline.reconstruction import ViewInput, reconstruct  # noqa: E402
+from pipeline.registration import RegistrationResult  # noqa: E402
 from station.config import capture_part, load_config  # noqa: E402
 from station.session_loader import load_session  # noqa: E402
 
@@ -39,9 +46,14 @@ def main() -> None:
     parser.add_argument("--trees", type=int, default=20)
     parser.add_argument("--first", type=int, default=1)
     parser.add_argument("--sessions", type=Path, default=None)
+    parser.add_argument("--fallback", action="store_true",
+                        help="also register with the balls ignored (forced fallback)")
     args = parser.parse_args()
     ids = list(range(args.first, args.first + args.trees))
     means, maxes, times, loads = [], [], [], []
+    fb_means: list[float] = []
+    fb_maxes: list[float] = []
+    fb_times: list[float] = []
     stage_times: dict[str, list[float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         sessions = sessions_for(ids, args.sessions or Path(tmp))
@@ -73,16 +85,49 @@ def main() -> None:
                 means.append(mean)
                 maxes.append(worst)
                 ball = max(reg.ball_residuals) * 1000 if len(reg.ball_residuals) else float("nan")
-                print(f"{tree_id:4d} {reg.method:>12} {mean * 100:8.3f} {worst * 100:7.3f} "
-                      f"{ball:8.2f} {times[-1]:8.3f}")
+                print(f"{tree_id:4d} {reg.method:>16} {mean * 100:8.3f} {worst * 100:7.3f} "
+                      f"{ball:8.2f} {times[-1]:8.3f}  {_accuracy(reg)}")
+            if args.fallback:
+                forced = dataclasses.replace(cfg.registration, use_balls=False)
+                t = time.perf_counter()
+                fb = reconstruct(views, session.camera_params(), pose, cfg.targets.ball_radius,
+                                 cfg.fusion, cfg.cleaning, forced, seed=cfg.processing.seed)
+                fb_times.append(fb.timings_s.get("registration", time.perf_counter() - t))
+                for label, reg in fb.registrations.items():
+                    true = np.array(truth["views"][label]["transform"])
+                    mean, worst = registration_error(reg.transform, true, fb.views[label].points)
+                    fb_means.append(mean)
+                    fb_maxes.append(worst)
+                    print(f"{tree_id:4d} {reg.method:>16} {mean * 100:8.3f} {worst * 100:7.3f} "
+                          f"{'':>8} {fb_times[-1]:8.3f}  (balls ignored) {_refinement(reg)}")
     print(f"\nover {len(means)} registered views of {len(ids)} trees:")
     print(f"  registration error mean of means {statistics.mean(means) * 100:.3f} cm, "
           f"worst mean {max(means) * 100:.3f} cm (target <= 0.3 cm)")
-    print(f"  registration error max {max(maxes) * 100:.3f} cm (target <= 0.5 cm)")
+    print(f"  registration error max {max(maxes) * 100:.3f} cm (target <= 0.5 cm; issue 8: "
+          "mean <= 0.1 cm, max <= 0.3 cm)")
+    if fb_means:
+        print(f"  forced fallback (balls ignored), {len(fb_means)} views: error mean of means "
+              f"{statistics.mean(fb_means) * 100:.3f} cm, worst mean {max(fb_means) * 100:.3f} "
+              f"cm, max {max(fb_maxes) * 100:.3f} cm (target <= 0.2 cm); registration stage "
+              f"median {statistics.median(fb_times):.3f} s")
     print("  stage time per session (median, s): " + ", ".join(
         f"{k} {statistics.median(v):.3f}" for k, v in stage_times.items()))
     print(f"  reconstruction median {statistics.median(times):.3f} s, max {max(times):.3f} s "
           f"(target <= 0.5 s, one core); session loading median {statistics.median(loads):.3f} s")
+
+
+def _accuracy(reg: RegistrationResult) -> str:
+    """The registration's own accuracy figure, as the result names it."""
+    if reg.leave_one_out_errors.size:
+        return f"{len(reg.ball_pairs)} balls, LOO max {reg.leave_one_out_max * 1000:.2f} mm"
+    if len(reg.ball_pairs):
+        return f"3 balls, triangle misfit {reg.triangle_misfit * 1000:.2f} mm"
+    return f"fallback: {reg.fallback_reason}"
+
+
+def _refinement(reg: RegistrationResult) -> str:
+    r = reg.refinement
+    return "no refinement" if r is None else r.reason
 
 
 if __name__ == "__main__":

@@ -24,7 +24,12 @@ from typing import Any
 import numpy as np
 
 from calibration.errors import CalibrationError
-from pipeline.ball_registration import kabsch, match_ball_triangles, transform_points
+from pipeline.ball_registration import (
+    BallMatchConfig,
+    centre_errors,
+    match_balls,
+    transform_points,
+)
 
 REFERENCE_ANGLE_DEG = 0.0
 CAMERA_UP = np.array([0.0, -1.0, 0.0])  # camera frame: y points down
@@ -32,16 +37,6 @@ CAMERA_UP = np.array([0.0, -1.0, 0.0])  # camera frame: y points down
 
 @dataclass(frozen=True)
 class PlatformFitConfig:
-    triangle_tolerance: float = field(
-        default=0.01,
-        metadata={"doc": "largest side-length difference of matched ball triangles, metres",
-                  "min": 0.0005, "max": 0.2},
-    )
-    ambiguity_gap: float = field(
-        default=0.02,
-        metadata={"doc": "a conflicting vertex match must be this much worse, metres",
-                  "min": 0.0},
-    )
     match_distance: float = field(
         default=0.03,
         metadata={"doc": "a ball is paired with a view-0 ball predicted within this, metres",
@@ -177,15 +172,27 @@ def _signed_angle(r: np.ndarray, direction: np.ndarray) -> float:
 def _pair_by_triangles(
     view: ViewBalls, ref: np.ndarray, cfg: PlatformFitConfig
 ) -> tuple[np.ndarray, dict[int, int]] | None:
-    """Kabsch motion (view -> view 0) and ball pairs {view-0 index: view index}, or None."""
+    """Kabsch motion (view -> view 0) and ball pairs {view-0 index: view index}, or None.
+    The correspondence is the registration's (pipeline.ball_registration.match_balls, its
+    default centre errors); the prior: the motion turns by the commanded angle within
+    max_angle_error_deg (the axis is what is being calibrated)."""
     c = view.centres
     if c.shape[0] < 3:
         return None
-    match = match_ball_triangles(c, ref, cfg.triangle_tolerance, cfg.ambiguity_gap)
-    if match is None:
+    folded = math.radians(abs((view.commanded_deg + 180.0) % 360.0 - 180.0))
+    limit = math.radians(cfg.max_angle_error_deg)
+
+    def turn_prior(t: np.ndarray, _s: np.ndarray, _d: np.ndarray) -> float | None:
+        turn = math.acos(max(-1.0, min(1.0, (np.trace(t[:3, :3]) - 1.0) / 2.0)))
+        return None if abs(turn - folded) > limit else (3.0 * (turn - folded) / limit) ** 2
+
+    match_cfg = BallMatchConfig()
+    outcome = match_balls(c, ref, centre_errors([], c.shape[0], match_cfg),
+                          centre_errors([], ref.shape[0], match_cfg), match_cfg, turn_prior)
+    if outcome.match is None:
         return None
-    t = kabsch(c[list(match.src)], ref[list(match.dst)])
-    pairs = dict(zip(match.dst, match.src, strict=True))
+    t = outcome.match.transform
+    pairs = {d: s for s, d in outcome.match.pairs}
     # Further balls beyond the triangle: paired where the motion puts them.
     moved = transform_points(t, c)
     for i in range(ref.shape[0]):

@@ -1,79 +1,169 @@
-"""Coarse registration from the target balls (paper section 3.2): match the ball
-triangles of two views by side lengths, then the rigid transform by SVD (Kabsch).
+"""Coarse registration from the target balls (paper section 3.2): find which ball of one
+view is which ball of the other, then the rigid transform by SVD (Kabsch).
 
-A scalene triangle has exactly one vertex correspondence that preserves its side
-lengths; an isosceles or equilateral one has two or six, which cannot be told apart
-from the balls alone, so such matches are rejected as ambiguous.
+Every injective correspondence of at least three balls is tried. One is consistent when
+its side lengths and its Kabsch residuals agree within the balls' measured centre errors
+(from the sphere fits, sub-millimetre), and it must also agree with a prior: for the
+station, the platform's commanded rotation about the calibrated axis. A near-isosceles or
+even equilateral triangle is therefore not ambiguous: the other vertex orders are turns
+of 120 or 180 degrees away from the commanded one. The largest consistent correspondence
+wins (a fourth ball is used), then the lowest cost.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from itertools import combinations, permutations
 
 import numpy as np
 
 from geometry.station_pose import rotation_about_vertical_axis
 
+MIN_BALLS = 3
+
 
 @dataclass(frozen=True)
-class TriangleMatch:
-    src: tuple[int, int, int]  # indices into the source centres
-    dst: tuple[int, int, int]  # matching indices into the destination centres
-    side_error: float  # largest side-length difference, metres
-    runner_up_error: float  # same for the best conflicting correspondence (inf if none)
+class BallMatchConfig:
+    centre_error_floor: float = field(
+        default=0.0003,
+        metadata={"doc": "least centre error assumed for a ball, metres (the sphere fit's "
+                  "own standard error is used when larger; covers what the fit's "
+                  "statistics miss: range bias, radius error)", "min": 0.00001, "max": 0.02},
+    )
+    gate_sigmas: float = field(
+        default=5.0,
+        metadata={"doc": "side-length differences and Kabsch residuals of a correspondence "
+                  "must stay within this many combined centre errors", "min": 1.0,
+                  "max": 100.0},
+    )
 
 
-def _sides(tri: np.ndarray) -> np.ndarray:
-    """Lengths of the sides opposite vertices 0, 1, 2."""
-    return np.linalg.norm(tri[[1, 2, 0]] - tri[[2, 0, 1]], axis=1)
+@dataclass(frozen=True)
+class BallMatch:
+    pairs: tuple[tuple[int, int], ...]  # (source index, destination index), 3 or more
+    transform: np.ndarray  # 4x4 Kabsch fit, source into destination
+    residuals: np.ndarray  # per pair, metres
+    chi2: float  # sum of squared residuals over their combined variances
+    prior_cost: float  # from the prior (0: agrees perfectly)
+    considered: int  # correspondences that passed the side-length test
+
+    @property
+    def cost(self) -> float:
+        return self.chi2 + self.prior_cost
 
 
-def rank_triangle_matches(src: np.ndarray, dst: np.ndarray) -> list[TriangleMatch]:
-    """Every (source triple, destination triple, vertex order), best side agreement
-    first; runner_up_error is left infinite here."""
+@dataclass(frozen=True)
+class MatchOutcome:
+    match: BallMatch | None
+    reason: str  # why there is no match ("" when there is one)
+
+
+# A prior judges a candidate transform (4x4) given the paired source and destination
+# centres: None when it disagrees, else a cost in squared standard deviations.
+Prior = Callable[[np.ndarray, np.ndarray, np.ndarray], float | None]
+
+
+def centre_errors(sigmas: Sequence[float], n: int, cfg: BallMatchConfig) -> np.ndarray:
+    """Per-ball centre standard errors: the fit's own, never below the floor."""
+    s = np.asarray(list(sigmas) if len(sigmas) else [0.0] * n, dtype=float)
+    s = np.where(np.isfinite(s), s, 1.0)
+    return np.maximum(s, cfg.centre_error_floor)
+
+
+def _distances(c: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(c[:, None, :] - c[None, :, :], axis=2)
+
+
+def match_balls(
+    src: np.ndarray, dst: np.ndarray, src_err: np.ndarray, dst_err: np.ndarray,
+    cfg: BallMatchConfig, prior: Prior,
+) -> MatchOutcome:
+    """The ball correspondence of two views (each with 3 or more centres, metres).
+
+    src_err, dst_err: per-ball centre standard errors (`centre_errors`). Consistent
+    correspondences are the injective pairings of k >= 3 balls whose pairwise distances
+    and Kabsch residuals lie within `gate_sigmas` of the combined errors; among those the
+    prior accepts, the largest k wins, then the lowest chi2 + prior cost. When a
+    different correspondence of the same size is accepted within 3 sigma of the best
+    one, the balls cannot tell them apart: no match."""
     src = np.asarray(src, dtype=float).reshape(-1, 3)
     dst = np.asarray(dst, dtype=float).reshape(-1, 3)
-    out: list[TriangleMatch] = []
-    for s in combinations(range(src.shape[0]), 3):
-        s_sides = _sides(src[list(s)])
-        for d in combinations(range(dst.shape[0]), 3):
-            for perm in permutations(d):
-                err = float(np.max(np.abs(s_sides - _sides(dst[list(perm)]))))
-                out.append(TriangleMatch(s, perm, err, float("inf")))
-    out.sort(key=lambda m: m.side_error)
+    ns, nd = src.shape[0], dst.shape[0]
+    if min(ns, nd) < MIN_BALLS:
+        return MatchOutcome(None, f"fewer than {MIN_BALLS} balls")
+    var_s, var_d = np.square(src_err), np.square(dst_err)
+    ds, dd = _distances(src), _distances(dst)
+    g2 = cfg.gate_sigmas**2
+    considered, rejected_by_prior = 0, 0
+    for k in range(min(ns, nd), MIN_BALLS - 1, -1):
+        accepted: list[BallMatch] = []
+        for s_idx in combinations(range(ns), k):
+            si = np.array(s_idx)
+            iu = np.triu_indices(k, 1)
+            for d_idx in permutations(range(nd), k):
+                di = np.array(d_idx)
+                diff = ds[si[:, None], si[None, :]][iu] - dd[di[:, None], di[None, :]][iu]
+                # Variance of a distance difference: the four centres' errors add up.
+                vs = var_s[si][:, None] + var_s[si][None, :]
+                vd = var_d[di][:, None] + var_d[di][None, :]
+                if np.any(diff**2 > g2 * (vs + vd)[iu]):
+                    continue
+                considered += 1
+                t = kabsch(src[si], dst[di])
+                res = ball_residuals(t, src[si], dst[di])
+                var = var_s[si] + var_d[di]
+                if np.any(res**2 > g2 * var):
+                    continue
+                pc = prior(t, src[si], dst[di])
+                if pc is None:
+                    rejected_by_prior += 1
+                    continue
+                accepted.append(BallMatch(tuple(zip(s_idx, d_idx, strict=True)), t, res,
+                                          float(np.sum(res**2 / var)), float(pc), 0))
+        if accepted:
+            accepted.sort(key=lambda m: m.cost)
+            best = accepted[0]
+            rival = next((m for m in accepted[1:] if _conflicts(m.pairs, best.pairs)
+                          and m.cost < best.cost + 9.0), None)
+            if rival is not None:
+                return MatchOutcome(None, "two ball correspondences agree with the platform's "
+                                          "rotation equally well")
+            return MatchOutcome(BallMatch(best.pairs, best.transform, best.residuals,
+                                          best.chi2, best.prior_cost, considered), "")
+    if considered == 0:
+        return MatchOutcome(None, "no correspondence of 3 balls has side lengths that agree "
+                                  "within the measured ball-centre error")
+    if rejected_by_prior:
+        return MatchOutcome(None, f"no ball correspondence agrees with the platform's rotation "
+                                  f"({rejected_by_prior} consistent ones disagree)")
+    return MatchOutcome(None, "no ball correspondence fits within the measured ball-centre "
+                              "error")
+
+
+def _conflicts(a: tuple[tuple[int, int], ...], b: tuple[tuple[int, int], ...]) -> bool:
+    """True when the two correspondences pair some ball with two different partners."""
+    fa, fb = dict(a), dict(b)
+    ra, rb = {d: s for s, d in a}, {d: s for s, d in b}
+    return (any(fa[k] != fb[k] for k in fa.keys() & fb.keys())
+            or any(ra[k] != rb[k] for k in ra.keys() & rb.keys()))
+
+
+def leave_one_out_errors(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """Per pair: refit Kabsch without it, the distance at the left-out centre (metres).
+    The honest accuracy figure of a ball registration; needs 4 or more pairs (empty
+    otherwise: with 3, the residual only measures how well the triangles agree)."""
+    src = np.asarray(src, dtype=float).reshape(-1, 3)
+    dst = np.asarray(dst, dtype=float).reshape(-1, 3)
+    n = src.shape[0]
+    if n < MIN_BALLS + 1:
+        return np.zeros(0)
+    out = np.empty(n)
+    for i in range(n):
+        keep = np.arange(n) != i
+        t = kabsch(src[keep], dst[keep])
+        out[i] = float(np.linalg.norm(transform_points(t, src[i:i + 1])[0] - dst[i]))
     return out
-
-
-def _conflicts(a: TriangleMatch, b: TriangleMatch) -> bool:
-    """True when the two matches pair some ball with two different partners."""
-    pa = dict(zip(a.src, a.dst, strict=True))
-    pb = dict(zip(b.src, b.dst, strict=True))
-    if any(pa[k] != pb[k] for k in pa.keys() & pb.keys()):
-        return True
-    ia = {v: k for k, v in pa.items()}
-    ib = {v: k for k, v in pb.items()}
-    return any(ia[k] != ib[k] for k in ia.keys() & ib.keys())
-
-
-def match_ball_triangles(
-    src_centres: np.ndarray, dst_centres: np.ndarray, tol: float = 0.01,
-    ambiguity_gap: float = 0.02,
-) -> TriangleMatch | None:
-    """The vertex correspondence of two ball triangles (3 or more centres per view).
-
-    None when no match has all side errors within `tol`, or when a conflicting
-    correspondence comes within `ambiguity_gap` of the best one (isosceles or
-    equilateral triangles)."""
-    ranked = rank_triangle_matches(src_centres, dst_centres)
-    if not ranked or ranked[0].side_error > tol:
-        return None
-    best = ranked[0]
-    runner = next((m for m in ranked[1:] if _conflicts(best, m)), None)
-    runner_err = float("inf") if runner is None else runner.side_error
-    if runner_err < best.side_error + ambiguity_gap:
-        return None
-    return TriangleMatch(best.src, best.dst, best.side_error, runner_err)
 
 
 def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:

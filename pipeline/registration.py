@@ -1,8 +1,10 @@
 """Registration of the 180 deg view onto view 0 (the station frame; identity for view 0).
 
-Steps: balls in each view -> triangle match -> Kabsch (checked against the platform's
-nominal rotation) -> fine ICP, kept only if it improves agreement. Without three
-matching balls the platform's nominal rotation is used, with a note saying why.
+Steps: balls in each view -> every correspondence of 3 or more balls, judged against the
+measured ball-centre errors and the platform's nominal rotation -> Kabsch -> fine ICP,
+kept only if it improves agreement. Without a ball correspondence (fewer than three
+balls in a view, or none agreeing with the platform) the platform's nominal rotation is
+refined by a search about the calibrated axis; the result says why it fell back.
 """
 
 from __future__ import annotations
@@ -12,13 +14,20 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
+from pipeline.axis_refinement import AxisRefinement, AxisRefinementConfig, refine_about_axis
 from pipeline.ball_registration import (
+    MIN_BALLS,
+    BallMatch,
+    BallMatchConfig,
+    Prior,
     ball_residuals,
-    kabsch,
-    match_ball_triangles,
+    centre_errors,
+    leave_one_out_errors,
+    match_balls,
     platform_transform,
-    rank_triangle_matches,
+    rotation_angle_between,
     transform_points,
 )
 from pipeline.fine_registration import (
@@ -34,21 +43,19 @@ from pipeline.local_surface import as_points
 from pipeline.sphere_detection import BallFit, SphereDetectionConfig, detect_balls
 
 DEFAULT_CAMERA = (0.0, -2.0, 0.9)  # view-0 camera centre of the default rig, station frame
+OVERLAP_NN_GATE = 0.01  # m: nearest neighbours closer than this are the views' overlap
+BALL_EXCLUSION = 0.02  # m beyond the radius: ball surfaces left out of the overlap figure
 
 
 @dataclass(frozen=True)
 class RegistrationConfig:
     spheres: SphereDetectionConfig = field(default_factory=SphereDetectionConfig)
-    triangle_tolerance: float = field(
-        default=0.01,
-        metadata={"doc": "largest side-length difference of matched ball triangles, metres",
-                  "min": 0.0005, "max": 0.2},
+    use_balls: bool = field(
+        default=True,
+        metadata={"doc": "register by the target balls; false forces the platform fallback "
+                  "(to measure it)"},
     )
-    ambiguity_gap: float = field(
-        default=0.02,
-        metadata={"doc": "a conflicting vertex match must be this much worse, metres "
-                  "(the balls must form a clearly scalene triangle)", "min": 0.0},
-    )
+    matching: BallMatchConfig = field(default_factory=BallMatchConfig)
     max_ball_residual: float = field(
         default=0.005,
         metadata={"doc": "largest ball-centre residual of an accepted ball transform, metres",
@@ -56,13 +63,14 @@ class RegistrationConfig:
     )
     max_angle_from_nominal_deg: float = field(
         default=3.0,
-        metadata={"doc": "ball transform rejected if its rotation differs more from the "
-                  "platform's nominal one, degrees", "min": 0.0, "max": 180.0},
+        metadata={"doc": "a ball correspondence agrees with the platform only if its "
+                  "rotation is within this of the nominal one, degrees", "min": 0.0,
+                  "max": 180.0},
     )
     max_offset_from_nominal: float = field(
         default=0.05,
-        metadata={"doc": "ball transform rejected if it moves a ball farther than this from "
-                  "where the nominal rotation puts it, metres", "min": 0.0},
+        metadata={"doc": "... and it moves no ball farther than this from where the nominal "
+                  "rotation puts it, metres", "min": 0.0},
     )
     platform_axis_xy: tuple[float, ...] = field(
         default=(0.0, 0.0),
@@ -70,80 +78,155 @@ class RegistrationConfig:
                   "length": 2},
     )
     fine: FineRegistrationConfig = field(default_factory=FineRegistrationConfig)
-    fine_after_platform: bool = field(
-        default=False,
-        metadata={"doc": "also refine the platform fallback by ICP (accepted on overlap "
-                  "RMSE alone: no balls to check it)"},
-    )
+    fallback: AxisRefinementConfig = field(default_factory=AxisRefinementConfig)
 
 
 @dataclass(frozen=True)
 class RegistrationResult:
     transform: np.ndarray  # 4x4: view-180 points into the station frame
-    method: str  # "balls", "balls+fine", "platform", "platform+fine"
+    method: str  # "balls", "balls+fine", "platform", "platform+refined"
     balls_view0: tuple[BallFit, ...]
     balls_view180: tuple[BallFit, ...]  # centres in the view-180 input frame
     ball_pairs: tuple[tuple[int, int], ...]  # (index in view 0, index in view 180)
     ball_residuals: np.ndarray  # metres, per matched ball, final transform
     coarse_transform: np.ndarray
-    overlap_rmse: float  # metres, final transform (nan: no overlap measured)
+    overlap_rmse: float  # metres, point-to-plane over the fine stage's pairs (nan: none)
     overlap_pairs: int
     fine: FineResult | None
     notes: tuple[str, ...]
+    fallback_reason: str = ""  # why the balls were not used ("" when they were)
+    ball_centre_errors_view0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ball_centre_errors_view180: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    leave_one_out_errors: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    overlap_nn_rmse: float = float("nan")  # metres, nearest neighbours within 1 cm
+    overlap_nn_fraction: float = 0.0  # of the moving view's tree points within 1 cm
+    refinement: AxisRefinement | None = None
+
+    @property
+    def triangle_misfit(self) -> float:
+        """RMS ball residual of a 3-ball registration: how well the two triangles agree,
+        not how accurate the transform is (nan otherwise)."""
+        if len(self.ball_pairs) != MIN_BALLS:
+            return float("nan")
+        return float(np.sqrt(np.mean(self.ball_residuals**2)))
+
+    @property
+    def leave_one_out_max(self) -> float:
+        """Worst leave-one-out error (4 or more balls): the honest accuracy figure."""
+        return float(self.leave_one_out_errors.max()) if self.leave_one_out_errors.size \
+            else float("nan")
 
     def as_record(self) -> dict[str, Any]:
         """JSON-ready summary for registration.json (the writer adds schema_version)."""
+        def num(x: float) -> float | None:
+            return float(x) if np.isfinite(x) else None
+
+        ref = self.refinement
         return {
             "method": self.method,
             "transform": self.transform.tolist(),
+            "fallback_reason": self.fallback_reason or None,
             "ball_residuals_m": [float(r) for r in self.ball_residuals],
+            "balls_matched": len(self.ball_pairs),
+            "triangle_misfit_m": num(self.triangle_misfit),
+            "leave_one_out_errors_m": [float(e) for e in self.leave_one_out_errors],
+            "leave_one_out_max_m": num(self.leave_one_out_max),
+            "accuracy": ("leave_one_out_max_m" if self.leave_one_out_errors.size else
+                         "not measured: 3 balls give only the triangle misfit"
+                         if len(self.ball_pairs) == MIN_BALLS else
+                         "not measured: no balls; see overlap_nn_rmse_m"),
             "ball_centres_view0": [b.centre.tolist() for b in self.balls_view0],
             "ball_centres_view180": [b.centre.tolist() for b in self.balls_view180],
+            "ball_centre_errors_view0_m": [float(e) for e in self.ball_centre_errors_view0],
+            "ball_centre_errors_view180_m": [float(e) for e in self.ball_centre_errors_view180],
             "ball_pairs": [list(p) for p in self.ball_pairs],
-            "overlap_rmse_m": None if not np.isfinite(self.overlap_rmse) else self.overlap_rmse,
+            "overlap_rmse_m": num(self.overlap_rmse),
             "overlap_pairs": self.overlap_pairs,
+            "overlap_nn_rmse_m": num(self.overlap_nn_rmse),
+            "overlap_nn_fraction": float(self.overlap_nn_fraction),
+            "refinement": None if ref is None else {
+                "used": ref.used, "reason": ref.reason,
+                "angle_correction_deg": float(np.degrees(ref.angle_correction_rad)),
+                "angle_estimated": ref.angle_estimated,
+                "shift_xy_m": list(ref.shift_xy), "cylinders": ref.cylinders,
+                "balls": ref.anchors,
+                "cylinder_fit_rms_m": None if np.isnan(ref.fit_rms) else ref.fit_rms,
+            },
             "notes": list(self.notes),
         }
 
 
-def _ball_transform(
-    c0: np.ndarray, c180: np.ndarray, nominal: np.ndarray, cfg: RegistrationConfig,
-    notes: list[str],
-) -> tuple[np.ndarray, tuple[tuple[int, int], ...]] | None:
-    """Kabsch transform of the matched triangle, or None (with a note) if unusable."""
-    for name, c in (("view 0", c0), ("view 180", c180)):
-        if c.shape[0] < 3:
-            notes.append(f"only {c.shape[0]} balls found in {name}: fell back to the "
-                         "platform's nominal rotation")
+def _platform_prior(nominal: np.ndarray, cfg: RegistrationConfig) -> Prior:
+    """Agreement with the commanded turn about the calibrated axis: the rotation within
+    max_angle_from_nominal_deg, no ball moved beyond max_offset_from_nominal from where
+    the nominal rotation puts it; cost (angle / (limit / 3))^2, a 3-sigma gate."""
+    limit = np.radians(cfg.max_angle_from_nominal_deg)
+
+    def prior(t: np.ndarray, src: np.ndarray, _dst: np.ndarray) -> float | None:
+        angle = rotation_angle_between(t, nominal)
+        offset = float(np.max(np.linalg.norm(transform_points(t, src)
+                                             - transform_points(nominal, src), axis=1)))
+        if angle > limit or offset > cfg.max_offset_from_nominal:
             return None
-    match = match_ball_triangles(c180, c0, cfg.triangle_tolerance, cfg.ambiguity_gap)
-    if match is None:
-        ranked = rank_triangle_matches(c180, c0)
-        best = ranked[0].side_error if ranked else float("inf")
-        why = (f"no ball triangle matched within {cfg.triangle_tolerance * 1000:.1f} mm "
-               f"(best side error {best * 1000:.1f} mm)" if best > cfg.triangle_tolerance
-               else "the ball triangle is ambiguous (near isosceles or equilateral)")
-        notes.append(f"{why}: fell back to the platform's nominal rotation")
-        return None
-    src, dst = c180[list(match.src)], c0[list(match.dst)]
-    t = kabsch(src, dst)
-    res = ball_residuals(t, src, dst)
-    angle = np.degrees(np.arccos(np.clip((np.trace(t[:3, :3] @ nominal[:3, :3].T) - 1) / 2,
-                                         -1.0, 1.0)))
-    offset = float(np.max(np.linalg.norm(transform_points(t, src)
-                                         - transform_points(nominal, src), axis=1)))
-    if res.max() > cfg.max_ball_residual:
-        notes.append(f"ball residual {res.max() * 1000:.1f} mm exceeds "
-                     f"{cfg.max_ball_residual * 1000:.1f} mm: fell back to the platform's "
-                     "nominal rotation")
-        return None
-    if angle > cfg.max_angle_from_nominal_deg or offset > cfg.max_offset_from_nominal:
-        notes.append(f"ball transform is {angle:.2f} deg / {offset * 1000:.0f} mm from the "
-                     "platform's nominal rotation: fell back to the nominal rotation")
-        return None
-    notes.append(f"balls matched: side error {match.side_error * 1000:.2f} mm, rotation "
-                 f"{angle:.3f} deg from nominal")
-    return t, tuple(zip(match.dst, match.src, strict=True))
+        return 0.0 if limit == 0.0 else float((3.0 * angle / limit) ** 2)
+
+    return prior
+
+
+def _match(c0: np.ndarray, c180: np.ndarray, e0: np.ndarray, e180: np.ndarray,
+           nominal: np.ndarray, cfg: RegistrationConfig) -> tuple[BallMatch | None, str]:
+    """The ball match (view 180 -> view 0), or None and why the platform is used."""
+    if not cfg.use_balls:
+        return None, "the balls are ignored (registration.use_balls = false)"
+    for name, c in (("view 0", c0), ("view 180", c180)):
+        if c.shape[0] < MIN_BALLS:
+            return None, f"only {c.shape[0]} balls found in {name}"
+    outcome = match_balls(c180, c0, e180, e0, cfg.matching, _platform_prior(nominal, cfg))
+    if outcome.match is None:
+        return None, outcome.reason
+    m = outcome.match
+    if m.residuals.max() > cfg.max_ball_residual:
+        return None, (f"ball residual {m.residuals.max() * 1000:.1f} mm exceeds "
+                      f"{cfg.max_ball_residual * 1000:.1f} mm")
+    return m, ""
+
+
+def _predicted_pairs(c0: np.ndarray, c180: np.ndarray, nominal: np.ndarray,
+                     gate: float) -> tuple[np.ndarray, np.ndarray]:
+    """Balls paired by where the nominal rotation puts them (mutual nearest, within
+    `gate`): the anchors of the fallback refinement."""
+    if c0.shape[0] == 0 or c180.shape[0] == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    moved = transform_points(nominal, c180)
+    d = np.linalg.norm(moved[:, None, :] - c0[None, :, :], axis=2)
+    src, dst = [], []
+    for j in range(c180.shape[0]):
+        i = int(np.argmin(d[j]))
+        if d[j, i] <= gate and int(np.argmin(d[:, i])) == j:
+            src.append(c180[j])
+            dst.append(c0[i])
+    return np.array(src).reshape(-1, 3), np.array(dst).reshape(-1, 3)
+
+
+def _without_balls(points: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
+    if centres.shape[0] == 0 or points.shape[0] == 0:
+        return points
+    d = cKDTree(centres).query(points, k=1)[0]
+    return points[d > radius + BALL_EXCLUSION]
+
+
+def overlap_nn_rmse(moved: np.ndarray, fixed: np.ndarray,
+                    gate: float = OVERLAP_NN_GATE) -> tuple[float, float]:
+    """(RMS nearest-neighbour distance over the overlapping part, that part's fraction of
+    `moved`). The overlap is where a point has a neighbour within `gate`: robust to the
+    parts only one view sees."""
+    if moved.shape[0] == 0 or fixed.shape[0] == 0:
+        return float("nan"), 0.0
+    d = cKDTree(fixed).query(moved, k=1, distance_upper_bound=gate)[0]
+    near = np.isfinite(d)
+    if not near.any():
+        return float("nan"), 0.0
+    return float(np.sqrt(np.mean(d[near] ** 2))), float(near.mean())
 
 
 def register_two_views(
@@ -162,10 +245,10 @@ def register_two_views(
     station frame.
 
     view*_points: the clouds to search the balls in (pass-through and ground removed,
-    balls and stands still there). overlap*: the clouds for the fine stage and the
-    overlap RMSE (default: the same clouds; pass the cleaned tree clouds to judge the
-    tree). camera_position: the view-0 camera centre, station frame (both clouds were
-    mapped through that pose, so it is each view's camera in its own input frame)."""
+    balls and stands still there). overlap*: the clouds for the fine stage, the fallback
+    refinement and the overlap figures (default: the same clouds). camera_position: the
+    view-0 camera centre, station frame (both clouds were mapped through that pose, so it
+    is each view's camera in its own input frame)."""
     p0 = as_points(view0_points, "view0_points")
     p180 = as_points(view180_points, "view180_points")
     o0 = p0 if overlap0 is None else as_points(overlap0, "overlap0")
@@ -179,21 +262,41 @@ def register_two_views(
     b180 = detect_balls(p180, ball_radius, config.spheres, seed + 1)
     c0 = np.array([b.centre for b in b0]).reshape(-1, 3)
     c180 = np.array([b.centre for b in b180]).reshape(-1, 3)
-    coarse = _ball_transform(c0, c180, nominal, config, notes)
-    pairs: tuple[tuple[int, int], ...] = ()
-    if coarse is None:
-        t_coarse, method = nominal, "platform"
-    else:
-        (t_coarse, pairs), method = coarse, "balls"
-    src_b = c180[[j for _, j in pairs]] if pairs else None
-    dst_b = c0[[i for i, _ in pairs]] if pairs else None
+    e0 = centre_errors([b.centre_sigma for b in b0], len(b0), config.matching)
+    e180 = centre_errors([b.centre_sigma for b in b180], len(b180), config.matching)
+    match, why = _match(c0, c180, e0, e180, nominal, config)
 
+    pairs: tuple[tuple[int, int], ...] = ()
+    refinement: AxisRefinement | None = None
     fine: FineResult | None = None
+    src_b = dst_b = None
+    if match is not None:
+        t_coarse, method = match.transform, "balls"
+        pairs = tuple((d, s) for s, d in match.pairs)
+        src_b, dst_b = c180[[j for _, j in pairs]], c0[[i for i, _ in pairs]]
+        angle = np.degrees(rotation_angle_between(t_coarse, nominal))
+        label = "triangle misfit" if len(pairs) == MIN_BALLS else "ball residual"
+        notes.append(f"{len(pairs)} balls matched: {label} "
+                     f"{np.sqrt(np.mean(match.residuals**2)) * 1000:.2f} mm RMS, rotation "
+                     f"{angle:.3f} deg from nominal")
+    else:
+        t_coarse, method = nominal, "platform"
+        notes.append(f"{why}: fell back to the platform's nominal rotation")
     transform = t_coarse
-    run_fine = config.fine.enabled and (method == "balls" or config.fine_after_platform)
-    if run_fine and o0.shape[0] >= config.fine.min_pairs and o180.shape[0] >= 3:
-        anchors = None if src_b is None else (src_b, dst_b)
-        fine = fine_register(o180, o0, t_coarse, config.fine, cam, cam, seed, anchors)
+
+    if match is None and config.fallback.enabled and o0.shape[0] >= 3 and o180.shape[0] >= 3:
+        anchors = (_predicted_pairs(c0, c180, nominal, config.fallback.anchor_gate)
+                   if config.use_balls else (np.zeros((0, 3)), np.zeros((0, 3))))
+        refinement = refine_about_axis(o180, o0, nominal, axis, config.fallback, seed,
+                                       anchors)
+        notes.append(("fallback refined: " if refinement.used else "fallback not refined: ")
+                     + refinement.reason)
+        if refinement.used:
+            transform, method = refinement.transform, "platform+refined"
+
+    if match is not None and config.fine.enabled and o0.shape[0] >= config.fine.min_pairs \
+            and o180.shape[0] >= 3:
+        fine = fine_register(o180, o0, t_coarse, config.fine, cam, cam, seed, (src_b, dst_b))
         choice = choose_registration(t_coarse, fine, src_b, dst_b, config.fine)
         notes.append(("fine stage kept: " if choice.used_fine else "fine stage not kept: ")
                      + choice.reason)
@@ -201,16 +304,20 @@ def register_two_views(
             transform, method = choice.transform, method + "+fine"
         final = fine.after if choice.used_fine else fine.before
     else:
-        if run_fine:
-            notes.append("fine stage skipped: too few points to overlap")
         final = _overlap_of(o180, o0, transform, config.fine, cam, seed)
     residuals = (ball_residuals(transform, src_b, dst_b) if src_b is not None
                  else np.zeros(0))
+    loo = leave_one_out_errors(src_b, dst_b) if src_b is not None else np.zeros(0)
+    nn_rmse, nn_frac = overlap_nn_rmse(
+        transform_points(transform, _without_balls(o180, c180, ball_radius)),
+        _without_balls(o0, c0, ball_radius))
     return RegistrationResult(
         transform=transform, method=method, balls_view0=tuple(b0),
         balls_view180=tuple(b180), ball_pairs=pairs, ball_residuals=residuals,
         coarse_transform=t_coarse, overlap_rmse=final.rmse, overlap_pairs=final.pairs,
-        fine=fine, notes=tuple(notes),
+        fine=fine, notes=tuple(notes), fallback_reason=why, ball_centre_errors_view0=e0,
+        ball_centre_errors_view180=e180, leave_one_out_errors=loo,
+        overlap_nn_rmse=nn_rmse, overlap_nn_fraction=nn_frac, refinement=refinement,
     )
 
 

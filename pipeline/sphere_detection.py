@@ -120,6 +120,7 @@ class BallFit:
     coverage: float  # fraction of cap bins occupied
     roundness: float
     score: float
+    centre_sigma: float = 0.0  # standard error of the centre, metres (largest axis)
 
 
 @dataclass(frozen=True)
@@ -263,13 +264,25 @@ def _verify(points: np.ndarray, tree: cKDTree, cand: _Candidate, radius: float,
         np.linalg.norm(local[:, :2] - c[:2], axis=1) < cfg.stand_column_fraction * radius)
     if (in_shell & ~in_column).sum() > cfg.max_shell_fraction * n_inl:
         return None
-    coverage, roundness = _cap_shape(diff[inl] / dist[inl, None],
-                                     np.radians(cfg.cap_half_angle_deg))
+    u = diff[inl] / dist[inl, None]
+    coverage, roundness = _cap_shape(u, np.radians(cfg.cap_half_angle_deg))
     if coverage < cfg.min_coverage or roundness < cfg.min_roundness:
         return None
     score = n_inl * coverage * min(1.0, roundness / 0.8) * (1.0 - rms / cfg.max_rms * 0.5)
     return BallFit(centre=c, radius_fit=r_free, rms=rms, inliers=n_inl,
-                   coverage=float(coverage), roundness=roundness, score=float(score))
+                   coverage=float(coverage), roundness=roundness, score=float(score),
+                   centre_sigma=centre_standard_error(u, rms))
+
+
+def centre_standard_error(directions: np.ndarray, rms: float) -> float:
+    """Largest standard error of a known-radius sphere centre fitted to a cap: the
+    Gauss-Newton covariance rms^2 (U^T U)^-1 of the unit directions U. A cap constrains
+    the centre least across its axis, so that is usually the figure."""
+    info = directions.T @ directions
+    eig = np.linalg.eigvalsh(info)
+    if eig[0] <= 1e-12:
+        return float("inf")
+    return float(rms / np.sqrt(eig[0]))
 
 
 def detect_balls(

@@ -137,15 +137,33 @@ def true_180_transform(angle_error_deg: float = 0.4,
     return rotation_about_vertical_axis(np.pi + np.radians(angle_error_deg), axis_offset)
 
 
-def two_views(seed: int, balls: np.ndarray = BALL_CENTRES, **kwargs: object) -> TwoViews:
+def two_views(seed: int, balls: np.ndarray = BALL_CENTRES, *,
+              true_transform: np.ndarray | None = None,
+              hidden_in_180: tuple[int, ...] = (), **kwargs: object) -> TwoViews:
+    """Both views of the scene. true_transform: the platform's real motion (default
+    `true_180_transform()`); hidden_in_180: balls (indices) view 180 does not see."""
     rng = np.random.default_rng(seed)
-    t_true = true_180_transform()
+    t_true = true_180_transform() if true_transform is None else true_transform
     v0, l0 = view_cloud(CAMERA0, rng, balls, **kwargs)  # type: ignore[arg-type]
     cam180 = (t_true @ np.append(CAMERA0, 1.0))[:3]
-    w180, l180 = view_cloud(cam180, rng, balls, **kwargs)  # type: ignore[arg-type]
+    seen = np.delete(np.asarray(balls).reshape(-1, 3), list(hidden_in_180), axis=0)
+    w180, l180 = view_cloud(cam180, rng, seen, **kwargs)  # type: ignore[arg-type]
     inv = np.linalg.inv(t_true)
     v180 = w180 @ inv[:3, :3].T + inv[:3, 3]
     return TwoViews(v0, l0, v180, l180, t_true)
+
+
+def near_isosceles_balls(long_side_difference: float) -> np.ndarray:
+    """Three ball centres whose two long sides differ by `long_side_difference` metres
+    (an operator setting the balls out by eye), 0.8-1.1 m from the axis."""
+    apex = np.array([0.0, 1.0, 0.75])
+    a = np.array([0.95, -0.35, 0.65])
+    # Move the third ball along the direction that lengthens its side to the apex.
+    b0 = np.array([-0.95, -0.35, 0.85])
+    base = np.linalg.norm(a - apex)
+    u = (b0 - apex) / np.linalg.norm(b0 - apex)
+    b = apex + u * (base + long_side_difference)
+    return np.array([apex, a, b])
 
 
 def apply(t: np.ndarray, pts: np.ndarray) -> np.ndarray:

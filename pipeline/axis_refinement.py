@@ -1,0 +1,305 @@
+"""Refinement of the platform fallback: the platform's error is a small turn about the
+calibrated vertical axis plus a small offset of that axis, so only three numbers are
+estimated (angle correction, x and y shift) instead of a free 6-DOF ICP.
+
+What two opposite views both see is not shared surface (a branch's front half in one
+view, its back half in the other; nearest-point costs pull the halves together) but
+shared *shapes*: the trunk's base, the ball stands, a post are vertical cylinders, and
+each view sees one side of each. One joint fit puts both views' halves of every such
+cylinder on a common cylinder (own centre, lean and radius) under one turn and shift:
+the depth ambiguity of a half-cylinder alone cancels, the trunk (near the axis) fixes
+the shift, the cylinders away from the axis fix the angle. Paired ball centres (a view
+with one or two balls) enter as point terms; two of them alone give all three numbers.
+Robust (Cauchy) loss; cylinders that fit badly (weeds, clutter) are dropped and the fit
+repeated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+from scipy.optimize import least_squares
+
+from pipeline.ball_registration import transform_points
+
+
+@dataclass(frozen=True)
+class AxisRefinementConfig:
+    enabled: bool = field(
+        default=True, metadata={"doc": "refine the platform fallback (angle about the "
+                                "calibrated axis and the axis offset)"})
+    max_angle_deg: float = field(
+        default=2.0,
+        metadata={"doc": "largest angle correction accepted, degrees", "min": 0.1,
+                  "max": 10.0},
+    )
+    max_shift: float = field(
+        default=0.02,
+        metadata={"doc": "largest horizontal shift accepted (about twice the axis offset), "
+                  "metres", "min": 0.0, "max": 0.2},
+    )
+    band_low: float = field(
+        default=0.06,
+        metadata={"doc": "vertical cylinders are fitted between this height and band_high, "
+                  "metres above the station origin (the ground)", "min": -1.0, "max": 3.0},
+    )
+    band_high: float = field(
+        default=0.30,
+        metadata={"doc": "top of that band, metres (below the balls and, on most trees, "
+                  "the first fork)",
+                  "min": -1.0, "max": 3.0},
+    )
+    cell: float = field(
+        default=0.02,
+        metadata={"doc": "grid cell that groups the band's points into cylinders, metres",
+                  "min": 0.002, "max": 0.2},
+    )
+    max_cylinder_width: float = field(
+        default=0.6,
+        metadata={"doc": "wider groups are not a cylinder (a wall, a bush), metres",
+                  "min": 0.01, "max": 5.0},
+    )
+    min_cylinder_points: int = field(
+        default=40, metadata={"doc": "points each view needs on a cylinder", "min": 5})
+    points_per_cylinder: int = field(
+        default=400, metadata={"doc": "random subset per cylinder and view (seeded)",
+                               "min": 10})
+    fit_scale: float = field(
+        default=0.002,
+        metadata={"doc": "scale of the robust (Cauchy) loss of radial residuals, metres",
+                  "min": 0.0001, "max": 0.05},
+    )
+    max_fit_rms: float = field(
+        default=0.004,
+        metadata={"doc": "a cylinder whose robust RMS residual exceeds this is dropped, "
+                  "metres", "min": 0.0001, "max": 0.05},
+    )
+    min_lever: float = field(
+        default=0.25,
+        metadata={"doc": "the angle is estimated only when a cylinder or ball is this far "
+                  "from the axis, metres", "min": 0.0, "max": 3.0},
+    )
+    anchor_weight: float = field(
+        default=30.0,
+        metadata={"doc": "weight of a paired ball centre against one cylinder point",
+                  "min": 0.0},
+    )
+    anchor_gate: float = field(
+        default=0.04,
+        metadata={"doc": "a ball pairs with the other view's ball predicted within this "
+                  "by the nominal rotation, metres", "min": 0.001, "max": 0.5},
+    )
+
+
+@dataclass(frozen=True)
+class AxisRefinement:
+    transform: np.ndarray  # 4x4, moving view into the fixed view's frame
+    angle_correction_rad: float  # added to the commanded angle
+    shift_xy: tuple[float, float]  # translation added after the turn, metres
+    cylinders: int  # vertical cylinders in the final fit
+    anchors: int  # ball centres used
+    fit_rms: float  # robust RMS radial residual of the cylinders, metres (nan: none)
+    angle_estimated: bool  # False: only the shift was observable
+    used: bool
+    reason: str
+
+
+def _turn(delta: float, shift: np.ndarray, axis_xy: np.ndarray) -> np.ndarray:
+    """4x4: turn by delta about the vertical line through axis_xy, then shift (x, y)."""
+    c, s = np.cos(delta), np.sin(delta)
+    t = np.eye(4)
+    t[:2, :2] = [[c, -s], [s, c]]
+    t[:2, 3] = axis_xy - t[:2, :2] @ axis_xy + shift
+    return t
+
+
+def _groups(points: np.ndarray, cfg: AxisRefinementConfig) -> list[np.ndarray]:
+    """Index arrays of the band's points, one per connected group of occupied cells
+    narrow enough to be a vertical cylinder."""
+    if points.shape[0] == 0:
+        return []
+    lo = points[:, :2].min(axis=0)
+    ij = np.floor((points[:, :2] - lo) / cfg.cell).astype(np.int64)
+    grid = np.zeros(tuple(ij.max(axis=0) + 1), dtype=bool)
+    grid[ij[:, 0], ij[:, 1]] = True
+    labels, n = ndimage.label(grid, structure=np.ones((3, 3), dtype=bool))
+    per_point = labels[ij[:, 0], ij[:, 1]]
+    out = []
+    for k in range(1, n + 1):
+        idx = np.flatnonzero(per_point == k)
+        if idx.size < 2:
+            continue
+        extent = np.ptp(points[idx, :2], axis=0).max()
+        if extent <= cfg.max_cylinder_width:
+            out.append(idx)
+    return out
+
+
+@dataclass
+class _Cylinder:
+    fixed: np.ndarray  # (N, 3) view-0 points, station frame
+    moving: np.ndarray  # (M, 3) view-180 points, nominally placed
+
+
+def _cylinders(target: np.ndarray, moved: np.ndarray, cfg: AxisRefinementConfig,
+               rng: np.random.Generator) -> list[_Cylinder]:
+    """Vertical cylinders seen by both views in the height band."""
+    def band(p: np.ndarray) -> np.ndarray:
+        return p[(p[:, 2] >= cfg.band_low) & (p[:, 2] <= cfg.band_high)]
+
+    fixed, moving = band(target), band(moved)
+    if fixed.shape[0] == 0 or moving.shape[0] == 0:
+        return []
+    both = np.vstack([fixed, moving])
+    n_fixed = fixed.shape[0]
+    out = []
+    for idx in _groups(both, cfg):  # grouped together: a turn moves a half by < a cell
+        f, m = idx[idx < n_fixed], idx[idx >= n_fixed]
+        if f.size < cfg.min_cylinder_points or m.size < cfg.min_cylinder_points:
+            continue
+        out.append(_Cylinder(_subset(both[f], cfg.points_per_cylinder, rng),
+                             _subset(both[m], cfg.points_per_cylinder, rng)))
+    return out
+
+
+def _subset(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    if points.shape[0] <= n:
+        return points
+    return points[np.sort(rng.choice(points.shape[0], n, replace=False))]
+
+
+class _JointFit:
+    """Parameters: [angle, shift x, shift y] (angle only when observable), then per
+    cylinder [centre x, centre y, lean x, lean y, radius]."""
+
+    def __init__(self, cylinders: list[_Cylinder], axis: np.ndarray,
+                 anchors: tuple[np.ndarray, np.ndarray], with_angle: bool,
+                 cfg: AxisRefinementConfig) -> None:
+        self.cyl, self.axis, self.with_angle, self.cfg = cylinders, axis, with_angle, cfg
+        self.anchor_src, self.anchor_dst = anchors
+        self.z_ref = [float(np.median(np.concatenate([c.fixed[:, 2], c.moving[:, 2]])))
+                      for c in cylinders]
+
+    def n_global(self) -> int:
+        return 3 if self.with_angle else 2
+
+    def motion(self, q: np.ndarray) -> tuple[float, np.ndarray]:
+        return (float(q[0]), q[1:3]) if self.with_angle else (0.0, q[0:2])
+
+    def initial(self, delta: float, shift: np.ndarray) -> np.ndarray:
+        g = [delta, *shift] if self.with_angle else [*shift]
+        t = _turn(delta, shift, self.axis)
+        per = []
+        for c in self.cyl:
+            pts = np.vstack([c.fixed, transform_points(t, c.moving)])
+            centre = pts[:, :2].mean(axis=0)
+            per += [*centre, 0.0, 0.0, float(np.median(np.linalg.norm(pts[:, :2] - centre,
+                                                                       axis=1)))]
+        return np.array(g + per)
+
+    def cylinder_residuals(self, q: np.ndarray) -> list[np.ndarray]:
+        delta, shift = self.motion(q)
+        t = _turn(delta, shift, self.axis)
+        out = []
+        for k, c in enumerate(self.cyl):
+            cx, cy, lx, ly, r = q[self.n_global() + 5 * k: self.n_global() + 5 * k + 5]
+            pts = np.vstack([c.fixed, transform_points(t, c.moving)])
+            dz = pts[:, 2] - self.z_ref[k]
+            d = np.hypot(pts[:, 0] - cx - lx * dz, pts[:, 1] - cy - ly * dz)
+            out.append(d - r)
+        return out
+
+    def residuals(self, q: np.ndarray) -> np.ndarray:
+        parts = self.cylinder_residuals(q)
+        if self.anchor_src.shape[0]:
+            delta, shift = self.motion(q)
+            moved = transform_points(_turn(delta, shift, self.axis), self.anchor_src)
+            w = np.sqrt(self.cfg.anchor_weight)
+            parts.append(w * (moved - self.anchor_dst)[:, :2].ravel())
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def _two_ball_fit(anchors: tuple[np.ndarray, np.ndarray], axis: np.ndarray) -> np.ndarray:
+    """(angle, shift x, shift y) taking the nominally placed source balls onto the target
+    balls in the horizontal plane (2-D Procrustes about the axis)."""
+    a = anchors[0][:, :2] - axis
+    b = anchors[1][:, :2] - axis
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    h = (a - ca).T @ (b - cb)
+    delta = float(np.arctan2(h[0, 1] - h[1, 0], h[0, 0] + h[1, 1]))
+    c, s = np.cos(delta), np.sin(delta)
+    return np.array([delta, *(cb - np.array([[c, -s], [s, c]]) @ ca)])
+
+
+def _robust_rms(r: np.ndarray, scale: float) -> float:
+    """RMS of the residuals within 3 loss scales (the points the fit follows)."""
+    near = np.abs(r) <= 3.0 * scale
+    return float(np.sqrt(np.mean(r[near] ** 2))) if near.any() else float("inf")
+
+
+def refine_about_axis(
+    source: np.ndarray, target: np.ndarray, nominal: np.ndarray,
+    axis_xy: tuple[float, float], cfg: AxisRefinementConfig, seed: int = 0,
+    anchors: tuple[np.ndarray, np.ndarray] | None = None,
+) -> AxisRefinement:
+    """Refine `nominal` (4x4, source into the target's frame: the commanded turn about the
+    calibrated axis) by a turn about that axis and a horizontal shift. anchors: paired
+    ball centres (source frame, target frame)."""
+    axis = np.asarray(axis_xy, dtype=float)
+    rng = np.random.default_rng(seed)
+    src_a, dst_a = anchors if anchors is not None else (np.zeros((0, 3)), np.zeros((0, 3)))
+    src_a = transform_points(nominal, src_a)  # nominally placed, like the cylinders
+    n_anchor = int(src_a.shape[0])
+    cylinders = _cylinders(target, transform_points(nominal, source), cfg, rng)
+    levers = [float(np.linalg.norm(np.vstack([c.fixed, c.moving])[:, :2].mean(axis=0)
+                                   - axis)) for c in cylinders]
+    levers += [float(np.linalg.norm(a[:2] - axis)) for a in dst_a]
+    with_angle = n_anchor >= 2 or (len(levers) > 0 and max(levers) >= cfg.min_lever
+                                   and (len(cylinders) + n_anchor) >= 2)
+    x0 = np.zeros(3)
+    if n_anchor >= 2:
+        x0 = _two_ball_fit((src_a, dst_a), axis)
+    if not cylinders and n_anchor < 2:
+        return AxisRefinement(nominal, 0.0, (0.0, 0.0), 0, n_anchor, float("nan"), False,
+                              False, "no vertical cylinder (trunk, stand, post) seen by "
+                              "both views")
+    rms = float("nan")
+    q = x0 if with_angle else x0[1:3]
+    for _ in range(2):  # fit, drop badly fitting cylinders, fit again
+        if not cylinders:
+            break
+        fit = _JointFit(cylinders, axis, (src_a, dst_a), with_angle, cfg)
+        try:
+            res = least_squares(fit.residuals, fit.initial(*fit.motion(q)), loss="cauchy",
+                                f_scale=cfg.fit_scale, x_scale="jac", max_nfev=100)
+        except (ValueError, np.linalg.LinAlgError):
+            return AxisRefinement(nominal, 0.0, (0.0, 0.0), len(cylinders), n_anchor,
+                                  float("nan"), with_angle, False, "the cylinder fit failed")
+        q = res.x[:fit.n_global()]
+        per = [_robust_rms(r, cfg.fit_scale) for r in fit.cylinder_residuals(res.x)]
+        keep = [c for c, e in zip(cylinders, per, strict=True) if e <= cfg.max_fit_rms]
+        rms = float(np.sqrt(np.mean(np.square([e for e in per if e <= cfg.max_fit_rms]))))\
+            if keep else float("nan")
+        if len(keep) == len(cylinders):
+            break
+        cylinders = keep
+    delta, shift = (float(q[0]), q[1:3]) if with_angle else (0.0, q[0:2])
+    transform = _turn(delta, shift, axis) @ nominal
+    shift_len = float(np.linalg.norm(shift))
+    n_cyl = len(cylinders)
+    common = (delta, (float(shift[0]), float(shift[1])), n_cyl, n_anchor, rms, with_angle)
+    if n_cyl == 0 and n_anchor < 2:
+        return AxisRefinement(nominal, *common, False,
+                              "no vertical cylinder fitted well in both views")
+    if abs(delta) > np.radians(cfg.max_angle_deg) or shift_len > cfg.max_shift:
+        return AxisRefinement(nominal, *common, False,
+                              f"refinement left the accepted range ({np.degrees(delta):.2f} "
+                              f"deg, {shift_len * 1000:.1f} mm)")
+    what = f"{n_cyl} vertical cylinder(s)" + (f" and {n_anchor} ball(s)" if n_anchor else "")
+    angle = (f"turned {np.degrees(delta):+.3f} deg about the axis" if with_angle else
+             "angle not observable (nothing away from the axis): shift only")
+    return AxisRefinement(transform, *common, True,
+                          f"{angle}, shifted {shift_len * 1000:.1f} mm, from {what}"
+                          + ("" if np.isnan(rms) else f" (fit RMS {rms * 1000:.2f} mm)"))
