@@ -37,6 +37,12 @@ CAMERA_UP = np.array([0.0, -1.0, 0.0])  # camera frame: y points down
 
 @dataclass(frozen=True)
 class PlatformFitConfig:
+    centre_error: float = field(
+        default=0.001,
+        metadata={"doc": "ball-centre error assumed when matching the views' balls, metres "
+                  "(the correspondence test of pipeline.ball_registration)",
+                  "min": 0.00001, "max": 0.02},
+    )
     match_distance: float = field(
         default=0.03,
         metadata={"doc": "a ball is paired with a view-0 ball predicted within this, metres",
@@ -173,8 +179,8 @@ def _pair_by_triangles(
     view: ViewBalls, ref: np.ndarray, cfg: PlatformFitConfig
 ) -> tuple[np.ndarray, dict[int, int]] | None:
     """Kabsch motion (view -> view 0) and ball pairs {view-0 index: view index}, or None.
-    The correspondence is the registration's (pipeline.ball_registration.match_balls, its
-    default centre errors); the prior: the motion turns by the commanded angle within
+    The correspondence is the registration's (pipeline.ball_registration.match_balls) with
+    `centre_error` per ball; the prior: the motion turns by the commanded angle within
     max_angle_error_deg (the axis is what is being calibrated)."""
     c = view.centres
     if c.shape[0] < 3:
@@ -186,7 +192,7 @@ def _pair_by_triangles(
         turn = math.acos(max(-1.0, min(1.0, (np.trace(t[:3, :3]) - 1.0) / 2.0)))
         return None if abs(turn - folded) > limit else (3.0 * (turn - folded) / limit) ** 2
 
-    match_cfg = BallMatchConfig()
+    match_cfg = BallMatchConfig(centre_error_floor=cfg.centre_error)
     outcome = match_balls(c, ref, centre_errors([], c.shape[0], match_cfg),
                           centre_errors([], ref.shape[0], match_cfg), match_cfg, turn_prior)
     if outcome.match is None:

@@ -76,6 +76,9 @@ class AxisRefinementConfig:
         metadata={"doc": "a cylinder whose robust RMS residual exceeds this is dropped, "
                   "metres", "min": 0.0001, "max": 0.05},
     )
+    max_cylinders: int = field(
+        default=12, metadata={"doc": "cylinders in the joint fit at most (best sampled)",
+                              "min": 1})
     min_lever: float = field(
         default=0.25,
         metadata={"doc": "the angle is estimated only when a cylinder or ball is this far "
@@ -141,26 +144,33 @@ def _groups(points: np.ndarray, cfg: AxisRefinementConfig) -> list[np.ndarray]:
 class _Cylinder:
     fixed: np.ndarray  # (N, 3) view-0 points, station frame
     moving: np.ndarray  # (M, 3) view-180 points, nominally placed
+    direction: np.ndarray  # (3,) initial axis direction, unit (vertical)
 
 
 def _cylinders(target: np.ndarray, moved: np.ndarray, cfg: AxisRefinementConfig,
                rng: np.random.Generator) -> list[_Cylinder]:
-    """Vertical cylinders seen by both views in the height band."""
-    def band(p: np.ndarray) -> np.ndarray:
-        return p[(p[:, 2] >= cfg.band_low) & (p[:, 2] <= cfg.band_high)]
+    """Vertical cylinders seen by both views in the low band (trunk base, stands, posts),
+    grouped by their footprint."""
+    out: list[_Cylinder] = []
 
-    fixed, moving = band(target), band(moved)
-    if fixed.shape[0] == 0 or moving.shape[0] == 0:
-        return []
-    both = np.vstack([fixed, moving])
-    n_fixed = fixed.shape[0]
-    out = []
-    for idx in _groups(both, cfg):  # grouped together: a turn moves a half by < a cell
-        f, m = idx[idx < n_fixed], idx[idx >= n_fixed]
-        if f.size < cfg.min_cylinder_points or m.size < cfg.min_cylinder_points:
-            continue
-        out.append(_Cylinder(_subset(both[f], cfg.points_per_cylinder, rng),
-                             _subset(both[m], cfg.points_per_cylinder, rng)))
+    def add(f: np.ndarray, m: np.ndarray, direction: np.ndarray) -> None:
+        if f.shape[0] < cfg.min_cylinder_points or m.shape[0] < cfg.min_cylinder_points:
+            return
+        out.append(_Cylinder(_subset(f, cfg.points_per_cylinder, rng),
+                             _subset(m, cfg.points_per_cylinder, rng), direction))
+
+    def in_band(p: np.ndarray) -> np.ndarray:
+        return (p[:, 2] >= cfg.band_low) & (p[:, 2] <= cfg.band_high)
+
+    fixed, moving = target[in_band(target)], moved[in_band(moved)]
+    if fixed.shape[0] and moving.shape[0]:
+        both = np.vstack([fixed, moving])
+        n_fixed = fixed.shape[0]
+        for idx in _groups(both, cfg):  # together: a turn moves a half by < a cell
+            add(both[idx[idx < n_fixed]], both[idx[idx >= n_fixed]], np.array([0.0, 0, 1]))
+    if len(out) > cfg.max_cylinders:  # the best-sampled ones
+        out = sorted(out, key=lambda c: -min(c.fixed.shape[0], c.moving.shape[0]))
+        out = out[:cfg.max_cylinders]
     return out
 
 
@@ -170,17 +180,37 @@ def _subset(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     return points[np.sort(rng.choice(points.shape[0], n, replace=False))]
 
 
+def _basis(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    helper = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(d, helper)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(d, e1)
+
+
 class _JointFit:
     """Parameters: [angle, shift x, shift y] (angle only when observable), then per
-    cylinder [centre x, centre y, lean x, lean y, radius]."""
+    cylinder [axis offset along e1, along e2 (from the points' centroid), direction tilt
+    along e1, along e2, radius], (e1, e2) normal to its initial direction. Vectorised
+    over all cylinders."""
 
     def __init__(self, cylinders: list[_Cylinder], axis: np.ndarray,
                  anchors: tuple[np.ndarray, np.ndarray], with_angle: bool,
                  cfg: AxisRefinementConfig) -> None:
-        self.cyl, self.axis, self.with_angle, self.cfg = cylinders, axis, with_angle, cfg
+        self.axis, self.with_angle, self.cfg = axis, with_angle, cfg
         self.anchor_src, self.anchor_dst = anchors
-        self.z_ref = [float(np.median(np.concatenate([c.fixed[:, 2], c.moving[:, 2]])))
-                      for c in cylinders]
+        self.n_cyl = len(cylinders)
+        self.fixed = np.vstack([c.fixed for c in cylinders])
+        self.moving = np.vstack([c.moving for c in cylinders])
+        self.id_f = np.concatenate([np.full(c.fixed.shape[0], k)
+                                    for k, c in enumerate(cylinders)])
+        self.id_m = np.concatenate([np.full(c.moving.shape[0], k)
+                                    for k, c in enumerate(cylinders)])
+        self.d0 = np.array([c.direction for c in cylinders])
+        basis = [_basis(c.direction) for c in cylinders]
+        self.e1 = np.array([b[0] for b in basis])
+        self.e2 = np.array([b[1] for b in basis])
+        self.centre = np.array([np.vstack([c.fixed, c.moving]).mean(axis=0)
+                                for c in cylinders])
 
     def n_global(self) -> int:
         return 3 if self.with_angle else 2
@@ -191,34 +221,41 @@ class _JointFit:
     def initial(self, delta: float, shift: np.ndarray) -> np.ndarray:
         g = [delta, *shift] if self.with_angle else [*shift]
         t = _turn(delta, shift, self.axis)
-        per = []
-        for c in self.cyl:
-            pts = np.vstack([c.fixed, transform_points(t, c.moving)])
-            centre = pts[:, :2].mean(axis=0)
-            per += [*centre, 0.0, 0.0, float(np.median(np.linalg.norm(pts[:, :2] - centre,
-                                                                       axis=1)))]
-        return np.array(g + per)
+        moved = transform_points(t, self.moving)
+        per = np.zeros((self.n_cyl, 5))
+        for k in range(self.n_cyl):
+            pts = np.vstack([self.fixed[self.id_f == k], moved[self.id_m == k]])
+            rel = pts - self.centre[k]
+            radial = rel - np.outer(rel @ self.d0[k], self.d0[k])
+            per[k, 4] = float(np.median(np.linalg.norm(radial, axis=1)))
+        return np.concatenate([g, per.ravel()])
+
+    def _distances(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        delta, shift = self.motion(q)
+        per = q[self.n_global():].reshape(self.n_cyl, 5)
+        point = self.centre + per[:, 0:1] * self.e1 + per[:, 1:2] * self.e2
+        u = self.d0 + per[:, 2:3] * self.e1 + per[:, 3:4] * self.e2
+        u /= np.linalg.norm(u, axis=1)[:, None]
+        pts = np.vstack([self.fixed, transform_points(_turn(delta, shift, self.axis),
+                                                      self.moving)])
+        ids = np.concatenate([self.id_f, self.id_m])
+        rel = pts - point[ids]
+        along = np.einsum("ij,ij->i", rel, u[ids])
+        d = np.linalg.norm(rel - along[:, None] * u[ids], axis=1)
+        return d - per[ids, 4], ids
 
     def cylinder_residuals(self, q: np.ndarray) -> list[np.ndarray]:
-        delta, shift = self.motion(q)
-        t = _turn(delta, shift, self.axis)
-        out = []
-        for k, c in enumerate(self.cyl):
-            cx, cy, lx, ly, r = q[self.n_global() + 5 * k: self.n_global() + 5 * k + 5]
-            pts = np.vstack([c.fixed, transform_points(t, c.moving)])
-            dz = pts[:, 2] - self.z_ref[k]
-            d = np.hypot(pts[:, 0] - cx - lx * dz, pts[:, 1] - cy - ly * dz)
-            out.append(d - r)
-        return out
+        r, ids = self._distances(q)
+        return [r[ids == k] for k in range(self.n_cyl)]
 
     def residuals(self, q: np.ndarray) -> np.ndarray:
-        parts = self.cylinder_residuals(q)
+        r, _ = self._distances(q)
         if self.anchor_src.shape[0]:
             delta, shift = self.motion(q)
             moved = transform_points(_turn(delta, shift, self.axis), self.anchor_src)
             w = np.sqrt(self.cfg.anchor_weight)
-            parts.append(w * (moved - self.anchor_dst)[:, :2].ravel())
-        return np.concatenate(parts) if parts else np.zeros(0)
+            r = np.concatenate([r, w * (moved - self.anchor_dst)[:, :2].ravel()])
+        return r
 
 
 def _two_ball_fit(anchors: tuple[np.ndarray, np.ndarray], axis: np.ndarray) -> np.ndarray:
@@ -263,7 +300,7 @@ def refine_about_axis(
         x0 = _two_ball_fit((src_a, dst_a), axis)
     if not cylinders and n_anchor < 2:
         return AxisRefinement(nominal, 0.0, (0.0, 0.0), 0, n_anchor, float("nan"), False,
-                              False, "no vertical cylinder (trunk, stand, post) seen by "
+                              False, "no cylinder (trunk, stand, post, branch) seen by "
                               "both views")
     rms = float("nan")
     q = x0 if with_angle else x0[1:3]
@@ -292,12 +329,12 @@ def refine_about_axis(
     common = (delta, (float(shift[0]), float(shift[1])), n_cyl, n_anchor, rms, with_angle)
     if n_cyl == 0 and n_anchor < 2:
         return AxisRefinement(nominal, *common, False,
-                              "no vertical cylinder fitted well in both views")
+                              "no cylinder fitted well in both views")
     if abs(delta) > np.radians(cfg.max_angle_deg) or shift_len > cfg.max_shift:
         return AxisRefinement(nominal, *common, False,
                               f"refinement left the accepted range ({np.degrees(delta):.2f} "
                               f"deg, {shift_len * 1000:.1f} mm)")
-    what = f"{n_cyl} vertical cylinder(s)" + (f" and {n_anchor} ball(s)" if n_anchor else "")
+    what = f"{n_cyl} cylinder(s)" + (f" and {n_anchor} ball(s)" if n_anchor else "")
     angle = (f"turned {np.degrees(delta):+.3f} deg about the axis" if with_angle else
              "angle not observable (nothing away from the axis): shift only")
     return AxisRefinement(transform, *common, True,

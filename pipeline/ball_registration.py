@@ -83,7 +83,9 @@ def match_balls(
 
     src_err, dst_err: per-ball centre standard errors (`centre_errors`). Consistent
     correspondences are the injective pairings of k >= 3 balls whose pairwise distances
-    and Kabsch residuals lie within `gate_sigmas` of the combined errors; among those the
+    and Kabsch residuals lie within `gate_sigmas` of the combined errors, and whose chi2
+    stays within `gate_sigmas` standard deviations of its 3k - 6 degrees of freedom
+    (one ball off in a set of four); among those the
     prior accepts, the largest k wins, then the lowest chi2 + prior cost. When a
     different correspondence of the same size is accepted within 3 sigma of the best
     one, the balls cannot tell them apart: no match."""
@@ -113,14 +115,16 @@ def match_balls(
                 t = kabsch(src[si], dst[di])
                 res = ball_residuals(t, src[si], dst[di])
                 var = var_s[si] + var_d[di]
-                if np.any(res**2 > g2 * var):
+                chi2 = float(np.sum(res**2 / var))
+                dof = 3 * k - 6  # a rigid fit takes 6 of the 3k coordinates
+                if np.any(res**2 > g2 * var) or chi2 > dof + cfg.gate_sigmas * np.sqrt(2 * dof):
                     continue
                 pc = prior(t, src[si], dst[di])
                 if pc is None:
                     rejected_by_prior += 1
                     continue
                 accepted.append(BallMatch(tuple(zip(s_idx, d_idx, strict=True)), t, res,
-                                          float(np.sum(res**2 / var)), float(pc), 0))
+                                          chi2, float(pc), 0))
         if accepted:
             accepted.sort(key=lambda m: m.cost)
             best = accepted[0]
@@ -147,6 +151,23 @@ def _conflicts(a: tuple[tuple[int, int], ...], b: tuple[tuple[int, int], ...]) -
     ra, rb = {d: s for s, d in a}, {d: s for s, d in b}
     return (any(fa[k] != fb[k] for k in fa.keys() & fb.keys())
             or any(ra[k] != rb[k] for k in ra.keys() & rb.keys()))
+
+
+def platform_prior(nominal: np.ndarray, max_angle_rad: float, max_offset: float) -> Prior:
+    """Agreement with the platform's commanded turn about the calibrated axis (`nominal`,
+    4x4): the rotation within max_angle_rad of it and no ball moved farther than
+    max_offset from where it puts the ball; cost (angle / (max_angle / 3))^2, so the
+    limit is a 3-sigma gate."""
+
+    def prior(t: np.ndarray, src: np.ndarray, _dst: np.ndarray) -> float | None:
+        angle = rotation_angle_between(t, nominal)
+        offset = float(np.max(np.linalg.norm(transform_points(t, src)
+                                             - transform_points(nominal, src), axis=1)))
+        if angle > max_angle_rad or offset > max_offset:
+            return None
+        return 0.0 if max_angle_rad == 0.0 else float((3.0 * angle / max_angle_rad) ** 2)
+
+    return prior
 
 
 def leave_one_out_errors(src: np.ndarray, dst: np.ndarray) -> np.ndarray:

@@ -23,7 +23,11 @@ from pipeline.local_surface import as_points, local_surface, orient_towards
 
 @dataclass(frozen=True)
 class FineRegistrationConfig:
-    enabled: bool = field(default=True, metadata={"doc": "run the fine (ICP) stage"})
+    enabled: bool = field(
+        default=False,
+        metadata={"doc": "run the fine (ICP) stage after the balls (off: on the benchmark "
+                  "it was never kept, 0 of 20 trees; see docs/pipeline-registration.md)"},
+    )
     metric: str = field(
         default="point_to_plane",
         metadata={"doc": "ICP error metric", "choices": ["point_to_plane", "point_to_point"]},

@@ -21,11 +21,11 @@ from pipeline.ball_registration import (
     MIN_BALLS,
     BallMatch,
     BallMatchConfig,
-    Prior,
     ball_residuals,
     centre_errors,
     leave_one_out_errors,
     match_balls,
+    platform_prior,
     platform_transform,
     rotation_angle_between,
     transform_points,
@@ -156,23 +156,6 @@ class RegistrationResult:
         }
 
 
-def _platform_prior(nominal: np.ndarray, cfg: RegistrationConfig) -> Prior:
-    """Agreement with the commanded turn about the calibrated axis: the rotation within
-    max_angle_from_nominal_deg, no ball moved beyond max_offset_from_nominal from where
-    the nominal rotation puts it; cost (angle / (limit / 3))^2, a 3-sigma gate."""
-    limit = np.radians(cfg.max_angle_from_nominal_deg)
-
-    def prior(t: np.ndarray, src: np.ndarray, _dst: np.ndarray) -> float | None:
-        angle = rotation_angle_between(t, nominal)
-        offset = float(np.max(np.linalg.norm(transform_points(t, src)
-                                             - transform_points(nominal, src), axis=1)))
-        if angle > limit or offset > cfg.max_offset_from_nominal:
-            return None
-        return 0.0 if limit == 0.0 else float((3.0 * angle / limit) ** 2)
-
-    return prior
-
-
 def _match(c0: np.ndarray, c180: np.ndarray, e0: np.ndarray, e180: np.ndarray,
            nominal: np.ndarray, cfg: RegistrationConfig) -> tuple[BallMatch | None, str]:
     """The ball match (view 180 -> view 0), or None and why the platform is used."""
@@ -181,7 +164,9 @@ def _match(c0: np.ndarray, c180: np.ndarray, e0: np.ndarray, e180: np.ndarray,
     for name, c in (("view 0", c0), ("view 180", c180)):
         if c.shape[0] < MIN_BALLS:
             return None, f"only {c.shape[0]} balls found in {name}"
-    outcome = match_balls(c180, c0, e180, e0, cfg.matching, _platform_prior(nominal, cfg))
+    prior = platform_prior(nominal, np.radians(cfg.max_angle_from_nominal_deg),
+                           cfg.max_offset_from_nominal)
+    outcome = match_balls(c180, c0, e180, e0, cfg.matching, prior)
     if outcome.match is None:
         return None, outcome.reason
     m = outcome.match

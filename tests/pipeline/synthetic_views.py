@@ -90,13 +90,16 @@ def tree_cylinders() -> list[tuple[np.ndarray, np.ndarray, float]]:
 
 def view_cloud(camera: np.ndarray, rng: np.random.Generator, balls: np.ndarray = BALL_CENTRES,
                with_ground: bool = True, with_neighbours: bool = True,
-               outlier_fraction: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """(points, labels) of the scene seen from `camera`, station frame."""
+               outlier_fraction: float = 0.01, with_balls: bool = True,
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(points, labels) of the scene seen from `camera`, station frame. with_balls=False:
+    the stands are there, the balls not (taken off)."""
     parts: list[tuple[np.ndarray, int]] = []
     for p0, p1, r in tree_cylinders():
         parts.append((cylinder(p0, p1, r, camera, rng), TREE))
     for c in balls:
-        parts.append((sphere_cap(c, BALL_RADIUS, camera, rng), BALL))
+        if with_balls:
+            parts.append((sphere_cap(c, BALL_RADIUS, camera, rng), BALL))
         parts.append((cylinder(np.array([c[0], c[1], 0.0]), c - [0, 0, BALL_RADIUS], 0.012,
                                camera, rng), STAND))
     if with_ground:

@@ -8,8 +8,10 @@ import json
 import numpy as np
 import pytest
 
+from pipeline.axis_refinement import AxisRefinementConfig
 from pipeline.ball_registration import platform_transform
 from pipeline.cleaning import CleaningConfig, clean_view
+from pipeline.fine_registration import FineRegistrationConfig
 from pipeline.registration import RegistrationConfig, RegistrationResult, register_two_views
 from tests.pipeline import synthetic_views as sv
 
@@ -49,10 +51,12 @@ def test_recovers_the_true_transform_within_the_paper_figures(
     assert len(result.balls_view0) == 3 and len(result.balls_view180) == 3
     assert result.ball_residuals.shape == (3,) and result.ball_residuals.max() < 0.001
     assert np.isfinite(result.overlap_rmse) and result.overlap_pairs > 0
-    assert any("fine stage" in n for n in result.notes)
+    assert result.fine is None  # off by default: never kept on the benchmark
 
 
-def test_the_fine_stage_is_measured_and_a_reason_recorded(result: RegistrationResult) -> None:
+def test_the_fine_stage_is_measured_and_a_reason_recorded(scan: sv.TwoViews) -> None:
+    result = _register(*_cleaned(scan),
+                       config=RegistrationConfig(fine=FineRegistrationConfig(enabled=True)))
     assert result.fine is not None
     assert np.array_equal(result.coarse_transform, result.fine.initial)
     used = result.method == "balls+fine"
@@ -60,31 +64,36 @@ def test_the_fine_stage_is_measured_and_a_reason_recorded(result: RegistrationRe
                for n in result.notes)
 
 
-def test_missing_ball_falls_back_to_the_platform_with_a_note(scan: sv.TwoViews) -> None:
+def test_missing_ball_falls_back_and_the_two_balls_left_refine_it(scan: sv.TwoViews) -> None:
     p0, p180 = _cleaned(scan)
     hidden = sv.apply(np.linalg.inv(scan.true_transform), sv.BALL_CENTRES[1:2])[0]
     p180 = p180[np.linalg.norm(p180 - hidden, axis=1) > sv.BALL_RADIUS + 0.02]
     res = _register(p0, p180)
-    assert res.method == "platform"
-    assert np.allclose(res.transform, platform_transform(np.pi))
+    assert res.method == "platform+refined"
+    assert res.fallback_reason == "only 2 balls found in view 180"
     assert any("only 2 balls found in view 180" in n and "platform" in n for n in res.notes)
-    assert res.ball_residuals.size == 0
+    assert res.ball_residuals.size == 0 and res.refinement is not None
+    assert res.refinement.anchors == 2 and res.refinement.used
+    tree = scan.view180[scan.labels180 == sv.TREE]
+    assert sv.displacement(res.transform, scan.true_transform, tree).max() < 0.002
 
 
-def test_equilateral_ball_layout_is_rejected_as_ambiguous() -> None:
+def test_an_equilateral_ball_layout_is_matched_through_the_platform_prior() -> None:
     ang = np.radians([90.0, 210.0, 330.0])
     balls = np.column_stack([0.95 * np.cos(ang), 0.95 * np.sin(ang), [0.8, 0.8, 0.8]])
     tv = sv.two_views(5, balls=balls, with_ground=False, with_neighbours=False)
     res = _register(*_cleaned(tv))
-    assert res.method == "platform"
-    assert any("ambiguous" in n for n in res.notes)
+    assert res.method.startswith("balls") and len(res.ball_pairs) == 3
+    tree = tv.view180[tv.labels180 == sv.TREE]
+    assert sv.displacement(res.transform, tv.true_transform, tree).max() < 0.001
 
 
 def test_platform_fallback_uses_the_calibrated_axis(scan: sv.TwoViews) -> None:
     p0, p180 = _cleaned(scan)
-    cfg = RegistrationConfig(platform_axis_xy=(0.003, -0.0027))
+    cfg = RegistrationConfig(platform_axis_xy=(0.003, -0.0027),
+                             fallback=AxisRefinementConfig(enabled=False))
     res = _register(p0[:100], p180[:100], config=cfg)  # too few points for any ball
-    assert res.method == "platform"
+    assert res.method == "platform" and res.refinement is None
     assert np.allclose(res.transform, platform_transform(np.pi, (0.003, -0.0027)))
 
 
@@ -97,3 +106,10 @@ def test_registration_is_deterministic_and_its_record_is_json(scan: sv.TwoViews,
     assert record["method"] == result.method
     assert np.allclose(record["transform"], result.transform)
     assert len(record["ball_residuals_m"]) == 3
+    # Three balls: the residual is named for what it is, and no accuracy is claimed.
+    assert record["balls_matched"] == 3 and record["fallback_reason"] is None
+    assert record["triangle_misfit_m"] == pytest.approx(result.triangle_misfit)
+    assert record["leave_one_out_errors_m"] == [] and record["leave_one_out_max_m"] is None
+    assert record["accuracy"].startswith("not measured: 3 balls")
+    assert all(0.0 < e < 0.001 for e in record["ball_centre_errors_view0_m"])
+    assert 0.0 < record["overlap_nn_rmse_m"] <= 0.01 and record["overlap_nn_fraction"] > 0.0

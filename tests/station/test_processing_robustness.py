@@ -58,7 +58,7 @@ def test_without_balls_registration_falls_back_and_says_so(sim_session_12: Path,
     # Balls of the wrong size are not balls: the platform's rotation is the fallback.
     outcome = process_session(sim_session_12, tmp_path / "r",
                               overrides=["targets.ball_radius=0.05"])
-    assert outcome.registration == "platform"
+    assert outcome.registration.startswith("platform")
     assert outcome.verdict_level == "check"
     assert "fell back to the platform" in outcome.verdict
     assert any("platform" in n for n in outcome.notes)

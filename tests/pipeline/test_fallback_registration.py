@@ -1,0 +1,123 @@
+"""Registration against the true transform on synthetic two-view scans that the ball
+triangle alone cannot settle: near-isosceles triangles, a fourth ball, a ball hidden in
+one view, balls missing (the platform fallback and its refinement)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.ball_registration import platform_transform
+from pipeline.cleaning import CleaningConfig, clean_view
+from pipeline.registration import RegistrationConfig, RegistrationResult, register_two_views
+from tests.pipeline import synthetic_views as sv
+
+FOURTH_BALL = np.array([[0.2, 0.9, 0.9]])
+
+
+def _register(tv: sv.TwoViews, config: RegistrationConfig | None = None
+              ) -> RegistrationResult:
+    c0 = clean_view(tv.view0, None, CleaningConfig(), seed=0)
+    c180 = clean_view(tv.view180, None, CleaningConfig(), seed=0)
+    return register_two_views(tv.view0[c0.kept_indices], tv.view180[c180.kept_indices],
+                              sv.BALL_RADIUS, np.pi, config or RegistrationConfig(), 0,
+                              camera_position=tuple(sv.CAMERA0))
+
+
+def _tree_error(tv: sv.TwoViews, res: RegistrationResult) -> np.ndarray:
+    return sv.displacement(res.transform, tv.true_transform,
+                           tv.view180[tv.labels180 == sv.TREE])
+
+
+def _pairs_are_true(tv: sv.TwoViews, res: RegistrationResult) -> bool:
+    """Every chosen pair is the same physical ball (the truth puts them together)."""
+    for i, j in res.ball_pairs:
+        moved = sv.apply(tv.true_transform, res.balls_view180[j].centre[None])[0]
+        if np.linalg.norm(moved - res.balls_view0[i].centre) > 0.002:
+            return False
+    return True
+
+
+@pytest.mark.parametrize("difference", [0.006, 0.020])
+def test_a_near_isosceles_triangle_registers_by_the_balls(difference: float) -> None:
+    tv = sv.two_views(31, balls=sv.near_isosceles_balls(difference))
+    res = _register(tv)
+    assert res.method.startswith("balls"), res.notes
+    assert len(res.ball_pairs) == 3 and _pairs_are_true(tv, res)
+    assert _tree_error(tv, res).max() < 0.0005
+    # Three balls: the Kabsch residual is the triangle misfit, not an accuracy figure.
+    assert 0.0 < res.triangle_misfit < 0.0005
+    assert res.leave_one_out_errors.size == 0 and np.isnan(res.leave_one_out_max)
+    assert any("triangle misfit" in n for n in res.notes)
+
+
+def test_a_fourth_ball_is_used_and_gives_the_leave_one_out_error() -> None:
+    tv = sv.two_views(32, balls=np.vstack([sv.BALL_CENTRES, FOURTH_BALL]))
+    res = _register(tv)
+    assert res.method.startswith("balls") and len(res.ball_pairs) == 4
+    assert _pairs_are_true(tv, res)
+    err = _tree_error(tv, res)
+    assert err.max() < 0.0005
+    loo = res.leave_one_out_errors
+    assert loo.shape == (4,) and np.all(loo > 0.0)
+    # The honest figure: larger than the fit's own residuals, same order as the truth.
+    assert res.ball_residuals.max() < loo.max() < 0.001
+    assert loo.max() > 0.3 * err.mean()
+    record = res.as_record()
+    assert record["accuracy"] == "leave_one_out_max_m"
+    assert record["leave_one_out_max_m"] == pytest.approx(loo.max())
+    assert record["triangle_misfit_m"] is None
+
+
+def test_a_ball_hidden_in_one_view_falls_back_and_is_refined_by_the_two_left() -> None:
+    truth = sv.true_180_transform(0.7, (0.002, 0.003))
+    tv = sv.two_views(33, true_transform=truth, hidden_in_180=(1,))
+    res = _register(tv)
+    assert res.fallback_reason == "only 2 balls found in view 180"
+    assert res.method == "platform+refined"
+    assert res.refinement is not None and res.refinement.anchors == 2
+    nominal = sv.displacement(platform_transform(np.pi), truth,
+                              tv.view180[tv.labels180 == sv.TREE])
+    assert nominal.mean() > 0.005  # what the fallback alone would leave
+    assert _tree_error(tv, res).max() <= 0.002
+
+
+@pytest.mark.parametrize(("angle_deg", "offset"), [(0.8, (0.003, -0.004)),
+                                                   (-0.6, (-0.004, 0.002))])
+def test_balls_missing_the_stands_and_trunk_refine_the_fallback(
+        angle_deg: float, offset: tuple[float, float]) -> None:
+    truth = sv.true_180_transform(angle_deg, offset)
+    tv = sv.two_views(34, true_transform=truth, with_balls=False)
+    res = _register(tv)
+    assert res.fallback_reason == "only 0 balls found in view 0"
+    assert res.method == "platform+refined"
+    ref = res.refinement
+    assert ref is not None and ref.angle_estimated and ref.cylinders >= 3
+    assert abs(np.degrees(ref.angle_correction_rad) - angle_deg) < 0.1
+    err = _tree_error(tv, res)
+    assert err.mean() <= 0.002 and err.max() <= 0.003
+    assert any(n.startswith("fallback refined") for n in res.notes)
+
+
+def test_with_only_the_trunk_the_angle_is_not_claimed() -> None:
+    truth = sv.true_180_transform(0.8, (0.003, -0.004))
+    tv = sv.two_views(35, true_transform=truth, balls=np.zeros((0, 3)))
+    res = _register(tv)
+    ref = res.refinement
+    assert ref is not None and ref.used and not ref.angle_estimated
+    assert ref.angle_correction_rad == 0.0
+    assert any("angle not observable" in n for n in res.notes)
+    tree = tv.view180[tv.labels180 == sv.TREE]
+    nominal = sv.displacement(platform_transform(np.pi), truth, tree)
+    assert _tree_error(tv, res).mean() < 0.5 * nominal.mean()  # the offset part is gone
+
+
+def test_ignoring_the_balls_forces_the_fallback_and_says_so() -> None:
+    truth = sv.true_180_transform(0.6, (0.003, -0.002))
+    tv = sv.two_views(36, true_transform=truth)
+    res = _register(tv, RegistrationConfig(use_balls=False))
+    assert res.fallback_reason.startswith("the balls are ignored")
+    assert res.method == "platform+refined" and res.ball_pairs == ()
+    assert res.refinement is not None and res.refinement.anchors == 0
+    assert _tree_error(tv, res).max() <= 0.003
+    assert res.as_record()["fallback_reason"] == res.fallback_reason
