@@ -1,7 +1,7 @@
 """Two-view reconstruction against the simulator's true platform transforms.
 
     .venv/bin/python -m benchmarks.reconstruction [--trees 20] [--sessions DIR]
-        [--fallback]
+        [--fallback] [--set standard|hard]
 
 --fallback also registers every tree with the balls ignored (registration.use_balls =
 false), so the platform fallback's refinement is measured over the same trees.
@@ -46,6 +46,8 @@ def main() -> None:
     parser.add_argument("--trees", type=int, default=20)
     parser.add_argument("--first", type=int, default=1)
     parser.add_argument("--sessions", type=Path, default=None)
+    parser.add_argument("--set", dest="scene_set", choices=("standard", "hard"),
+                        default="standard", help="the simulator's scene set (sim.scene_set)")
     parser.add_argument("--fallback", action="store_true",
                         help="also register with the balls ignored (forced fallback)")
     args = parser.parse_args()
@@ -54,9 +56,11 @@ def main() -> None:
     fb_means: list[float] = []
     fb_maxes: list[float] = []
     fb_times: list[float] = []
+    fallbacks: list[str] = []
+    by_placement: dict[str, list[tuple[float, float]]] = {}
     stage_times: dict[str, list[float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        sessions = sessions_for(ids, args.sessions or Path(tmp))
+        sessions = sessions_for(ids, args.sessions or Path(tmp), scene_set=args.scene_set)
         print(f"{'tree':>4} {'method':>12} {'mean cm':>8} {'max cm':>7} {'ball mm':>8} "
               f"{'recon s':>8}")
         for tree_id, path in sessions.items():
@@ -84,6 +88,10 @@ def main() -> None:
                 mean, worst = registration_error(reg.transform, true, rec.views[label].points)
                 means.append(mean)
                 maxes.append(worst)
+                placement = truth.get("categories", {}).get("placement", "standard")
+                by_placement.setdefault(placement, []).append((mean, worst))
+                if reg.fallback_reason:
+                    fallbacks.append(f"tree {tree_id} ({placement}): {reg.fallback_reason}")
                 ball = max(reg.ball_residuals) * 1000 if len(reg.ball_residuals) else float("nan")
                 print(f"{tree_id:4d} {reg.method:>16} {mean * 100:8.3f} {worst * 100:7.3f} "
                       f"{ball:8.2f} {times[-1]:8.3f}  {_accuracy(reg)}")
@@ -103,6 +111,12 @@ def main() -> None:
     print(f"\nover {len(means)} registered views of {len(ids)} trees:")
     print(f"  registration error mean of means {statistics.mean(means) * 100:.3f} cm, "
           f"worst mean {max(means) * 100:.3f} cm (target <= 0.3 cm)")
+    for placement, errs in sorted(by_placement.items()):
+        print(f"  ball placement {placement}: {len(errs)} views, error mean of means "
+              f"{statistics.mean(e[0] for e in errs) * 100:.3f} cm, max "
+              f"{max(e[1] for e in errs) * 100:.3f} cm")
+    print(f"  fell back to the platform in {len(fallbacks)} of {len(means)} views"
+          + "".join(f"\n    {f}" for f in fallbacks))
     print(f"  registration error max {max(maxes) * 100:.3f} cm (target <= 0.5 cm; issue 8: "
           "mean <= 0.1 cm, max <= 0.3 cm)")
     if fb_means:

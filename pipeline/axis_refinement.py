@@ -8,8 +8,10 @@ shared *shapes*: the trunk's base, the ball stands, a post are vertical cylinder
 each view sees one side of each. One joint fit puts both views' halves of every such
 cylinder on a common cylinder (own centre, lean and radius) under one turn and shift:
 the depth ambiguity of a half-cylinder alone cancels, the trunk (near the axis) fixes
-the shift, the cylinders away from the axis fix the angle. Paired ball centres (a view
-with one or two balls) enter as point terms; two of them alone give all three numbers.
+the shift, the cylinders away from the axis fix the angle. A single ball paired by the
+nominal rotation enters the fit as a point term; two balls give all three numbers on
+their own (2-D Procrustes about the axis) and the cylinders are not used: their
+systematic depth error (docs/pipeline-registration.md) is larger than the balls'.
 Robust (Cauchy) loss; cylinders that fit badly (weeds, clutter) are dropped and the fit
 repeated.
 """
@@ -304,6 +306,8 @@ def refine_about_axis(
                               "both views")
     rms = float("nan")
     q = x0 if with_angle else x0[1:3]
+    if n_anchor >= 2:  # two balls settle all three numbers better than any cylinder
+        cylinders = []
     for _ in range(2):  # fit, drop badly fitting cylinders, fit again
         if not cylinders:
             break
@@ -334,7 +338,8 @@ def refine_about_axis(
         return AxisRefinement(nominal, *common, False,
                               f"refinement left the accepted range ({np.degrees(delta):.2f} "
                               f"deg, {shift_len * 1000:.1f} mm)")
-    what = f"{n_cyl} cylinder(s)" + (f" and {n_anchor} ball(s)" if n_anchor else "")
+    what = (f"{n_anchor} balls" if n_anchor >= 2 else
+            f"{n_cyl} cylinder(s)" + (f" and {n_anchor} ball" if n_anchor else ""))
     angle = (f"turned {np.degrees(delta):+.3f} deg about the axis" if with_angle else
              "angle not observable (nothing away from the axis): shift only")
     return AxisRefinement(transform, *common, True,

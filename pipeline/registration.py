@@ -177,9 +177,11 @@ def _match(c0: np.ndarray, c180: np.ndarray, e0: np.ndarray, e180: np.ndarray,
 
 
 def _predicted_pairs(c0: np.ndarray, c180: np.ndarray, nominal: np.ndarray,
-                     gate: float) -> tuple[np.ndarray, np.ndarray]:
+                     gate: float, max_distance_difference: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """Balls paired by where the nominal rotation puts them (mutual nearest, within
-    `gate`): the anchors of the fallback refinement."""
+    `gate`): the anchors of the fallback refinement. Two pairs must agree on the distance
+    between their balls (else none are used)."""
     if c0.shape[0] == 0 or c180.shape[0] == 0:
         return np.zeros((0, 3)), np.zeros((0, 3))
     moved = transform_points(nominal, c180)
@@ -190,7 +192,11 @@ def _predicted_pairs(c0: np.ndarray, c180: np.ndarray, nominal: np.ndarray,
         if d[j, i] <= gate and int(np.argmin(d[:, i])) == j:
             src.append(c180[j])
             dst.append(c0[i])
-    return np.array(src).reshape(-1, 3), np.array(dst).reshape(-1, 3)
+    s, t = np.array(src).reshape(-1, 3), np.array(dst).reshape(-1, 3)
+    if s.shape[0] == 2 and abs(np.linalg.norm(s[0] - s[1]) - np.linalg.norm(t[0] - t[1])) \
+            > max_distance_difference:
+        return s[:0], t[:0]  # the two pairs disagree on their distance: one is wrong
+    return s, t
 
 
 def _without_balls(points: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
@@ -270,7 +276,9 @@ def register_two_views(
     transform = t_coarse
 
     if match is None and config.fallback.enabled and o0.shape[0] >= 3 and o180.shape[0] >= 3:
-        anchors = (_predicted_pairs(c0, c180, nominal, config.fallback.anchor_gate)
+        gap = config.matching.gate_sigmas * 2.0 * float(max(np.max(e0, initial=0.0),
+                                                           np.max(e180, initial=0.0)))
+        anchors = (_predicted_pairs(c0, c180, nominal, config.fallback.anchor_gate, gap)
                    if config.use_balls else (np.zeros((0, 3)), np.zeros((0, 3))))
         refinement = refine_about_axis(o180, o0, nominal, axis, config.fallback, seed,
                                        anchors)
