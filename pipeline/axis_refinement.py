@@ -295,8 +295,9 @@ def refine_about_axis(
     levers = [float(np.linalg.norm(np.vstack([c.fixed, c.moving])[:, :2].mean(axis=0)
                                    - axis)) for c in cylinders]
     levers += [float(np.linalg.norm(a[:2] - axis)) for a in dst_a]
-    with_angle = n_anchor >= 2 or (len(levers) > 0 and max(levers) >= cfg.min_lever
-                                   and (len(cylinders) + n_anchor) >= 2)
+    # The angle needs two things away from the axis: one alone can be a bad fit (a
+    # square post, a weed) that nothing else checks.
+    with_angle = n_anchor >= 2 or sum(lv >= cfg.min_lever for lv in levers) >= 2
     x0 = np.zeros(3)
     if n_anchor >= 2:
         x0 = _two_ball_fit((src_a, dst_a), axis)
