@@ -83,8 +83,8 @@ class AxisRefinementConfig:
                               "min": 1})
     min_lever: float = field(
         default=0.25,
-        metadata={"doc": "the angle is estimated only when a cylinder or ball is this far "
-                  "from the axis, metres", "min": 0.0, "max": 3.0},
+        metadata={"doc": "the angle is estimated only when two cylinders or balls are this "
+                  "far from the axis, metres", "min": 0.0, "max": 3.0},
     )
     anchor_weight: float = field(
         default=30.0,
@@ -342,7 +342,8 @@ def refine_about_axis(
     what = (f"{n_anchor} balls" if n_anchor >= 2 else
             f"{n_cyl} cylinder(s)" + (f" and {n_anchor} ball" if n_anchor else ""))
     angle = (f"turned {np.degrees(delta):+.3f} deg about the axis" if with_angle else
-             "angle not observable (nothing away from the axis): shift only")
+             "angle not observable (fewer than two cylinders or balls away from the axis): "
+             "shift only")
     return AxisRefinement(transform, *common, True,
                           f"{angle}, shifted {shift_len * 1000:.1f} mm, from {what}"
                           + ("" if np.isnan(rms) else f" (fit RMS {rms * 1000:.2f} mm)"))
