@@ -24,7 +24,7 @@ from station.session_loader import load_session
 
 pytestmark = pytest.mark.slow
 
-TREE = 7
+TREE = 1  # four cylinders in the band: trunk and three stands
 
 
 @pytest.fixture(scope="module")
