@@ -112,7 +112,12 @@ def _read(path: Path, parse: Callable[[_File], dict[str, Any]]) -> dict[str, Any
     try:
         if not fs.isOpened():
             raise CalibrationError(f"{path} cannot be opened as an OpenCV YAML file")
-        payload = parse(_File(path, fs))
+        try:
+            payload = parse(_File(path, fs))
+        except cv2.error as exc:  # a node of the wrong kind (found by tests/fuzz)
+            raise CalibrationError(
+                f"{path} is not a readable OpenCV YAML file ({_short(exc)})"
+            ) from None
     finally:
         fs.release()
     payload.update(source=SOURCE, source_file=str(path))

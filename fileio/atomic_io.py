@@ -1,19 +1,27 @@
 """Atomic file writes: temporary file in the same directory, fsync, rename, fsync dir.
 
 A reader never sees a half-written file under the final name: a process killed
-mid-write leaves at most a hidden `.NAME.tmp-*` file, which no loader looks at.
+mid-write leaves at most a hidden `.NAME.tmp-<pid>-*` file, which no loader looks at and
+which the next run that owns the directory removes (`remove_stale_temporaries`).
+A failed write (a full disk above all) raises StorageError naming the file.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
+import re
+import shutil
 import uuid
 from pathlib import Path
 from typing import Any
 
+from fileio.errors import StorageError
+
 TMP_MARKER = ".tmp-"
+_TMP_PID = re.compile(r"\.tmp-(\d+)-[0-9a-f]+$")
 
 
 def _fsync_dir(directory: Path) -> None:
@@ -24,20 +32,41 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
+def storage_error(path: Path, exc: OSError) -> StorageError:
+    """One line that says what could not be written and why (a full disk by name)."""
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return StorageError(f"cannot write {path}: the disk is full (no space left on device)")
+    if exc.errno == errno.EROFS:
+        return StorageError(f"cannot write {path}: the file system is read-only")
+    return StorageError(f"cannot write {path}: {exc.strerror or exc}")
+
+
+def temporary_name(path: Path) -> Path:
+    """`.NAME.tmp-<pid>-<random>` beside `path`: the pid says whether its writer lives."""
+    return path.with_name(f".{path.name}{TMP_MARKER}{os.getpid()}-{uuid.uuid4().hex[:8]}")
+
+
+def _write_file(tmp: Path, data: bytes) -> None:
+    """The one place bytes reach the disk (tests inject a full disk here)."""
+    with open(tmp, "xb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
 def write_bytes_atomic(path: Path, data: bytes) -> None:
     path = Path(path)
-    tmp = path.with_name(f".{path.name}{TMP_MARKER}{uuid.uuid4().hex[:8]}")
+    tmp = temporary_name(path)
     try:
-        with open(tmp, "xb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
+        _write_file(tmp, data)
         os.replace(tmp, path)
-    except BaseException:
+        _fsync_dir(path.parent)
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp.unlink()
+        if isinstance(exc, OSError):
+            raise storage_error(path, exc) from None
         raise
-    _fsync_dir(path.parent)
 
 
 def write_text_atomic(path: Path, text: str) -> None:
@@ -50,3 +79,41 @@ def write_json_atomic(path: Path, obj: Any) -> None:
 
 def is_temporary(path: Path) -> bool:
     return path.name.startswith(".") and TMP_MARKER in path.name
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def is_stale_temporary(path: Path) -> bool:
+    """A temporary left by a writer that no longer runs (or by an older version)."""
+    if not is_temporary(path):
+        return False
+    match = _TMP_PID.search(path.name)
+    return match is None or not _pid_alive(int(match.group(1)))
+
+
+def remove_stale_temporaries(directory: Path, recursive: bool = True) -> list[Path]:
+    """Remove the temporaries dead writers left under `directory`; returns what went."""
+    removed: list[Path] = []
+    if not directory.is_dir():
+        return removed
+    candidates = directory.rglob(".*") if recursive else directory.glob(".*")
+    for path in list(candidates):
+        if not is_stale_temporary(path):
+            continue
+        with contextlib.suppress(OSError):
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+            removed.append(path)
+    return removed

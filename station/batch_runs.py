@@ -115,7 +115,7 @@ def run_task(spec: TaskSpec) -> dict[str, Any]:
     for an expected failure (a bad session, a bad value, no tree)."""
     from calibration.errors import CalibrationError
     from drivers.errors import DeviceError
-    from station.errors import StationError
+    from station.errors import StationError, StorageError
     from station.processing import NoTreeError, process_session
 
     row: dict[str, Any] = {"session": spec.session, "variant": spec.variant.name,
@@ -135,7 +135,7 @@ def run_task(spec: TaskSpec) -> dict[str, Any]:
                                   [*spec.overrides, *spec.variant.overrides])
         write_json_atomic(spec.out_dir / RUN_KEY_NAME,
                           {"run_key": key, "software_version": __version__})
-    except (StationError, CalibrationError, DeviceError) as exc:
+    except (StationError, CalibrationError, StorageError, DeviceError) as exc:
         # No tree in the session (processing.NoTreeError) is a FAIL verdict, not an error.
         level = "fail" if isinstance(exc, NoTreeError) else "error"
         return {**row, "level": level, "verdict": str(exc), "skipped": False,

@@ -144,6 +144,10 @@ class ProcessingConfig:
         "per voxel), so cost stops growing with density; 0 keeps every point "
         "(benchmarks/density.py measured the default)", min=0.0, max=0.05
     )
+    max_read_points: int = opt(
+        2_000_000, "a --cloud file with more points is thinned while it is read (every k-th "
+        "point kept), bounding time and memory", min=1000, max=100_000_000
+    )
     min_primaries_ok: int = opt(2, "fewer primaries than this makes the verdict 'check'", min=0)
     max_ball_residual_ok: float = opt(
         0.005, "ball residual (m) above which the verdict is 'check'", min=0.0
@@ -193,6 +197,28 @@ class StationConfig:
 CAPTURE_SECTIONS = ("storage", "scan", "platform", "camera", "rig", "targets", "sim")
 
 
+# Of those, what the capture did and the session's data already embody: reprocessing
+# cannot change them (a --set scan.burst_frames=5 would be recorded in result.json for a
+# capture made with 10). The rig and the targets may be corrected on reprocessing.
+SESSION_FIXED_SECTIONS = ("scan", "platform", "camera", "sim")
+
+
+def fixed_section_of(override: str) -> str | None:
+    """The session-fixed section an override `section.key=value` sets, if any."""
+    section = override.partition("=")[0].strip().split(".")[0]
+    return section if section in SESSION_FIXED_SECTIONS else None
+
+
+def keep_session_capture(cfg: StationConfig, saved: dict[str, Any]) -> StationConfig:
+    """`cfg` with the session-fixed sections as the session recorded them."""
+    fixed = {k: saved[k] for k in SESSION_FIXED_SECTIONS if isinstance(saved.get(k), dict)}
+    if not fixed:
+        return cfg
+    data = cfg.to_dict()
+    data.update(fixed)
+    return config_from_dict(data)
+
+
 def capture_part(saved: dict[str, Any]) -> dict[str, Any]:
     """The capture sections of a saved resolved configuration."""
     return {k: v for k, v in saved.items() if k in CAPTURE_SECTIONS}
@@ -228,7 +254,18 @@ def _merge(into: dict[str, Any], other: dict[str, Any]) -> None:
             into[key] = value
 
 
+# Below this a voxel grid has more cells than a 64-bit index holds across a few metres
+# (1e-300 m overflowed silently); 0.1 mm is already 10x finer than the sensor's noise.
+MIN_VOXEL_M = 1e-4
+
+
 def _check_consistency(cfg: StationConfig) -> None:
+    voxel = cfg.cleaning.voxel_size
+    if 0.0 < voxel < MIN_VOXEL_M:
+        raise ConfigError(
+            f"config key cleaning.voxel_size is {voxel}; give 0 (keep every point) or at "
+            f"least {MIN_VOXEL_M} m"
+        )
     angles = cfg.scan.view_angles_deg
     if len({round(a) % 360 for a in angles}) != len(angles):
         raise ConfigError(

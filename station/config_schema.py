@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import sys
 import types
 import typing
@@ -23,18 +24,43 @@ else:  # pragma: no cover - exercised only on 3.10
 from station.errors import ConfigError
 
 T = TypeVar("T")
+_DOTTED_KEY = re.compile(r"[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*")
+
+
+MAX_CONFIG_BYTES = 1024 * 1024  # a station configuration is a few kB
 
 
 def read_toml(path: Path) -> dict[str, Any]:
+    """A TOML file as dicts: UTF-8 (a byte-order mark, as Windows editors write, is
+    accepted); anything else raises ConfigError naming the file."""
     try:
+        if path.is_dir():
+            raise ConfigError(f"config file {path} is a directory")
         with path.open("rb") as fh:
-            return tomllib.load(fh)
+            raw = fh.read(MAX_CONFIG_BYTES + 1)
     except FileNotFoundError:
         raise ConfigError(f"config file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
     except OSError as exc:
         raise ConfigError(f"config file {path} cannot be read: {exc.strerror}") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"config file {path} is over {MAX_CONFIG_BYTES // 1024} kB: "
+                          "not a station configuration")
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise ConfigError(
+            f"config file {path} is not UTF-8 text (byte 0x{raw[exc.start]:02x} on line "
+            f"{line}): save it as UTF-8"
+        ) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"config file {path} nests too deeply") from None
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -43,10 +69,15 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     key = key.strip()
     if not sep or not key:
         raise ConfigError(f"override {text!r} must look like section.key=value")
+    if not _DOTTED_KEY.fullmatch(key):
+        raise ConfigError(f"override {text[:80]!r}: {key[:60]!r} is not a dotted key like "
+                          "section.key")
     raw = raw.strip()
+    if any(c in raw for c in "\n\r"):
+        raise ConfigError(f"override {key}: the value must be on one line")
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):
         value = raw  # bare words are strings: --set platform.port=/dev/ttyUSB0
     return key.split("."), value
 
@@ -129,7 +160,8 @@ def build(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
         if name not in known:
             where = prefix.rstrip(".") or "the top level"
             valid = ", ".join(sorted(known))
-            raise ConfigError(f"unknown config key {prefix}{name} (valid in {where}: {valid})")
+            shown = name if _DOTTED_KEY.fullmatch(name) else repr(name[:60])
+            raise ConfigError(f"unknown config key {prefix}{shown} (valid in {where}: {valid})")
     kwargs: dict[str, Any] = {}
     for name, fld in known.items():
         if name not in data:

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+from fileio.errors import StorageError
+
+__all__ = ["ConfigError", "InvalidTreeIdError", "SessionCorruptError", "SessionError",
+           "StationError", "StorageError"]
+
 
 class StationError(Exception):
     """Base class for expected station failures (bad input, damaged data...)."""

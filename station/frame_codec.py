@@ -45,8 +45,45 @@ def _encode(ext: str, image: np.ndarray, params: list[int]) -> bytes:
     return buf.tobytes()
 
 
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_JPEG_SOF = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
+
+
+def _declared_size(data: bytes) -> tuple[int, int] | None:
+    """(height, width) a PNG or JPEG header declares, read before anything is decoded,
+    so a header claiming a huge image is refused without allocating it."""
+    if data.startswith(_PNG_SIGNATURE) and len(data) >= 24 and data[12:16] == b"IHDR":
+        return int.from_bytes(data[20:24], "big"), int.from_bytes(data[16:20], "big")
+    if data.startswith(b"\xff\xd8"):
+        i = 2
+        while i + 9 <= len(data):
+            if data[i] != 0xFF:
+                return None
+            marker = data[i + 1]
+            if marker == 0xFF:  # fill byte
+                i += 1
+                continue
+            length = int.from_bytes(data[i + 2:i + 4], "big")
+            if marker in _JPEG_SOF:
+                return int.from_bytes(data[i + 5:i + 7], "big"), int.from_bytes(
+                    data[i + 7:i + 9], "big")
+            i += 2 + length
+    return None
+
+
 def _decode(data: bytes, what: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    declared = _declared_size(data)
+    if declared is None:
+        raise FrameDecodeError(f"{what} file is not a PNG/JPEG image with a readable header")
+    if declared != shape[:2]:
+        raise FrameDecodeError(
+            f"{what} image header declares {declared[1]}x{declared[0]}, expected "
+            f"{shape[1]}x{shape[0]}"
+        )
+    try:
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    except cv2.error:
+        image = None
     if image is None:
         raise FrameDecodeError(f"{what} file is not a readable image")
     if image.shape != shape or image.dtype != np.dtype(dtype):

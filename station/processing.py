@@ -11,7 +11,6 @@ import contextlib
 import math
 import shutil
 import time
-import uuid
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -19,7 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from fileio.atomic_io import write_json_atomic
+from fileio.atomic_io import (
+    remove_stale_temporaries,
+    storage_error,
+    temporary_name,
+    write_json_atomic,
+)
 from geometry.errors import GeometryError
 from pipeline.cleaning import clean_view, voxel_thin
 from pipeline.errors import PipelineError
@@ -30,8 +34,8 @@ from pipeline.tree_likeness import NotATreeError
 from pipeline.voxel_thinning import thin_to_voxels
 from station import __version__
 from station.calibration_usage import resolve_camera_params, resolve_view0_pose
-from station.cloud_reader import read_cloud
-from station.config import StationConfig, capture_part, load_config
+from station.cloud_reader import read_cloud_data
+from station.config import StationConfig, capture_part, keep_session_capture, load_config
 from station.errors import StationError
 from station.process_outcome import ProcessOutcome
 from station.result_writer import tree_record, write_reconstruction, write_tree
@@ -70,6 +74,7 @@ def process_session(
     session = load_session(session_dir, verify_checksums=True)
     cfg = load_config(config_file, list(overrides),
                       base=capture_part(session.manifest["config"]))
+    cfg = keep_session_capture(cfg, session.manifest["config"])  # what the capture used
     labels = sorted(session.accepted_views)
     if not labels:
         raise ProcessingError(f"session {session_dir} has no accepted view to process")
@@ -127,11 +132,15 @@ def process_cloud(
     t0 = time.perf_counter()
     cfg = load_config(config_file, list(overrides))
     progress("read cloud")
-    points, colors = read_cloud(cloud_file)
+    cloud = read_cloud_data(cloud_file, cfg.processing.max_read_points)
+    points, colors = cloud.points, cloud.colors
     timings = {"load": time.perf_counter() - t0}
     t = time.perf_counter()
     read = len(points)
     notes: list[str] = []
+    if cloud.stride > 1:
+        notes.append(f"cloud of {cloud.declared} points read as every {cloud.stride}th "
+                     f"(processing.max_read_points {cfg.processing.max_read_points})")
     points, colors = _thin_early(points, colors, cfg, notes)
     if len(points) > cfg.processing.max_points:
         # Bound time and memory before anything costly: thin with a voxel grid.
@@ -256,8 +265,10 @@ def _finish(
             "config": cfg.to_dict(),
         })
         _replace_dir(staging, out)
-    except BaseException:
+    except BaseException as exc:
         shutil.rmtree(staging, ignore_errors=True)
+        if isinstance(exc, OSError):  # a full disk while writing the report or renaming
+            raise storage_error(out, exc) from None
         raise
     return outcome
 
@@ -413,8 +424,12 @@ def _staging_dir(out: Path) -> Path:
             f"--out {out} holds other files; give a new or empty directory (results are "
             "only ever replaced where a previous result.json shows they are ours)"
         )
-    staging = parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
-    staging.mkdir()
+    remove_stale_temporaries(parent, recursive=False)  # a killed run's half-written results
+    staging = temporary_name(out)
+    try:
+        staging.mkdir()
+    except OSError as exc:
+        raise StationError(f"cannot create results directory {staging}: {exc.strerror}") from None
     return staging
 
 
@@ -422,7 +437,7 @@ def _replace_dir(staging: Path, out: Path) -> None:
     """Swap the finished results in: old results move aside, then go."""
     old = None
     if out.exists():
-        old = out.parent / f".{out.name}.old-{uuid.uuid4().hex[:8]}"
+        old = temporary_name(out)
         out.rename(old)
     staging.rename(out)
     if old is not None:

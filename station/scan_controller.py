@@ -21,8 +21,8 @@ from drivers.errors import DeviceError, is_missing_device
 from drivers.protocols import Camera, Platform
 from station.burst_checks import CheckResult, check_burst
 from station.config import StationConfig
-from station.errors import StationError
-from station.interrupts import sigint_deferred
+from station.errors import StationError, StorageError
+from station.interrupts import describe, signal_of, stop_signals_deferred
 from station.session_manifest import OUTCOME_COMPLETE, OUTCOME_FAILED, OUTCOME_INTERRUPTED
 from station.session_writer import SessionWriter
 
@@ -113,6 +113,8 @@ class ScanOutcome:
     captured: list[str] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)
     device_missing: bool = False  # a device was not there (CLI exit 3, not 4)
+    simulated: bool = False
+    signum: int | None = None  # the stop signal behind an interrupted scan
 
     @property
     def ok(self) -> bool:
@@ -220,7 +222,7 @@ def run_scan(
     """Capture every missing view of `writer`'s session; always records the outcome."""
     scan = _Scan(platform, camera, writer, plan, observer or NullObserver())
     writer.begin_run(resumed)
-    outcome, reason, device_missing = OUTCOME_FAILED, "", False
+    outcome, reason, device_missing, signum = OUTCOME_FAILED, "", False, None
     try:
         scan.run()
         missing = writer.missing_views()
@@ -229,25 +231,34 @@ def run_scan(
             reason = f"view(s) {labels} failed their checks: {_failed_checks(writer, missing)}"
         else:
             outcome, reason = OUTCOME_COMPLETE, "all views captured"
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         outcome = OUTCOME_INTERRUPTED
-        reason = f"interrupted by the operator (Ctrl-C) during '{scan.current_step}'"
-    except (DeviceError, StationError, OSError) as exc:
+        how = describe(signal_of(exc))
+        who = "the operator" if how == "Ctrl-C" else "a signal"
+        reason = f"interrupted by {who} ({how}) during '{scan.current_step}'"
+        signum = signal_of(exc)
+    except (DeviceError, StationError, StorageError, OSError) as exc:
         reason = f"{scan.current_step}: {exc}"
         device_missing = is_missing_device(exc)
     except Exception as exc:  # a bug: record it, then let it surface
         reason = f"internal error during '{scan.current_step}': {exc!r}"
-        with sigint_deferred():
+        with stop_signals_deferred():
             scan.shut_down(stop_motion=True)
             writer.end_run(OUTCOME_FAILED, reason)
         raise
-    with sigint_deferred():
-        scan.shut_down(stop_motion=outcome != OUTCOME_COMPLETE)
-        writer.end_run(outcome, reason)
+    try:
+        with stop_signals_deferred():
+            scan.shut_down(stop_motion=outcome != OUTCOME_COMPLETE)
+            writer.end_run(outcome, reason)
+    except KeyboardInterrupt:
+        if outcome != OUTCOME_INTERRUPTED:
+            raise
+        # A second signal during the clean-up of an interrupted scan says nothing new.
     missing_labels = [lbl for lbl, _ in writer.missing_views()]
     captured = [lbl for lbl, v in writer.manifest["views"].items() if v["accepted"]]
     return ScanOutcome(outcome, reason, writer.directory, captured, missing_labels,
-                       device_missing)
+                       device_missing, simulated=bool(writer.manifest.get("simulated")),
+                       signum=signum)
 
 
 def _failed_checks(writer: SessionWriter, missing: list[tuple[str, float]]) -> str:

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -46,29 +48,52 @@ class Session:
 
     def camera_params(self) -> CameraParams:
         params = self.manifest.get("camera_params")
-        if not params:
+        if not params or not isinstance(params, dict):
             raise SessionCorruptError(f"{self.directory / MANIFEST_NAME}: no camera parameters")
         try:
-            return CameraParams.from_dict(params)
-        except (KeyError, TypeError, ValueError) as exc:
+            camera = CameraParams.from_dict(params)
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise SessionCorruptError(
                 f"{self.directory / MANIFEST_NAME}: camera parameters are damaged ({exc})"
             ) from None
+        ir, color = camera.ir, camera.color
+        values = [*(getattr(ir, f.name) for f in fields(ir)), color.fx, color.fy, color.cx,
+                  color.cy, color.shift_d, color.shift_m, *color.mx, *color.my]
+        if not all(math.isfinite(v) for v in values) or min(ir.fx, ir.fy, color.fx,
+                                                            color.fy) <= 0:
+            raise SessionCorruptError(
+                f"{self.directory / MANIFEST_NAME}: camera parameters are damaged (a focal "
+                "length is not positive or a value is not finite)"
+            )
+        return camera
 
     def read_view(self, label: str) -> ViewFrames:
         view = self.manifest["views"].get(label)
         if view is None:
             raise SessionError(f"session {self.directory} has no view {label}")
+        if not view["frames"]:
+            raise SessionCorruptError(
+                f"{self.directory / MANIFEST_NAME}: view {label} lists no frames"
+            )
         depth, ir = [], []
         for frame in view["frames"]:
-            depth.append(frame_codec.decode_depth(self._read(frame["depth"])))
-            ir.append(frame_codec.decode_ir(self._read(frame["ir"])))
+            depth.append(self._decode(frame["depth"], frame_codec.decode_depth))
+            ir.append(self._decode(frame["ir"], frame_codec.decode_ir))
         middle = view["frames"][len(view["frames"]) // 2]
-        color = frame_codec.decode_color(self._read(middle["color"]))
+        color = self._decode(middle["color"], frame_codec.decode_color)
         return ViewFrames(
             label=label, angle_deg=float(view["angle_deg"]), depth_mm=np.stack(depth),
             color_bgr=color, ir=np.stack(ir),
         )
+
+    def _decode(self, entry: dict[str, Any],
+                decode: Callable[[bytes], np.ndarray]) -> np.ndarray:
+        try:
+            return decode(self._read(entry))
+        except frame_codec.FrameDecodeError as exc:
+            raise SessionCorruptError(
+                f"frame file {self.directory / entry['file']} is damaged: {exc}"
+            ) from None
 
     def _read(self, entry: dict[str, Any]) -> bytes:
         path = self.directory / entry["file"]
@@ -100,9 +125,17 @@ def load_session(directory: Path, verify_checksums: bool = True) -> Session:
             for kind in FRAME_KINDS:
                 entry = frame[kind]
                 file = directory / entry["file"]
-                if not file.resolve().is_relative_to(directory.resolve()):
+                try:
+                    inside = file.resolve().is_relative_to(directory.resolve())
+                except (OSError, ValueError):  # a loop of links, a name the OS refuses
+                    inside = False
+                if not inside:
                     raise SessionCorruptError(f"{path}: view {label} frame {i} points outside")
-                if not file.is_file():
+                try:
+                    present = file.is_file()
+                except (OSError, ValueError):
+                    present = False
+                if not present:
                     raise SessionCorruptError(f"frame file {file} is missing (view {label})")
                 if verify_checksums:
                     session._read(entry)

@@ -10,10 +10,10 @@ from __future__ import annotations
 import contextlib
 import copy
 import datetime as dt
-import fcntl
 import hashlib
 import json
 import os
+import shutil
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict
@@ -22,13 +22,15 @@ from typing import Any
 
 from drivers.kinect.frames import Burst
 from drivers.protocols import DeviceIdentity
-from fileio.atomic_io import write_bytes_atomic, write_json_atomic
+from fileio.atomic_io import remove_stale_temporaries, write_bytes_atomic, write_json_atomic
 from station import __version__, frame_codec
 from station.burst_checks import CheckResult
-from station.errors import SessionError
+from station.errors import SessionError, StorageError
+from station.session_lock import LOCK_NAME, take_lock
 from station.session_manifest import (
     KIND,
     MANIFEST_NAME,
+    OUTCOME_KILLED,
     SCHEMA_VERSION,
     STATUS_COMPLETE,
     STATUS_IN_PROGRESS,
@@ -37,7 +39,11 @@ from station.session_manifest import (
     view_label,
 )
 
-LOCK_NAME = ".session.lock"
+__all__ = ["LOCK_NAME", "SessionWriter", "new_session_dir"]
+# Room kept so that, on a disk that has filled up, the manifest can still record how the
+# run ended: a manifest is ~10-60 kB; this file is deleted to make room when a save fails.
+RESERVE_NAME = ".space-reserve"
+RESERVE_BYTES = 512 * 1024
 _WRITER_THREADS = 2
 _FIELDS = {"color": "color_bgr", "depth": "depth_mm", "ir": "ir"}
 _ENCODERS = {
@@ -72,24 +78,17 @@ class SessionWriter:
     def __init__(self, directory: Path, manifest: dict[str, Any]) -> None:
         self.directory = directory
         self.manifest = manifest
-        self._lock_fd = self._take_lock(directory)
-
-    @staticmethod
-    def _take_lock(directory: Path) -> int:
-        fd = os.open(directory / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            raise SessionError(
-                f"session {directory} is being written by another station process"
-            ) from None
-        return fd
+        self.repaired = False  # a killed run or a stale status was put right on resume
+        self._lock_fd = take_lock(directory)
+        # We own the directory now: what a killed writer left half-done goes.
+        remove_stale_temporaries(directory)
+        self._remove_unnamed_frames()
+        self._keep_reserve()
 
     @classmethod
     def create(
         cls, root: Path, tree_id: int, config: dict[str, Any], planned_angles_deg: list[float],
-        simulated: bool, simulation: dict[str, Any] | None = None,
+        simulated: bool, simulation: dict[str, Any] | None = None, purpose: str = "tree",
     ) -> SessionWriter:
         directory = new_session_dir(root, tree_id)
         manifest: dict[str, Any] = {
@@ -100,6 +99,7 @@ class SessionWriter:
             "created_utc": utc_now(),
             "software": {"name": "jujube-station", "version": __version__},
             "simulated": simulated,
+            "purpose": purpose,
             "config": copy.deepcopy(config),
             "frame_format": {
                 "depth": "png16",
@@ -119,8 +119,17 @@ class SessionWriter:
         }
         if simulation is not None:
             manifest["simulation"] = copy.deepcopy(simulation)
-        writer = cls(directory, manifest)
-        writer.save()
+        try:
+            writer = cls(directory, manifest)
+            writer.save()
+        except BaseException:
+            # No session without a manifest: an empty directory would be listed nowhere.
+            with contextlib.suppress(UnboundLocalError):
+                writer.close()
+            shutil.rmtree(directory, ignore_errors=True)
+            with contextlib.suppress(OSError):
+                directory.parent.rmdir()  # tree-NNNN/ too, when this was its only session
+            raise
         return writer
 
     @classmethod
@@ -128,7 +137,13 @@ class SessionWriter:
         from station.session_loader import load_session  # the loader validates
 
         session = load_session(directory, verify_checksums=True)
-        return cls(directory, copy.deepcopy(session.manifest))
+        writer = cls(directory, copy.deepcopy(session.manifest))
+        runs = writer.manifest["runs"]
+        if runs and runs[-1].get("outcome") is None:  # its writer died without a word
+            writer.repaired = True
+            runs[-1].update(outcome=OUTCOME_KILLED, reason="the station process was killed "
+                            "(or lost power) before it could record how the scan ended")
+        return writer
 
     # --- state -----------------------------------------------------------------------
     @property
@@ -137,15 +152,75 @@ class SessionWriter:
 
     def missing_views(self) -> list[tuple[str, float]]:
         """(label, angle_deg) of planned views without an accepted capture."""
-        views = self.manifest["views"]
+        return self.missing_of(self.manifest)
+
+    @staticmethod
+    def missing_of(manifest: dict[str, Any]) -> list[tuple[str, float]]:
+        views = manifest["views"]
         return [
             (v["label"], float(v["angle_deg"]))
-            for v in self.manifest["planned_views"]
+            for v in manifest["planned_views"]
             if not views.get(v["label"], {}).get("accepted", False)
         ]
 
+    def mark_complete(self) -> None:
+        """Every view is in: record it (repairs a session whose writer was killed after
+        its last view, which stayed in_progress)."""
+        if self.manifest["status"] != STATUS_COMPLETE or self.repaired:
+            self.manifest["status"] = STATUS_COMPLETE
+            self.repaired = True
+            self.save()
+
     def save(self) -> None:
-        write_json_atomic(self.directory / MANIFEST_NAME, self.manifest)
+        try:
+            write_json_atomic(self.directory / MANIFEST_NAME, self.manifest)
+        except StorageError:
+            if not self._release_reserve():
+                raise
+            write_json_atomic(self.directory / MANIFEST_NAME, self.manifest)
+
+    def _keep_reserve(self) -> None:
+        path = self.directory / RESERVE_NAME
+        if path.is_file():
+            return
+        try:
+            with open(path, "wb") as fh:
+                fh.write(bytes(RESERVE_BYTES))
+        except OSError:  # no room even for that: the reserve is a comfort, not a need
+            with contextlib.suppress(OSError):
+                path.unlink()
+
+    def _release_reserve(self) -> bool:
+        try:
+            (self.directory / RESERVE_NAME).unlink()
+        except OSError:
+            return False
+        return True
+
+    def named_files(self) -> set[str]:
+        """Every frame file the manifest names (earlier attempts included)."""
+        names: set[str] = set()
+        for view in self.manifest["views"].values():
+            attempts = [view, *view.get("earlier_attempts", [])]
+            for attempt in attempts:
+                for frame in attempt.get("frames", []):
+                    for kind in _FIELDS:
+                        entry = frame.get(kind)
+                        if isinstance(entry, dict) and isinstance(entry.get("file"), str):
+                            names.add(entry["file"])
+        return names
+
+    def _remove_unnamed_frames(self) -> None:
+        """Frames of a burst whose record never reached the manifest (a crash or a full
+        disk mid-view) are unreachable: they only take space."""
+        views = self.directory / "views"
+        if not views.is_dir():
+            return
+        named = self.named_files()
+        for path in views.glob("*/a*_f*_*.*"):
+            if path.relative_to(self.directory).as_posix() not in named:
+                with contextlib.suppress(OSError):
+                    path.unlink()
 
     # --- records ---------------------------------------------------------------------
     def begin_run(self, resumed: bool) -> None:
@@ -200,8 +275,12 @@ class SessionWriter:
 
         # Encoding (OpenCV) and hashing release the GIL: two threads halve the time.
         jobs = [(i, kind) for i in range(len(burst.frames)) for kind in _FIELDS]
-        with ThreadPoolExecutor(max_workers=_WRITER_THREADS) as pool:
-            stored = list(pool.map(lambda job: store(*job), jobs))
+        try:
+            with ThreadPoolExecutor(max_workers=_WRITER_THREADS) as pool:
+                stored = list(pool.map(lambda job: store(*job), jobs))
+        except BaseException:
+            self._remove_unnamed_frames()  # this attempt's files: no record names them
+            raise
         frames = [{"index": i, "sequence": f.sequence, "timestamp": f.timestamp}
                   for i, f in enumerate(burst.frames)]
         for i, kind, entry in stored:
@@ -220,6 +299,7 @@ class SessionWriter:
             "checks": [c.to_dict() for c in checks],
             "timing_s": {k: round(v, 4) for k, v in timing_s.items()},
         }
+        views_before = copy.deepcopy(self.manifest["views"])
         previous = self.manifest["views"].get(label)
         if previous is not None:
             record["earlier_attempts"] = [
@@ -228,7 +308,12 @@ class SessionWriter:
                  if k in previous},
             ]
         self.manifest["views"][label] = record
-        self.save()
+        try:
+            self.save()
+        except BaseException:
+            self.manifest["views"] = views_before
+            self._remove_unnamed_frames()
+            raise
         return record
 
     def _next_attempt(self, label: str) -> int:

@@ -42,10 +42,10 @@ _REALTIME_NAMES = {SOFT_RESET: "0x18 (soft reset)", STATUS_QUERY: "?", FEED_HOLD
 _BANNER_RE = re.compile(r"Grbl (\d+\.\d+[a-z]?) \['\$' for help\]")
 _FEEDBACK_RE = re.compile(r"^\[([A-Za-z][A-Za-z0-9]*):(.*)\]$")  # [MSG:..], [G54:..]
 _SETTING_RE = re.compile(r"^\$N?\d+=.*$")
-_ERROR_RE = re.compile(r"^error:(\d+)$")
-_ALARM_RE = re.compile(r"^ALARM:(\d+)$")
+_ERROR_RE = re.compile(r"^error:(\d{1,9})$")  # bounded: int() refuses 4300+ digits
+_ALARM_RE = re.compile(r"^ALARM:(\d{1,9})$")
 # report_execute_startup_message (report.c): `>` block `:` ok or error:N
-_STARTUP_RE = re.compile(r"^>(.*):(ok|error:\d+)$")
+_STARTUP_RE = re.compile(r"^>(.*):(ok|error:\d{1,9})$")
 _FIELD_NAME_RE = re.compile(r"^[A-Za-z]+$")
 
 
@@ -83,7 +83,7 @@ def _valid_state(state: str) -> bool:
     if not sep:
         return True
     limit = _SUBSTATE_LIMITS.get(base)
-    return limit is not None and sub.isdigit() and int(sub) <= limit
+    return limit is not None and sub.isdigit() and len(sub) <= 3 and int(sub) <= limit
 
 
 def parse_status(line: str) -> GrblStatus | None:

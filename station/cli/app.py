@@ -1,33 +1,49 @@
-"""The `station` command: scan trees, check devices, list sessions, the orchard view."""
+"""The `station` command's entry point.
+
+The stop signals (Ctrl-C, SIGTERM, SIGHUP) are taken over before anything heavy is
+imported, so a signal at any moment, even during start-up or a lazy import, ends in one
+line on stderr and exit 128 + the signal, never in a traceback.
+"""
 
 from __future__ import annotations
 
-import typer
-
-from station.cli.calibrate_cmd import calibrate_app
-from station.cli.doctor_cmd import doctor
-from station.cli.orchard_cmd import orchard
-from station.cli.process_cmd import process
-from station.cli.scan_cmd import scan
-from station.cli.sessions_cmd import sessions
-
-app = typer.Typer(
-    name="station",
-    help="Jujube Station: scan a jujube tree and find its pruning points.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-)
-app.command()(scan)
-app.command()(process)
-app.command()(doctor)
-app.command("sessions")(sessions)
-app.command()(orchard)
-app.add_typer(calibrate_app, name="calibrate")
+import sys
+from typing import Any
 
 
-def main() -> None:
-    app()
+def main(argv: list[str] | None = None) -> None:
+    from station import interrupts
+
+    interrupts.install_stop_handlers()
+    code: int | str | None
+    try:
+        from station.cli.commands import app as typer_app
+
+        typer_app(args=argv)
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    except BaseException as exc:
+        # A signal can surface as another exception (an import it cut short reports an
+        # ImportError); with a signal received, it was the signal that ended the run.
+        if interrupts.first_received() is None and not isinstance(exc, KeyboardInterrupt):
+            raise
+        code = None
+    signum = interrupts.first_received()
+    if signum is not None:
+        if not interrupts.was_reported():
+            sys.stderr.write(f"error: interrupted ({interrupts.describe(signum)})\n")
+        code = interrupts.exit_code_for_signal(signum)
+    sys.exit(code)
+
+
+def __getattr__(name: str) -> Any:
+    # `from station.cli.app import app` (tests, CliRunner) without paying for it at start-up.
+    if name == "app":
+        from station.cli.commands import app
+
+        return app
+    raise AttributeError(name)
 
 
 if __name__ == "__main__":

@@ -112,12 +112,17 @@ def _scan(cfg: StationConfig, sim: bool, tree_id: int) -> Path:
     devices = build_devices(cfg, tree_id, None, sim, sim)
     try:
         writer = new_session(cfg, devices, tree_id,
-                             Path(cfg.storage.sessions_root) / SESSIONS_SUBDIR)
+                             Path(cfg.storage.sessions_root) / SESSIONS_SUBDIR,
+                             purpose="platform calibration")
         outcome = run_with_display(cfg, devices, writer, "platform calibration")
     finally:
         devices.shutdown()
     if outcome.outcome == "interrupted":
-        fail(f"calibration scan interrupted: {outcome.reason}", exit_codes.INTERRUPTED)
+        from station.interrupts import exit_code_for_signal, mark_reported
+
+        mark_reported()
+        fail(f"calibration scan interrupted: {outcome.reason}",
+             exit_code_for_signal(outcome.signum or exit_codes.INTERRUPTED - 128))
     if not outcome.ok:
         fail(f"calibration scan incomplete ({outcome.session_dir}): {outcome.reason}",
              exit_codes.DEVICE if outcome.device_missing else exit_codes.SCAN_INCOMPLETE)

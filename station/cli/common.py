@@ -17,7 +17,7 @@ from rich.markup import escape
 
 from calibration.errors import CalibrationError
 from station.cli import exit_codes
-from station.errors import ConfigError, InvalidTreeIdError, StationError
+from station.errors import ConfigError, InvalidTreeIdError, StationError, StorageError
 
 if TYPE_CHECKING:
     from station.config import StationConfig
@@ -66,22 +66,53 @@ def device_overrides(camera: str | None, pipeline: str | None) -> list[str]:
     return out
 
 
-_TREE_ID = re.compile(r"[0-9]{1,6}")
+_TREE_ID = re.compile(r"[0-9]{1,12}")
+MAX_TREE_ID = 999_999  # six digits; directories are tree-NNNN (wider ids widen them)
 
 
 def parse_tree_id(text: str) -> int:
-    """A tree id is a positive integer (at most 6 digits)."""
-    if not _TREE_ID.fullmatch(text.strip()) or int(text) <= 0:
+    """A tree id is a positive integer of at most 6 digits (1 to 999999)."""
+    stripped = text.strip()
+    if not _TREE_ID.fullmatch(stripped) or not 0 < int(stripped) <= MAX_TREE_ID:
         raise InvalidTreeIdError(
-            f"tree id {text!r} must be a positive integer (for example --tree 12)"
+            f"tree id {text!r} must be a positive integer from 1 to {MAX_TREE_ID} "
+            "(for example --tree 12)"
         )
-    return int(text)
+    return int(stripped)
 
 
 def fail(message: str, code: int) -> NoReturn:
     """One line on stderr; `message` is plain text (brackets are printed as they are)."""
     err_console.print(f"[bold red]error:[/] {escape(message)}", soft_wrap=True)
     raise typer.Exit(code)
+
+
+def fail_line(message: str) -> None:
+    """The one error line, without leaving (the caller decides the exit status)."""
+    from rich.markup import escape
+
+    err_console.print(f"[bold red]error:[/] {escape(message)}", soft_wrap=True)
+
+
+def resume_command(session_dir: Path, simulated: bool) -> str:
+    """The command that captures a session's missing views (--sim for a simulated one)."""
+    return f"station scan --resume {session_dir}{' --sim' if simulated else ''}"
+
+
+def table_console() -> Console:
+    """stdout for tables: at a terminal its width; piped, wide enough that no line wraps."""
+    if sys.stdout.isatty():
+        return Console()
+    return Console(width=10_000, no_color=True, highlight=False)
+
+
+def interrupted(exc: BaseException) -> NoReturn:
+    """The one line for a process told to stop; exit 128 + the signal (Ctrl-C: 130)."""
+    from station.interrupts import describe, exit_code_for_signal, mark_reported, signal_of
+
+    signum = signal_of(exc)
+    mark_reported()
+    fail(f"interrupted ({describe(signum)})", exit_code_for_signal(signum))
 
 
 def exit_code_for(exc: BaseException) -> int:
@@ -91,7 +122,8 @@ def exit_code_for(exc: BaseException) -> int:
         return exit_codes.DEVICE
     if getattr(exc, "exit_code", None) is not None:  # e.g. no tree in the cloud: QUALITY
         return int(exc.exit_code)  # type: ignore[attr-defined]
-    if isinstance(exc, (ConfigError, InvalidTreeIdError, StationError, CalibrationError)):
+    if isinstance(exc, (ConfigError, InvalidTreeIdError, StationError, CalibrationError,
+                        StorageError)):
         return exit_codes.BAD_INPUT
     return exit_codes.INTERNAL
 
@@ -103,10 +135,10 @@ def expected_errors() -> Iterator[None]:
 
     try:
         yield
-    except (StationError, CalibrationError, DeviceError) as exc:
+    except (StationError, CalibrationError, StorageError, DeviceError) as exc:
         fail(str(exc), exit_code_for(exc))
-    except KeyboardInterrupt:
-        fail("interrupted", exit_codes.INTERRUPTED)
+    except KeyboardInterrupt as exc:
+        interrupted(exc)
 
 
 TraceSerialOption = Annotated[
@@ -163,5 +195,8 @@ def load_station_config(
 
 def print_result_path(path: Path) -> None:
     """The contract: the session or result path is the last line of stdout."""
-    sys.stdout.write(f"{path}\n")
-    sys.stdout.flush()
+    try:
+        sys.stdout.write(f"{path}\n")
+        sys.stdout.flush()
+    except OSError:  # the console is gone (SIGHUP): nobody is left to read it
+        pass

@@ -6,4 +6,4 @@ BAD_INPUT = 2  # bad arguments, configuration, tree id, damaged session or file
 DEVICE = 3  # a device is missing, busy or failed
 SCAN_INCOMPLETE = 4  # the scan ended without all its views (failed checks or a fault)
 QUALITY = 5  # processing ran but a quality check failed
-INTERRUPTED = 130  # Ctrl-C
+INTERRUPTED = 130  # Ctrl-C; every stop signal gives 128 + its number (SIGTERM 143, SIGHUP 129)

@@ -17,6 +17,9 @@ from station.cli.common import (
     print_result_path,
     setup_logging,
 )
+from station.disk_space import PROCESSING_BYTES, require_free_space
+
+MAX_JOBS = 64
 
 if TYPE_CHECKING:
     from station.process_outcome import ProcessOutcome
@@ -30,9 +33,10 @@ def process(
         show_default=False)] = None,
     out: Annotated[Path | None, typer.Option(
         "--out", help="Results directory (default: SESSION/results).", show_default=False)] = None,
-    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, max=64,
-                                      help="Sessions processed in parallel: N > 1 starts a Dask "
-                                      "LocalCluster of N worker processes.")] = 1,
+    jobs: Annotated[int, typer.Option("--jobs", "-j",
+                                      help=f"Sessions processed in parallel (1-{MAX_JOBS}): "
+                                      "N > 1 starts a Dask LocalCluster of N worker "
+                                      "processes.")] = 1,
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", help="Send one task per session to this running Dask scheduler "
         "(tcp://HOST:8786); sessions must be on a path every worker sees.",
@@ -53,6 +57,10 @@ def process(
     setup_logging(verbose)
     overrides = list(set_ or [])
     with expected_errors():
+        if not 1 <= jobs <= MAX_JOBS:
+            fail(f"--jobs {jobs}: give a number of parallel jobs from 1 to {MAX_JOBS}",
+                 exit_codes.BAD_INPUT)
+        _refuse_capture_overrides(overrides, cloud is not None)
         if cloud is not None:
             if sources:
                 fail("give either --cloud FILE or session directories, not both",
@@ -61,6 +69,11 @@ def process(
                 fail("--cloud needs --out DIR for its results", exit_codes.BAD_INPUT)
             if sweep or scheduler:
                 fail("--sweep and --scheduler take sessions, not --cloud", exit_codes.BAD_INPUT)
+            if cloud.is_dir():
+                fail(f"--cloud {cloud} is a directory: give a cloud file (PLY, PCD, XYZ, "
+                     "text); for a session directory: station process DIR",
+                     exit_codes.BAD_INPUT)
+            require_free_space(out, PROCESSING_BYTES, "the results")
             from station.processing import process_cloud
 
             with err_console.status("processing cloud") as status:
@@ -95,6 +108,8 @@ def process(
         if len(sessions) == 1 and variants is None and scheduler is None:
             from station.processing import process_session
 
+            require_free_space(out or sessions[0], PROCESSING_BYTES, "the results")
+
             with err_console.status("processing") as status:
                 outcome = process_session(sessions[0], out, config, overrides,
                                           lambda s: status.update(f"{sessions[0].name}: {s}"))
@@ -110,6 +125,18 @@ def process(
     with expected_errors():
         code = run_batch(sessions, config, overrides, jobs, scheduler, force, variants, table)
     raise typer.Exit(code)
+
+
+def _refuse_capture_overrides(overrides: list[str], cloud: bool) -> None:
+    """A session's capture settings are what it was captured with: --set cannot change them."""
+    from station.config import SESSION_FIXED_SECTIONS, fixed_section_of
+
+    for text in overrides:
+        section = fixed_section_of(text)
+        if section is not None and not cloud:
+            fail(f"--set {text}: the {section}.* keys are the session's (they describe its "
+                 f"capture); station process takes processing keys only (not "
+                 f"{', '.join(SESSION_FIXED_SECTIONS)})", exit_codes.BAD_INPUT)
 
 
 def _report(outcome: ProcessOutcome) -> None:

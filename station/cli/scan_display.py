@@ -11,6 +11,7 @@ from rich.status import Status
 from rich.table import Table
 
 from station.burst_checks import CheckResult
+from station.cli.common import resume_command
 from station.scan_controller import ScanOutcome
 
 
@@ -79,7 +80,7 @@ class RichScanDisplay:
         ]
         if outcome.missing:
             lines.append(f"views missing: {', '.join(outcome.missing)} "
-                         f"(station scan --resume {outcome.session_dir})")
-        lines.append(f"session: {outcome.session_dir}")
+                         f"({escape(resume_command(outcome.session_dir, outcome.simulated))})")
+        lines.append(f"session: {escape(str(outcome.session_dir))}")
         self.console.print(Panel("\n".join(lines), title="scan", border_style=style,
                                  expand=False))

@@ -19,22 +19,28 @@ def build_devices(cfg: StationConfig, tree_id: int, scene: Path | None, sim_plat
                   sim_camera: bool) -> StationDevices:
     """The real devices, or (any --sim flag) the simulated ones; nothing is touched yet."""
     if sim_platform or sim_camera:
-        from station.cli.sim_wiring import sim_devices
+        from station.cli.sim_wiring import SceneError, sim_devices
+        from station.errors import ConfigError
 
-        return sim_devices(cfg, tree_id, scene, sim_platform, sim_camera)
+        try:
+            return sim_devices(cfg, tree_id, scene, sim_platform, sim_camera)
+        except SceneError as exc:
+            # The simulated station is built from the operator's settings and scene file:
+            # a scene it cannot build is bad input (exit 2), not a device fault.
+            raise ConfigError(f"simulated station: {exc}") from None
     from station.device_wiring import real_devices
 
     return real_devices(cfg)
 
 
 def new_session(cfg: StationConfig, devices: StationDevices, tree_id: int,
-                root: Path) -> SessionWriter:
+                root: Path, purpose: str = "tree") -> SessionWriter:
     from station.session_writer import SessionWriter
 
     return SessionWriter.create(
         root, tree_id, cfg.to_dict(), list(cfg.scan.view_angles_deg),
         simulated=devices.simulated,
-        simulation=devices.manifest_extra if devices.simulated else None,
+        simulation=devices.manifest_extra if devices.simulated else None, purpose=purpose,
     )
 
 

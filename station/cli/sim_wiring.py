@@ -12,13 +12,16 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
+import signal
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from drivers.grbl.platform import GrblPlatform
 from drivers.protocols import Camera, DeviceIdentity, Platform
-from drivers.sim.grbl_emulator import GrblEmulator
+from drivers.sim.errors import SceneError
+from drivers.sim.grbl_emulator import Fault, GrblEmulator
 from drivers.sim.kinect_sim import SimKinectSettings, SimulatedKinect
 from drivers.sim.mesh_scene import load_mesh_scene
 from drivers.sim.orchard_scene import build_orchard_scene
@@ -29,6 +32,8 @@ from station.config import StationConfig
 from station.device_wiring import StationDevices, grbl_settings
 from station.session_manifest import GROUND_TRUTH_NAME
 from station.session_writer import SessionWriter
+
+__all__ = ["FAULT_ENV", "SceneError", "sim_devices"]
 
 
 def sim_seed(cfg: StationConfig, tree_id: int) -> int:
@@ -81,6 +86,85 @@ class TruthRecorder:
         pass
 
 
+# Fault injection for the fault-matrix tests (tests/faults/): JUJUBE_SIM_FAULT_AT=PHASE:WHAT
+# makes the simulated station deliver WHAT the moment the scan enters PHASE, so a test
+# hits a phase exactly instead of guessing with sleeps. Only `--sim` ever reads it.
+FAULT_ENV = "JUJUBE_SIM_FAULT_AT"
+FAULT_PHASES = {  # phase -> the controller's step text it starts with (second view)
+    "connect": "connect platform", "camera": "open camera", "move": "view 180: move",
+    "capture": "view 180: capture", "write": "view 180: store",
+    "return": "return platform", "processing": "processing",
+}
+_FAULT_SIGNALS = {"INT": signal.SIGINT, "TERM": signal.SIGTERM, "HUP": signal.SIGHUP,
+                  "KILL": signal.SIGKILL}
+_FAULT_BOARD = {"ALARM": Fault.HARD_LIMIT_ALARM, "DISCONNECT": Fault.DISCONNECT,
+                "SILENCE": Fault.SILENCE}
+
+
+def parse_fault(text: str) -> tuple[str, str] | None:
+    phase, _, what = text.partition(":")
+    if phase not in FAULT_PHASES or what not in {*_FAULT_SIGNALS, *_FAULT_BOARD}:
+        return None
+    return phase, what
+
+
+class FaultAtPhase:
+    """A ScanObserver that delivers one fault when the scan enters its phase."""
+
+    def __init__(self, phase: str, what: str, emulator: GrblEmulator | None) -> None:
+        self.prefix, self.what, self.emulator = FAULT_PHASES[phase], what, emulator
+        self.fired = False
+
+    def fire(self) -> None:
+        self.fired = True
+        if self.what in _FAULT_SIGNALS:
+            os.kill(os.getpid(), _FAULT_SIGNALS[self.what])
+        elif self.emulator is not None:
+            self.emulator.inject(_FAULT_BOARD[self.what])
+
+    def step(self, text: str) -> None:
+        if not self.fired and text.startswith(self.prefix):
+            self.fire()
+
+    def step_done(self, text: str) -> None:
+        pass
+
+    def warning(self, text: str) -> None:
+        pass
+
+    def checks(self, label: str, attempt: int, results: list[CheckResult]) -> None:
+        pass
+
+    def view_stored(self, label: str, record: dict[str, Any]) -> None:
+        pass
+
+
+BOARD_LOG_ENV = "JUJUBE_SIM_BOARD_LOG"  # the fault tests read how the board was left
+
+
+def _log_board(emulator: GrblEmulator) -> None:
+    path = os.environ.get(BOARD_LOG_ENV)
+    if not path:
+        return
+    with contextlib.suppress(OSError):
+        Path(path).write_text(json.dumps({
+            "state": emulator.state, "motor_deg": emulator.motor_deg,
+            "connected": emulator.connected, "lines": emulator.received_lines[-20:],
+        }))
+
+
+def fault_from_env(emulator: GrblEmulator | None) -> FaultAtPhase | None:
+    parsed = parse_fault(os.environ.get(FAULT_ENV, ""))
+    return FaultAtPhase(*parsed, emulator) if parsed else None
+
+
+def enter_phase(phase: str) -> None:
+    """The CLI says it entered a phase outside the scan (processing)."""
+    hook = fault_from_env(None)
+    if hook is not None and FAULT_PHASES[phase] == hook.prefix:
+        hook.fire()
+
+
 @dataclass
 class SimStationDevices(StationDevices):
     emulator: GrblEmulator | None = None
@@ -93,6 +177,7 @@ class SimStationDevices(StationDevices):
 
     def shutdown(self) -> None:
         if self.emulator is not None:
+            _log_board(self.emulator)
             self.emulator.stop()
 
 
@@ -183,9 +268,11 @@ def sim_devices(
         platform = GrblPlatform(grbl_settings(cfg.platform, port=emulator.start()))
     else:
         platform = RigFollowingPlatform(real_platform(cfg), rig)
+    hook = fault_from_env(emulator)
     return SimStationDevices(
         platform=platform,
         camera=camera,
+        observers=[hook] if hook is not None else [],
         simulated=True,
         manifest_extra={
             "sim_platform": sim_platform, "sim_camera": sim_camera,

@@ -1,0 +1,69 @@
+"""Helpers of the fault matrix: run the real `station` command on the simulated station,
+with a fault delivered at an exact phase (JUJUBE_SIM_FAULT_AT), and read what it left."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+FAST = ["--set", "sim.max_rate_deg_per_min=60000", "--set", "sim.accel_deg_per_s2=5000",
+        "--set", "scan.settle_s=0", "--set", "scan.burst_frames=2",
+        "--set", "sim.pace_frames=false", "--set", "platform.response_timeout_s=0.5"]
+
+
+@dataclass
+class Run:
+    code: int
+    stdout: str
+    stderr: str
+    board: dict | None  # the emulator's state when the station let go of it
+
+    @property
+    def error_lines(self) -> list[str]:
+        return [ln for ln in self.stderr.splitlines() if ln.startswith("error:")]
+
+    @property
+    def last_stdout_line(self) -> str:
+        lines = self.stdout.strip().splitlines()
+        return lines[-1] if lines else ""
+
+
+def station(args: list[str], tmp: Path, fault: str | None = None, timeout: float = 90) -> Run:
+    board = tmp / "board.json"
+    board.unlink(missing_ok=True)
+    env = {**os.environ, "COLUMNS": "100", "JUJUBE_SIM_BOARD_LOG": str(board)}
+    env.pop("JUJUBE_SIM_FAULT_AT", None)
+    if fault:
+        env["JUJUBE_SIM_FAULT_AT"] = fault
+    proc = subprocess.run([sys.executable, "-m", "station.cli.app", *args], env=env,
+                          capture_output=True, text=True, timeout=timeout, cwd=tmp)
+    state = json.loads(board.read_text()) if board.is_file() else None
+    return Run(proc.returncode, proc.stdout, proc.stderr, state)
+
+
+def status_of(session: Path) -> str:
+    """The status `station sessions` lists for `session` (the same summary, in-process)."""
+    from station.session_index import summarise
+
+    return summarise(session).status
+
+
+def sessions_table(root: Path, tmp: Path) -> dict[str, str]:
+    """`station sessions` as {session path: its row}; piped, each row is one line."""
+    run = station(["sessions", "--sessions", str(root)], tmp)
+    assert run.code == 0, run.stderr
+    rows = {}
+    for line in run.stdout.splitlines():
+        cells = [c.strip() for c in line.strip("│ ").split("│")]
+        if len(cells) == 6 and cells[5].startswith(str(root)):
+            rows[cells[5]] = line
+    return rows
+
+
+def status_in_table(root: Path, session: Path, tmp: Path) -> str:
+    row = sessions_table(root, tmp)[str(session)]
+    return [c.strip() for c in row.strip("│ ").split("│")][2]

@@ -1,0 +1,90 @@
+"""Every way a scan is told to stop, at every phase of a scan on the simulated station.
+
+Each case asserts: the exit status (128 + the signal; a KILL is the kernel's), one error
+line on stderr and no traceback, the board left stopped, the session's state as
+`station sessions` lists it, every view captured before the signal kept and valid, the
+way forward printed (resume, or process) and the session path as the last stdout line.
+A representative diagonal runs in CI; the rest of the matrix is marked slow.
+"""
+
+from __future__ import annotations
+
+import signal
+from pathlib import Path
+
+import pytest
+
+from station.session_loader import load_session
+from tests.faults.conftest import FAST, station, status_in_table, status_of
+
+PHASES = ["connect", "camera", "move", "capture", "write", "return", "processing"]
+SIGNALS = ["INT", "TERM", "HUP", "KILL"]
+FAST_CASES = {("connect", "HUP"), ("move", "TERM"), ("write", "KILL"), ("return", "INT"),
+              ("processing", "TERM")}
+# Views stored before the phase's fault (the fault comes on view 180's way).
+STORED_BEFORE = {"connect": 0, "camera": 0, "move": 1, "capture": 1, "write": 1,
+                 "return": 2, "processing": 2}
+
+
+def _cases() -> list[object]:
+    return [pytest.param(p, s, marks=() if (p, s) in FAST_CASES else pytest.mark.slow,
+                         id=f"{p}-{s}") for p in PHASES for s in SIGNALS]
+
+
+@pytest.mark.parametrize(("phase", "sig"), _cases())
+def test_signal_at_phase(phase: str, sig: str, tmp_path: Path) -> None:
+    root = tmp_path / "sessions"
+    process = ["--process"] if phase == "processing" else ["--no-process"]
+    run = station(["scan", "--tree", "4", "--sim", *process, "--sessions", str(root), *FAST],
+                  tmp_path, fault=f"{phase}:{sig}")
+    [session] = [p.parent for p in root.glob("tree-0004/*/manifest.json")]
+    m = load_session(session, verify_checksums=True).manifest  # nothing captured is lost
+    stored = [lbl for lbl, v in m["views"].items() if v["accepted"]]
+    assert len(stored) == STORED_BEFORE[phase]
+    assert "Traceback" not in run.stderr
+    status = status_of(session)
+    if sig == "KILL":
+        assert run.code == -signal.SIGKILL
+        if phase == "processing":  # the capture had ended and been recorded
+            assert status == "complete"
+        else:
+            assert status == "killed" and m["runs"][-1]["outcome"] is None
+        return
+    signum = getattr(signal, f"SIG{sig}")
+    assert run.code == 128 + signum, run.stderr
+    assert len(run.error_lines) == 1, run.stderr
+    line = run.error_lines[0]
+    assert run.last_stdout_line == str(session)
+    assert run.board is not None and run.board["state"] in ("Idle", "Alarm"), run.board
+    if phase == "processing":
+        assert status == "complete" and m["runs"][-1]["outcome"] == "complete"
+        assert f"station process {session}" in line
+        assert not (session / "results").exists()
+        return
+    run_record = m["runs"][-1]
+    assert run_record["outcome"] == "interrupted"
+    assert ("Ctrl-C" if sig == "INT" else f"SIG{sig}") in run_record["reason"]
+    if STORED_BEFORE[phase] == 2:
+        assert status == "complete" and f"station process {session}" in line
+    else:
+        assert status == "incomplete"
+        assert f"station scan --resume {session} --sim" in line
+
+
+@pytest.mark.slow  # in CI: test_session_truth repairs and processes a killed session
+@pytest.mark.parametrize("phase", ["move", "return"])
+def test_a_killed_scan_resumes_to_a_complete_processed_session(phase: str,
+                                                               tmp_path: Path) -> None:
+    root = tmp_path / "sessions"
+    station(["scan", "--tree", "4", "--sim", "--no-process", "--sessions", str(root), *FAST],
+            tmp_path, fault=f"{phase}:KILL")
+    [session] = [p.parent for p in root.glob("tree-0004/*/manifest.json")]
+    assert status_in_table(root, session, tmp_path) == "killed"
+    run = station(["scan", "--resume", str(session), "--sim", *FAST], tmp_path)
+    assert run.code in (0, 5), run.stderr  # 5: processed, the verdict asks for a check
+    assert run.last_stdout_line == str(session)
+    m = load_session(session).manifest
+    assert m["status"] == "complete"
+    assert m["runs"][0]["outcome"] == "killed"  # the dead run is recorded as what it was
+    assert (session / "results" / "result.json").is_file()
+    assert status_in_table(root, session, tmp_path) == "complete"
