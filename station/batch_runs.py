@@ -91,7 +91,7 @@ def run_key(spec: TaskSpec) -> str:
                       base=capture_part(manifest.get("config") or {}))
     serial = (manifest.get("devices") or {}).get("camera", {}).get("serial")
     calibration: dict[str, str] = {}
-    cal_dir = Path(cfg.calibration.root) / str(serial)
+    cal_dir = cfg.calibration.root_path() / str(serial)
     if cfg.calibration.use and serial and cal_dir.is_dir():
         calibration = {p.name: _sha256_file(p) for p in sorted(cal_dir.rglob("*")) if p.is_file()}
     payload = {"config": cfg.to_dict(), "software": __version__,

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -53,7 +52,7 @@ def resolve_view0_pose(
     elif not camera_serial:
         reason = "the camera's serial is unknown"
     else:
-        record = load_calibration(Path(cfg.calibration.root), camera_serial, PLATFORM_KIND)
+        record = load_calibration(cfg.calibration.root_path(), camera_serial, PLATFORM_KIND)
         if record is not None:
             pose = pose_from_payload(record.payload, str(record.path))
             return pose, {
@@ -63,7 +62,7 @@ def resolve_view0_pose(
                 "source_session": record.payload.get("source_session"),
             }
         reason = (f"no platform calibration of camera {camera_serial} under "
-                  f"{cfg.calibration.root}")
+                  f"{cfg.calibration.root_path()}")
     pose = view0_camera_pose(cfg.rig.camera_position_m, math.radians(cfg.rig.camera_pitch_deg))
     return pose, {"view0_pose": CONFIG_SOURCE, "reason": reason}
 
@@ -84,7 +83,7 @@ def resolve_camera_params(
     record: dict[str, Any] = {"camera_params": FACTORY_SOURCE}
     if not cfg.calibration.use or not camera_serial:
         return factory, None, record
-    root = Path(cfg.calibration.root)
+    root = cfg.calibration.root_path()
     params, color_model, used, notes = factory, None, [], []
     ir = load_calibration(root, camera_serial, "intrinsics_ir")
     if ir is not None:

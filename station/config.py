@@ -7,6 +7,7 @@ The resolved configuration is saved in every session manifest and every result.
 from __future__ import annotations
 
 import copy
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -95,10 +96,31 @@ class RigConfig:
     )
 
 
+# Calibrations belong to a camera, not to a working directory: the default is the user's
+# data directory (XDG base directories), wherever the station is started from.
+DEFAULT_CALIBRATION_ROOT = "$XDG_DATA_HOME/jujube-station/calibrations"
+
+
 @dataclass(frozen=True)
 class CalibrationConfig:
-    root: str = opt("calibrations", "directory of the calibration files, one folder per serial")
+    root: str = opt(
+        DEFAULT_CALIBRATION_ROOT, "directory of the calibration files, one folder per serial; "
+        "absolute, ~/... or $XDG_DATA_HOME/... (unset: ~/.local/share)"
+    )
     use: bool = opt(True, "use the stored calibration of the session's camera when present")
+
+    def root_path(self) -> Path:
+        """`root` as an absolute path; a relative one is refused (it would follow the cwd)."""
+        data_home = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+        text = self.root.replace("${XDG_DATA_HOME}", data_home).replace("$XDG_DATA_HOME",
+                                                                          data_home)
+        path = Path(text).expanduser()
+        if not path.is_absolute():
+            raise ConfigError(
+                f"calibration.root {self.root!r} is relative; give an absolute path, ~/... or "
+                "$XDG_DATA_HOME/... (a relative one would depend on the working directory)"
+            )
+        return path
 
 
 @dataclass(frozen=True)

@@ -31,8 +31,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 
 @pytest.fixture(autouse=True)
-def _hermetic_working_directory(tmp_path_factory: pytest.TempPathFactory,
-                                monkeypatch: pytest.MonkeyPatch) -> None:
-    """Relative defaults (sessions/, calibrations/) land in a fresh folder, never in the
-    checkout, and a developer's own calibrations never leak into a test."""
-    monkeypatch.chdir(tmp_path_factory.mktemp("cwd"))
+def _own_calibration_store(tmp_path_factory: pytest.TempPathFactory,
+                           monkeypatch: pytest.MonkeyPatch) -> None:
+    """The default calibration root ($XDG_DATA_HOME/...) is a fresh folder per test: a
+    developer's own calibrations never leak into a test, nor a test's into theirs."""
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path_factory.mktemp("xdg-data")))

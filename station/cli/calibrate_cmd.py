@@ -119,7 +119,7 @@ def intrinsics(
         payload = intrinsics_payload(result)
         payload.update(source)
         kind = f"intrinsics_{camera}"
-        path = save_calibration(Path(cfg.calibration.root), serial, kind, payload)
+        path = save_calibration(cfg.calibration.root_path(), serial, kind, payload)
         err_console.print(f"saved {kind} of camera {serial}")
     print_result_path(path)
 
@@ -149,7 +149,7 @@ def import_iai(
         from calibration.store import calibration_dir, load_calibration
 
         cfg = load_station_config(config, set_)
-        root = Path(cfg.calibration.root)
+        root = cfg.calibration.root_path()
         saved = import_iai_calibration(root, serial, directory)
         table = Table(title=f"imported from {directory} for camera {serial}",
                       title_justify="left")
@@ -179,7 +179,7 @@ def list_(
 
     with expected_errors():
         cfg = load_station_config(config, set_)
-        root = Path(cfg.calibration.root)
+        root = cfg.calibration.root_path()
         if not root.is_dir():
             err_console.print(f"no calibrations yet: {escape(str(root))} does not exist")
             return

@@ -98,7 +98,7 @@ def platform(
             fail(f"session {session_dir} does not record the camera's serial: the "
                  "calibration cannot be stored", exit_codes.BAD_INPUT)
         _show(result, serial)
-        path = save_calibration(Path(cfg.calibration.root), serial, "platform",
+        path = save_calibration(cfg.calibration.root_path(), serial, "platform",
                                 platform_payload(result))
         err_console.print(f"saved the platform calibration of camera {serial} "
                           f"(scan: {session_dir})", soft_wrap=True)

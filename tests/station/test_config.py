@@ -70,3 +70,23 @@ def test_every_key_is_documented() -> None:
     rows = describe(StationConfig)
     assert len(rows) > 20
     assert all(doc for _key, _tp, _default, doc in rows), [r[0] for r in rows if not r[3]]
+
+
+def test_calibration_root_defaults_to_the_user_data_directory(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    root = load_config().calibration.root_path()
+    assert root == tmp_path / "data" / "jujube-station" / "calibrations"
+    monkeypatch.delenv("XDG_DATA_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    expected = tmp_path / "home" / ".local" / "share" / "jujube-station" / "calibrations"
+    assert load_config().calibration.root_path() == expected
+
+
+def test_calibration_root_never_follows_the_working_directory(tmp_path: Path) -> None:
+    given = load_config(overrides=[f'calibration.root="{tmp_path}/cal"'])
+    assert given.calibration.root_path() == tmp_path / "cal"
+    home = load_config(overrides=['calibration.root="~/cal"']).calibration.root_path()
+    assert home.is_absolute() and home.name == "cal"
+    with pytest.raises(ConfigError, match="relative"):
+        load_config(overrides=["calibration.root=calibrations"]).calibration.root_path()
