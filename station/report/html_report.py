@@ -18,7 +18,7 @@ import numpy as np
 
 from station.report.report_data import LABELS, ReportData, flatten_config, format_value
 from station.report.static_views import render_static_png
-from station.report.viewer_script import ERROR_CAPTURE_JS, VIEWER_JS
+from station.report.viewer_script import script
 
 COLORS = {"trunk": "#2b59c3", "primary": "#f28e00", "lateral": "#3aa655",
           "pruning": "#e3001b", "model": "#b48a5a", "pruned": "#6f8f3a"}
@@ -258,7 +258,7 @@ def render_report_html(data: ReportData, png: bytes | None = None) -> str:
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <title>{_e(page_title)}</title>
 <style>{STYLE}</style>
-<script>{ERROR_CAPTURE_JS}</script>
+<script>{script("error_capture.js")}</script>
 </head>
 <body class="level-{level}" data-viewer-ready="0">
 <header class="verdict">
@@ -289,7 +289,7 @@ def render_report_html(data: ReportData, png: bytes | None = None) -> str:
 </main>
 <pre id="report-errors" hidden>[]</pre>
 <script type="application/json" id="report-data">{_script_json(viewer_payload(data))}</script>
-<script>{VIEWER_JS}</script>
+<script>{script("viewer.js")}</script>
 </body>
 </html>
 """

@@ -7,6 +7,7 @@ import html as html_lib
 import json
 import os
 import re
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -19,6 +20,7 @@ from pipeline.space_colonization import Skeleton
 from station.report import ReportData, ReportDataError, render_report_html, render_static_png
 from station.report.html_report import viewer_payload
 from station.report.report_data import subsample_indices
+from station.report.viewer_script import SCRIPTS, script
 from station.report.write_report import write_report
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -378,3 +380,25 @@ def test_browser_without_webgl_shows_the_static_views(tmp_path: Path,
     red = (top[..., 2] > 200) & (top[..., 1] < 40) & (top[..., 0] < 60)
     assert red.sum() > 500
 
+
+
+def test_page_inlines_the_packaged_scripts(page: str) -> None:
+    for name in SCRIPTS:
+        text = script(name)
+        assert text.strip() and text in page  # inlined whole, not linked
+    with pytest.raises(ValueError, match="no report script"):
+        script("missing.js")
+
+
+@pytest.mark.skipif(shutil.which("node") is None, reason="needs node (.ci/run installs it)")
+def test_packaged_scripts_are_valid_javascript(tmp_path: Path) -> None:
+    for name in SCRIPTS:
+        path = tmp_path / name
+        path.write_text(script(name))
+        run = subprocess.run(["node", "--check", str(path)], capture_output=True, text=True,
+                             timeout=60, check=False)
+        assert run.returncode == 0, run.stderr
+    broken = tmp_path / "broken.js"
+    broken.write_text("function (")
+    assert subprocess.run(["node", "--check", str(broken)], capture_output=True,
+                          timeout=60, check=False).returncode != 0
