@@ -97,7 +97,10 @@ def process_session(
         raise ProcessingError(f"session {session_dir}: {exc}") from None
     timings.update({f"reconstruction.{k}": v for k, v in rec.timings_s.items()})
     out = Path(out_dir) if out_dir is not None else Path(session_dir) / "results"
+    where = Path(session_dir).resolve()
     source = {"kind": "session", "path": str(session_dir), "tree_id": session.tree_id,
+              "session_id": f"{where.parent.name}/{where.name}",
+              "captured_utc": session.manifest.get("created_utc"),
               "session_status": session.status, "views": labels,
               "calibration": {**pose_source, **params_source}}
     return _finish(rec.points, rec.colors, rec, cfg, out, source, session.tree_id, timings,
@@ -256,7 +259,7 @@ def _finish(
 
             write_cloud_ply(staging / "merged.ply", points, colors)
         write_tree(staging, tree)
-        _write_report(staging, outcome, points, colors, tree, cfg)
+        _write_report(staging, outcome, points, colors, tree, cfg, source)
         timings["write"] = time.perf_counter() - t
         outcome.timings_s = {k: round(v, 4) for k, v in timings.items()}
         write_json_atomic(staging / RESULT_NAME, {
@@ -403,12 +406,12 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
 
 
 def _write_report(out: Path, outcome: ProcessOutcome, points: np.ndarray, colors: np.ndarray,
-                  tree: TreeResult, cfg: StationConfig) -> None:
+                  tree: TreeResult, cfg: StationConfig, source: dict[str, Any]) -> None:
     """The operator's page; see station/report/."""
     from station.report.report_builder import build_report_data
     from station.report.write_report import write_report
 
-    write_report(out, build_report_data(outcome, points, colors, tree, cfg))
+    write_report(out, build_report_data(outcome, points, colors, tree, cfg, source))
 
 
 def _staging_dir(out: Path) -> Path:

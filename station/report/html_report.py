@@ -20,8 +20,9 @@ from station.report.report_data import LABELS, ReportData, flatten_config, forma
 from station.report.static_views import render_static_png
 from station.report.viewer_script import script
 
+# The models take hues no skeleton label or marker uses, so they stand out from both.
 COLORS = {"trunk": "#2b59c3", "primary": "#f28e00", "lateral": "#3aa655",
-          "pruning": "#e3001b", "model": "#b48a5a", "pruned": "#6f8f3a"}
+          "pruning": "#e3001b", "model": "#12a4b4", "pruned": "#7d55c7"}
 LINE_WIDTHS_PX = {"trunk": 4.0, "primary": 4.0, "lateral": 2.0}
 LEVEL_TEXT = {"ok": "OK", "check": "CHECK", "fail": "FAIL"}
 _Q = 65535
@@ -88,27 +89,43 @@ def _m(value: Any, digits: int = 3) -> str:
 
 
 def _pruning_table(data: ReportData) -> str:
+    """One row per point, ids as in pruning_points.json; lengths in m (3 decimals, i.e.
+    millimetres), radii in mm (1 decimal); each point's flags (hover: the reasons) and
+    confidence."""
     if not data.pruning_points:
         return "<p class='empty'>No pruning points: no primary branch was found.</p>"
     rows = []
     for p in data.pruning_points:
         x, y, z = p["position"]
         radius = p.get("branch_radius")
+        flags = p.get("flags") or []
         rows.append(
-            f"<tr data-pid='{p['id']}' title='Click to look at P{p['id']}'>"
-            f"<td class='pid'>P{p['id']}</td><td>{_e(p.get('branch_id', 'n/a'))}</td>"
+            f"<tr data-pid='{p['id']}' title='Click to look at point {p['id']}'>"
+            f"<td class='pid'>{p['id']}</td><td>{_e(p.get('branch_id', 'n/a'))}</td>"
             f"<td>{x:.3f}</td><td>{y:.3f}</td><td>{z:.3f}</td>"
             f"<td>{_m(p.get('distance_from_branch_start'))}</td>"
             f"<td>{_m(p.get('branch_length'))}</td>"
             f"<td>{'n/a' if radius is None else f'{1000 * radius:.1f}'}</td>"
-            f"<td title='{_e('; '.join(p.get('flag_reasons', [])))}'>"
-            f"{_e(', '.join(p.get('flags', [])) or 'none')}</td>"
+            f"<td class='{'flagged' if flags else 'clear'}' "
+            f"title='{_e('; '.join(p.get('flag_reasons', [])))}'>"
+            f"{_e(', '.join(flags)) if flags else 'none'}</td>"
             f"<td>{_m(p.get('confidence'), 2)}</td></tr>")
-    return ("<table class='pruning'><thead><tr><th>point</th><th>branch</th>"
-            "<th>x (m)</th><th>y (m)</th><th>height z (m)</th><th>along branch (m)</th>"
-            "<th>branch length (m)</th><th>radius (mm)</th><th>flags</th>"
-            "<th>confidence</th></tr></thead><tbody>"
-            + "".join(rows) + "</tbody></table>")
+    return ("<table class='pruning'><thead><tr><th>id</th><th>primary</th>"
+            "<th>x (m)</th><th>y (m)</th><th>z (m)</th><th>along branch (m)</th>"
+            "<th>branch length (m)</th><th>branch radius (mm)</th><th>flags</th>"
+            "<th>confidence</th></tr></thead><tbody>" + "".join(rows) + "</tbody></table>"
+            "<p class='help'>id: the point's <code>id</code> in pruning_points.json; primary: "
+            "its <code>branch_id</code>. Station frame, z up from the ground. A robot cuts "
+            "unattended only at points without flags.</p>")
+
+
+def _header_facts(data: ReportData) -> str:
+    """What tells two reports apart: session, capture time, software, calibration."""
+    facts = [("session", data.session_id or data.title), ("captured", data.captured_utc),
+             ("software", data.software_version and f"jujube-station {data.software_version}"),
+             ("view-0 pose", data.calibration)]
+    items = "".join(f"<div><dt>{k}</dt><dd>{_e(v)}</dd></div>" for k, v in facts if v)
+    return f"<dl class='facts'>{items}</dl>"
 
 
 def _numbers_table(data: ReportData) -> str:
@@ -152,6 +169,7 @@ def _controls(data: ReportData) -> str:
     n_edges = int((data.skeleton_parent >= 0).sum())
     legend = "".join(f"<li>{_swatch(COLORS[k])} {k}</li>" for k in LABELS)
     cloud_text = f"{len(data.cloud_points):,} of {data.cloud_points_total:,} points shown"
+    disabled = "" if n_model or n_pruned else " disabled"
     return f"""
 <aside class="controls">
   <h2>Layers</h2>
@@ -160,10 +178,12 @@ def _controls(data: ReportData) -> str:
   <ul class="legend">{legend}</ul>
   {_layer("pruning", "Pruning points", len(data.pruning_points), "points", True,
           _swatch(COLORS["pruning"], "marker"))}
-  {_layer("model", "Model (ghost)", n_model, "triangles", False,
-          _swatch(COLORS["model"], "box"))}
-  {_layer("pruned", "Pruned model", n_pruned, "triangles", False,
+  {_layer("pruned", "Model after the cuts", n_pruned, "triangles", False,
           _swatch(COLORS["pruned"], "box"))}
+  {_layer("model", "What the cuts remove (ghost)", n_model, "triangles", False,
+          _swatch(COLORS["model"], "box"))}
+  <div class="buttons"><button type="button" id="models-toggle"{disabled}>Show the models</button>
+  </div>
   <h2>View</h2>
   <div class="buttons">
     <button type="button" data-view="reset">Reset</button>
@@ -189,7 +209,9 @@ header.verdict{display:flex;align-items:center;gap:18px;padding:12px 20px;color:
 .badge{font-size:30px;font-weight:800;letter-spacing:1px;padding:4px 16px;
  border:3px solid #fff;border-radius:8px}
 header h1{margin:0;font-size:22px}header p{margin:2px 0 0;font-size:17px}
-header .title{margin-left:auto;text-align:right;opacity:.9;font-size:14px}
+.facts{margin:0 0 0 auto;display:grid;grid-template-columns:auto auto;gap:0 10px;
+ font-size:13px}.facts div{display:contents}.facts dt{opacity:.8;text-align:right}
+.facts dd{margin:0;font-weight:600;max-width:520px;overflow-wrap:anywhere}
 main{padding:12px 20px 30px}
 section{background:#fff;border-radius:8px;padding:10px 16px;margin:0 0 12px;
  box-shadow:0 1px 2px rgba(0,0,0,.08)}
@@ -234,7 +256,7 @@ table{border-collapse:collapse;width:100%;font-size:14px}
 th,td{text-align:left;padding:4px 8px;border-bottom:1px solid #e4e4ea}
 table.pruning td{font-variant-numeric:tabular-nums;white-space:nowrap}
 table.pruning tbody tr{cursor:pointer}table.pruning tbody tr:hover{background:#fff1f1}
-td.pid{font-weight:700;color:#e3001b}
+td.pid{font-weight:700;color:#e3001b}td.flagged{color:#9c1219;font-weight:600}
 table.numbers th,table.config th{font-weight:500;color:#444;width:55%}
 .static img{max-width:100%;height:auto;border:1px solid #ddd}
 .empty{color:#666}
@@ -264,7 +286,7 @@ def render_report_html(data: ReportData, png: bytes | None = None) -> str:
 <header class="verdict">
   <div class="badge" id="verdict-level">{LEVEL_TEXT[level]}</div>
   <div><h1>{_e(headline)}</h1><p id="verdict">{_e(data.verdict)}</p></div>
-  <div class="title">{_e(data.title)}</div>
+  {_header_facts(data)}
 </header>
 <main>
 {_notes(data)}

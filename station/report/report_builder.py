@@ -1,21 +1,61 @@
-"""Fills the operator's report (station/report/) from a processing result."""
+"""Fills the operator's report (station/report/) from a processing result.
+
+Units on the page, one per kind of quantity: positions and lengths in metres with 3
+decimals (millimetre steps), radii and residuals in millimetres with 1 decimal.
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from pipeline.tree_analysis import TreeResult
+from station import __version__
 from station.config import StationConfig
 from station.process_outcome import ProcessOutcome
 from station.report.report_data import ReportData
 from station.result_writer import pruning_records
 
 
-def build_report_data(outcome: ProcessOutcome, points: np.ndarray, colors: np.ndarray,
-                      tree: TreeResult, cfg: StationConfig) -> ReportData:
+def _m(value: float) -> str:
+    return f"{value:.3f}"
+
+
+def _mm(value_m: float) -> str:
+    return f"{1000.0 * value_m:.1f}"
+
+
+def tree_points_mask(points: np.ndarray, tree: TreeResult, reach_m: float) -> np.ndarray:
+    """The points within `reach_m` (skeleton.search_radius) of a skeleton node: those the
+    skeleton grew through. The rest (neighbouring branches, clutter) were left out of the
+    tree, and the report does not draw them."""
+    nodes = tree.skeleton.nodes
+    if len(points) == 0 or len(nodes) == 0:
+        return np.ones(len(points), dtype=bool)
+    distance, _ = cKDTree(nodes).query(points, k=1, distance_upper_bound=reach_m)
+    return np.isfinite(distance)
+
+
+def calibration_text(source: dict[str, Any]) -> str:
+    """Where the view-0 camera pose came from, in words (result.json's source.calibration)."""
+    cal = source.get("calibration") or {}
+    if cal.get("view0_pose") == "calibration":
+        return (f"platform calibration {cal.get('file', '?')} "
+                f"(made {cal.get('created_utc', '?')})")
+    if cal.get("view0_pose"):
+        reason = f": {cal['reason']}" if cal.get("reason") else ""
+        return f"configuration rig.* (no calibration used{reason})"
+    return "none (a cloud already in the station frame)"
+
+
+def build_report_data(outcome: ProcessOutcome, points: np.ndarray, colors: np.ndarray | None,
+                      tree: TreeResult, cfg: StationConfig,
+                      source: dict[str, Any] | None = None) -> ReportData:
+    source = source or {}
     pruning, branches = pruning_records(tree)
+    keep = tree_points_mask(points, tree, cfg.skeleton.search_radius)
     numbers: list[tuple[str, Any]] = [
         ("primary branches", outcome.primaries),
         ("pruning points", outcome.pruning_points),
@@ -24,16 +64,16 @@ def build_report_data(outcome: ProcessOutcome, points: np.ndarray, colors: np.nd
     ]
     for b in branches:
         if b["kind"] == "trunk":
-            numbers.append(("trunk length (m)", round(b["length"], 3)))
+            numbers.append(("trunk length (m)", _m(b["length"])))
         else:
-            numbers.append((f"primary {b['id']} length (m)", round(b["length"], 3)))
-    numbers.append((f"root radius (cm, {tree.root_radius_source})",
-                    round(tree.root_radius * 100, 2)))
+            numbers.append((f"primary {b['id']} length (m)", _m(b["length"])))
+    numbers.append((f"root radius (mm, {tree.root_radius_source})", _mm(tree.root_radius)))
     numbers.append(("registration", outcome.registration))
     if outcome.max_ball_residual_m is not None:
-        numbers.append(("max ball-centre residual (mm)",
-                        round(outcome.max_ball_residual_m * 1000, 2)))
-    numbers.append(("points in the tree cloud", len(points)))
+        numbers.append(("max ball-centre residual (mm)", _mm(outcome.max_ball_residual_m)))
+    numbers.append(("points in the tree cloud", int(keep.sum())))
+    if not keep.all():
+        numbers.append(("points left out of the tree (not drawn)", int((~keep).sum())))
     numbers.append(("skeleton nodes", tree.skeleton.size))
     if tree.likeness is not None:
         numbers.append(("tree-likeness cues", ", ".join(
@@ -43,8 +83,12 @@ def build_report_data(outcome: ProcessOutcome, points: np.ndarray, colors: np.nd
     return ReportData(
         title=title,
         tree_id=outcome.tree_id,
-        cloud_points=points,
-        cloud_colors=colors,
+        session_id=str(source.get("session_id") or ""),
+        captured_utc=str(source.get("captured_utc") or ""),
+        software_version=__version__,
+        calibration=calibration_text(source),
+        cloud_points=points[keep],
+        cloud_colors=None if colors is None else colors[keep],
         skeleton_nodes=tree.skeleton.nodes,
         skeleton_parent=tree.skeleton.parent,
         skeleton_labels=tree.structure.labels,

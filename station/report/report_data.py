@@ -18,7 +18,7 @@ from station.errors import StationError
 LABELS = ("trunk", "primary", "lateral")
 VERDICT_LEVELS = ("ok", "check", "fail")
 PRUNING_FIELDS = ("id", "branch_id", "position", "direction", "branch_radius",
-                  "distance_from_branch_start", "branch_length")
+                  "distance_from_branch_start", "branch_length", "flags", "confidence")
 DEFAULT_MAX_CLOUD_POINTS = 60_000
 _SUBSAMPLE_SEED = 20220  # fixed: the same cloud always gives the same report
 
@@ -69,6 +69,12 @@ def _pruning_point(p: Any, i: int) -> dict[str, Any]:
     for key in ("branch_radius", "distance_from_branch_start", "branch_length"):
         if out.get(key) is not None:
             out[key] = float(out[key])
+    if out.get("confidence") is not None:
+        out["confidence"] = float(out["confidence"])
+    if out.get("flags") is not None:
+        if isinstance(out["flags"], str):
+            raise ReportDataError(f"pruning point {i}: flags must be a list of strings")
+        out["flags"] = [str(f) for f in out["flags"]]
     out["id"] = int(p["id"])
     if out.get("branch_id") is not None:
         out["branch_id"] = int(out["branch_id"])
@@ -79,6 +85,11 @@ def _pruning_point(p: Any, i: int) -> dict[str, Any]:
 class ReportData:
     title: str
     tree_id: int | None = None
+    # Which result this is: two reports of one tree must not look the same (header).
+    session_id: str = ""  # e.g. "tree-0012/20240502T101500Z"; "" for a cloud file
+    captured_utc: str = ""  # when the session was captured (ISO 8601, UTC)
+    software_version: str = ""  # the jujube-station version that processed it
+    calibration: str = ""  # where the view-0 camera pose came from, in words
     cloud_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     cloud_colors: np.ndarray | None = None  # (N, 3) uint8 RGB; None: drawn grey
     skeleton_nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))

@@ -25,6 +25,7 @@ TEXT = (40, 40, 40)
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 TITLE_H = 64
 LEGEND_H = 40
+BOTTOM_MARGIN = 34  # px below a side view's lowest point: the scale bar's line
 CLOUD_FADE = 0.45  # the cloud is context: pulled toward the background so lines stand out
 NICE_BARS_M = (0.01, 0.02, 0.05, 0.1, 0.2, 0.25, 0.5, 1.0, 2.0)
 
@@ -60,6 +61,8 @@ class _Panel:
         a, b = view.axes
         self.centre = np.array([(lo[a] + hi[a]) / 2, (lo[b] + hi[b]) / 2])
         self.origin = np.array([x0 + w / 2, y0 + 28 + (h - 28) / 2])  # 28 px caption
+        if b == 2:  # z up: the ground sits at the bottom (above the scale bar), no sky below
+            self.origin[1] = y0 + h - BOTTOM_MARGIN + (lo[b] - self.centre[1]) * scale
 
     def project(self, pts: np.ndarray) -> np.ndarray:
         a, b = self.view.axes
@@ -148,7 +151,7 @@ def _draw_pruning(img: np.ndarray, panel: _Panel, data: ReportData) -> None:
         _draw_marker(img, centre)
     taken = [(u - 13, v - 13, u + 13, v + 13) for u, v in uv]
     for centre, p in zip(uv, data.pruning_points, strict=True):  # ids over all markers
-        text = f"P{p['id']}"
+        text = str(p['id'])  # the id of pruning_points.json
         _outlined_text(img, text, _label_origin(text, centre, taken), 0.6, PRUNE_BGR)
 
 
@@ -202,14 +205,17 @@ def _draw_legend(img: np.ndarray, data: ReportData) -> None:
         cv2.putText(img, label, (x + 42, y + 5), FONT, 0.5, TEXT, 1, cv2.LINE_AA)
         x += 42 + cv2.getTextSize(label, FONT, 0.5, 1)[0][0] + 26
     _draw_marker(img, (x + 10, y), 8)
-    text = f"pruning point ({len(data.pruning_points)})"
+    text = f"pruning point, its id ({len(data.pruning_points)})"
     cv2.putText(img, text, (x + 28, y + 5), FONT, 0.5, TEXT, 1, cv2.LINE_AA)
     x += 28 + cv2.getTextSize(text, FONT, 0.5, 1)[0][0] + 26
     cv2.circle(img, (x + 4, y), 3, (150, 150, 150), -1)
     shown = len(data.cloud_points)
     text = f"cloud ({shown:,} of {data.cloud_points_total:,} points shown)"
     cv2.putText(img, text, (x + 14, y + 5), FONT, 0.5, TEXT, 1, cv2.LINE_AA)
-    footer = ascii_text(data.title)[:60]
+    # Which result this is, as in the page's header: session, capture time, software.
+    facts = [data.session_id or data.title, data.captured_utc[:19].replace("T", " "),
+             data.software_version and f"jujube-station {data.software_version}"]
+    footer = ascii_text("  ".join(f for f in facts if f))[:80]
     tw = cv2.getTextSize(footer, FONT, 0.45, 1)[0][0]
     cv2.putText(img, footer, (w - tw - 16, y + 5), FONT, 0.45, (120, 120, 120), 1,
                 cv2.LINE_AA)

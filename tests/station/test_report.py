@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import dataclasses
 import html as html_lib
 import json
 import os
@@ -10,6 +11,7 @@ import re
 import shutil
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -69,7 +71,9 @@ def synthetic_report(n_points: int = 6000, seed: int = 0, level: str = "ok") -> 
     pv, pt = cone_mesh(Skeleton(nodes_a[keep], np.array([-1, 0, 1, 2, 3, 2, 5, 2, 7])),
                        radii[keep])
     return ReportData(
-        title="synthetic test tree", tree_id=7, cloud_points=cloud,
+        title="synthetic test tree", tree_id=7, session_id="tree-0007/20240502T101500Z",
+        captured_utc="2024-05-02T10:15:00Z", software_version="9.8.7",
+        calibration="platform calibration /cal/SIM1/platform.json", cloud_points=cloud,
         cloud_colors=colours.astype(np.uint8), skeleton_nodes=nodes_a, skeleton_parent=parent,
         skeleton_labels=tuple(labels), pruning_points=tuple(pruning), model_vertices=verts,
         model_triangles=tris, pruned_vertices=pv, pruned_triangles=pt,
@@ -138,9 +142,40 @@ def test_page_embeds_the_static_png(data: ReportData, page: str) -> None:
 def test_page_lists_every_pruning_point(data: ReportData, page: str) -> None:
     for p in data.pruning_points:
         assert f"data-pid='{p['id']}'" in page
-        assert f"<td class='pid'>P{p['id']}</td>" in page
+        assert f"<td class='pid'>{p['id']}</td><td>{p['branch_id']}</td>" in page
         assert f"<td>{p['position'][2]:.3f}</td>" in page  # its height
     assert "Pruning points (3)" in page
+
+
+def test_header_tells_two_reports_of_one_tree_apart(data: ReportData, page: str) -> None:
+    header = page[page.index("<header"):page.index("</header>")]
+    for fact in ("tree-0007/20240502T101500Z", "2024-05-02T10:15:00Z", "jujube-station 9.8.7",
+                 "platform calibration /cal/SIM1/platform.json"):
+        assert f"<dd>{fact}</dd>" in header, fact
+    later = render_report_html(dataclasses.replace(data, session_id="tree-0007/20240503T090000Z"))
+    assert later != page and "tree-0007/20240503T090000Z" in later
+
+
+def test_pruning_table_has_one_unit_per_quantity(data: ReportData, page: str) -> None:
+    table = page[page.index("<table class='pruning'>"):page.index("</table>")]
+    heads = re.findall(r"<th>([^<]*)</th>", table)
+    assert heads == ["id", "primary", "x (m)", "y (m)", "z (m)", "along branch (m)",
+                     "branch length (m)", "branch radius (mm)"]
+    first = re.search(r"<tr data-pid='0'[^>]*>(.*?)</tr>", table).group(1)
+    cells = re.findall(r"<td[^>]*>([^<]*)</td>", first)
+    assert [len(c.split(".")[1]) for c in cells[2:7]] == [3] * 5  # metres: 3 decimals
+    assert cells[7] == "15.0"  # 0.015 m radius, in mm with 1 decimal
+
+
+def test_flags_and_confidence_show_when_the_points_carry_them(data: ReportData) -> None:
+    points = [dict(p, flags=["far_end_unseen"] if p["id"] == 1 else [], confidence=0.5)
+              for p in data.pruning_points]
+    page = render_report_html(dataclasses.replace(data, pruning_points=tuple(points)))
+    assert "<th>flags</th><th>confidence</th>" in page
+    assert "<td class='flagged'>far_end_unseen</td><td>0.50</td>" in page
+    assert page.count("<td class='clear'>none</td>") == 2
+    with pytest.raises(ReportDataError, match="flags"):
+        ReportData(title="x", pruning_points=({"id": 0, "position": [0, 0, 1], "flags": "a"},))
 
 
 def test_page_shows_the_verdict_numbers_and_notes(data: ReportData, page: str) -> None:
@@ -207,6 +242,16 @@ def test_png_has_the_size_and_shows_the_tree(data: ReportData) -> None:
     assert small.shape == (500, 900, 3)
 
 
+def test_side_views_stand_on_the_ground_without_empty_space_below(data: ReportData) -> None:
+    img = cv2.imdecode(np.frombuffer(render_static_png(data), np.uint8), cv2.IMREAD_COLOR)
+    b, g, r = (img[..., k].astype(int) for k in range(3))
+    blue = (b > 170) & (np.abs(g - 89) < 30) & (r < 70)  # the trunk, which stands on z = 0
+    panel_bottom = 800 - 40 - 10  # the legend and the gap below the panels
+    for x0, x1 in ((10, 463), (473, 926)):  # front and side
+        rows = np.flatnonzero(blue[:, x0:x1].any(axis=1))
+        assert rows.size and panel_bottom - rows.max() < 60, (x0, rows.max())
+
+
 def test_title_band_takes_the_verdict_colour() -> None:
     for level, bgr in (("ok", (60, 140, 30)), ("fail", (40, 30, 200))):
         img = cv2.imdecode(np.frombuffer(render_static_png(synthetic_report(
@@ -245,83 +290,38 @@ def _chromium(args: list[str], tmp: Path) -> subprocess.CompletedProcess[str]:
                           env=env, check=False)
 
 
-def _dom_state(dom: str) -> tuple[str | None, str | None, list[str] | None]:
-    ready = re.search(r'<body[^>]*data-viewer-ready="([^"]*)"', dom)
-    rect = re.search(r'<body[^>]*data-viewer-rect="([^"]*)"', dom)
-    errors = re.search(r'<pre id="report-errors"[^>]*>(.*?)</pre>', dom, re.S)
-    return (ready.group(1) if ready else None, rect.group(1) if rect else None,
-            json.loads(html_lib.unescape(errors.group(1))) if errors else None)
-
-
 needs_chromium = pytest.mark.skipif(
     not CHROMIUM.exists(),
     reason="needs Debian's chromium at /usr/bin/chromium (scripts/setup.sh --dev installs it)")
 
+# One browser launch checks the page twice, side by side in frames of a harness page: as
+# it is (WebGL through SwiftShader), then with WebGL refused. Each frame reports back by
+# postMessage; the harness writes the reports into its DOM, which --dump-dom prints.
+FRAME_W, FRAME_H = 1280, 900
 
-def _browser_page(html_path: Path, tmp: Path, *extra: str) -> tuple[str, np.ndarray]:
-    """One run: the DOM after the virtual-time budget and a screenshot of the window."""
-    shot = tmp / "shot.png"
-    run = _chromium([*extra, f"--screenshot={shot}", "--dump-dom", html_path.as_uri()], tmp)
-    assert run.returncode == 0 and shot.exists(), run.stderr[-2000:]
-    img = cv2.imread(str(shot), cv2.IMREAD_COLOR)
-    assert img is not None
-    return run.stdout, img
+# Replaces WebGL's context factory before the viewer runs: the page's fallback path.
+NO_WEBGL_JS = ("<script>HTMLCanvasElement.prototype.getContext = function () "
+               "{ return null; };</script>")
 
-
-def _canvas_crop(dom: str, img: np.ndarray) -> np.ndarray:
-    _, rect, _ = _dom_state(dom)
-    assert rect, "the viewer did not record its canvas rectangle"
-    # The rect is taken in the --dump-dom pass, whose viewport can be shorter than the
-    # screenshot's (the canvas height follows it): the crop is then the canvas' top part.
-    x, y, w, h = (int(v) for v in rect.split(","))
-    assert w > 300 and h > 300 and y + 50 < img.shape[0]
-    return img[y + 2:min(y + h, img.shape[0]) - 2, x + 2:x + w - 2].astype(int)
-
-
-@pytest.fixture(scope="module")
-def browser_run(tmp_path_factory: pytest.TempPathFactory,
-                data: ReportData) -> tuple[str, np.ndarray]:
-    tmp = tmp_path_factory.mktemp("browser")
-    html_path, _ = write_report(tmp / "results", data)
-    return _browser_page(html_path, tmp)
-
-
-@needs_chromium
-def test_browser_draws_the_3d_view_without_errors(browser_run: tuple[str, np.ndarray]) -> None:
-    dom, _ = browser_run
-    ready, _, errors = _dom_state(dom)
-    assert errors == [], errors
-    assert ready == "1", f"viewer not ready ({ready!r}): WebGL did not draw"
-
-
-@needs_chromium
-def test_browser_screenshot_shows_the_tree(browser_run: tuple[str, np.ndarray]) -> None:
-    dom, img = browser_run
-    canvas = _canvas_crop(dom, img)
-    assert canvas.std() > 8, "the 3D canvas is blank"
-    background = np.median(canvas.reshape(-1, 3), axis=0)
-    drawn = np.abs(canvas - background).sum(axis=2) > 60
-    assert drawn.mean() > 0.01
-    # Colours only WebGL draws: the primaries' orange and the trunk's blue lines.
-    b, g, r = canvas[..., 0], canvas[..., 1], canvas[..., 2]
-    orange = (r > 220) & (np.abs(g - 142) < 30) & (b < 50)
-    blue = (b > 170) & (np.abs(g - 89) < 30) & (r < 70)
-    assert orange.sum() > 300 and blue.sum() > 50, (orange.sum(), blue.sum())
-    red = (r > 200) & (g < 40) & (b < 60)
-    assert red.sum() > 3 * 150  # the three pruning markers (and their labels)
-    # The header is the verdict's green.
-    assert tuple(int(c) for c in img[5, 640]) == (60, 140, 30)
-
-
-# Drives the page's own controls as an operator would, then lets the frame settle.
-INTERACTION_JS = """<script>
-setTimeout(function () {
+# After the viewer's first frame: keep it, drive the page's own controls as an operator
+# would, keep the frame with the models shown, switch layers off, keep that frame too.
+WEBGL_PROBE_JS = """<script>
+(function () {
   var c = document.getElementById("viewer");
+  function snap() { return c.toDataURL("image/png"); }
+  function afterNextFrame(then) {
+    var before = Number(document.body.dataset.viewerFrames);
+    (function wait() {
+      if (Number(document.body.dataset.viewerFrames) > before) { then(); }
+      else { setTimeout(wait, 20); }
+    })();
+  }
   function ev(type, x, y, extra) {
     var o = Object.assign({clientX: x, clientY: y, bubbles: true, pointerId: 7, button: 0},
                           extra || {});
     c.dispatchEvent(new PointerEvent(type, o));
   }
+  var report = {page: "webgl", ready: document.body.dataset.viewerReady, first: snap()};
   ev("pointerdown", 400, 400); ev("pointermove", 460, 380); ev("pointerup", 460, 380);
   ev("pointerdown", 400, 400, {shiftKey: true}); ev("pointermove", 420, 410);
   ev("pointerup", 420, 410);
@@ -330,56 +330,143 @@ setTimeout(function () {
   document.querySelector("[data-view=side]").click();
   document.querySelector("tr[data-pid]").click();
   c.dispatchEvent(new MouseEvent("dblclick", {bubbles: true}));
-  [["cloud", false], ["skeleton", false], ["pruning", false], ["model", true],
-   ["pruned", true]].forEach(function (l) {
-    var box = document.querySelector("input[data-layer=" + l[0] + "]");
-    box.checked = l[1]; box.dispatchEvent(new Event("change"));
-  });
   var size = document.getElementById("point-size");
   size.value = "4"; size.dispatchEvent(new Event("input"));
-  var before = Number(document.body.dataset.viewerFrames);
-  (function wait() {  // done once a frame after all this has been drawn
-    if (Number(document.body.dataset.viewerFrames) > before) {
-      document.body.dataset.interacted = "1";
-    } else { setTimeout(wait, 20); }
-  })();
-}, 200);
+  document.getElementById("models-toggle").click();
+  afterNextFrame(function () {
+    report.models = snap();
+    report.modelsButton = document.getElementById("models-toggle").textContent;
+    [["skeleton", false], ["pruning", false]].forEach(function (l) {
+      var box = document.querySelector("input[data-layer=" + l[0] + "]");
+      box.checked = l[1]; box.dispatchEvent(new Event("change"));
+    });
+    afterNextFrame(function () {
+      report.layersOff = snap();
+      report.labelsHidden = document.getElementById("labels").hidden;
+      report.errors = window.__reportErrors;
+      parent.postMessage(report, "*");
+    });
+  });
+})();
 </script></body>"""
 
+FALLBACK_PROBE_JS = """<script>
+parent.postMessage({page: "fallback", ready: document.body.dataset.viewerReady,
+  errors: window.__reportErrors, canvasHidden: document.getElementById("viewer").hidden,
+  controlsHidden: document.querySelector(".controls").hidden,
+  image: document.getElementById("fallback-img").src.slice(0, 22)}, "*");
+</script></body>"""
+
+HARNESS = f"""<!DOCTYPE html><html><body style="margin:0">
+<iframe src="webgl.html" style="border:0;display:block;width:{FRAME_W}px;height:{FRAME_H}px">
+</iframe>
+<iframe src="fallback.html" style="border:0;display:block;width:{FRAME_W}px;height:{FRAME_H}px">
+</iframe><pre id="reports">{{}}</pre>
+<script>
+var reports = {{}};
+window.addEventListener("message", function (e) {{
+  reports[e.data.page] = e.data;
+  document.getElementById("reports").textContent = JSON.stringify(reports);
+}});
+</script></body></html>"""
+
+
+def _png(data_url: str) -> np.ndarray:
+    raw = base64.b64decode(data_url.split(",", 1)[1])
+    img = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_COLOR)
+    assert img is not None
+    return img.astype(int)
+
+
+def _colours(img: np.ndarray) -> dict[str, int]:
+    """Pixels in the colours only WebGL draws (BGR): skeleton, markers and models."""
+    b, g, r = img[..., 0], img[..., 1], img[..., 2]
+    return {"orange": int(((r > 220) & (np.abs(g - 142) < 30) & (b < 50)).sum()),
+            "blue": int(((b > 170) & (np.abs(g - 89) < 30) & (r < 70)).sum()),
+            "red": int(((r > 200) & (g < 40) & (b < 60)).sum()),
+            "purple": int(((b > r + 20) & (r > g + 25)).sum()),  # model after the cuts
+            "teal": int(((g > r + 50) & (b > r + 50)).sum())}  # the ghost
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory: pytest.TempPathFactory,
+            data: ReportData) -> tuple[dict[str, Any], np.ndarray]:
+    """The frames' reports and a screenshot of both frames, one above the other."""
+    if not CHROMIUM.exists():
+        pytest.skip("needs Debian's chromium at /usr/bin/chromium")
+    tmp = tmp_path_factory.mktemp("browser")
+    html_path, _ = write_report(tmp / "results", data)
+    page = html_path.read_text(encoding="utf-8")
+    (tmp / "webgl.html").write_text(page.replace("</body>", WEBGL_PROBE_JS), encoding="utf-8")
+    fallback = page.replace("<head>", "<head>" + NO_WEBGL_JS, 1)
+    (tmp / "fallback.html").write_text(fallback.replace("</body>", FALLBACK_PROBE_JS),
+                                       encoding="utf-8")
+    (tmp / "harness.html").write_text(HARNESS, encoding="utf-8")
+    shot = tmp / "shot.png"
+    run = _chromium([f"--window-size={FRAME_W},{2 * FRAME_H}", f"--screenshot={shot}",
+                     "--dump-dom", (tmp / "harness.html").as_uri()], tmp)
+    assert run.returncode == 0 and shot.exists(), run.stderr[-2000:]
+    found = re.search(r'<pre id="reports">(.*?)</pre>', run.stdout, re.S)
+    assert found, run.stdout[-2000:]
+    reports = json.loads(html_lib.unescape(found.group(1)))
+    img = cv2.imread(str(shot), cv2.IMREAD_COLOR)
+    assert img is not None
+    return reports, img
+
 
 @needs_chromium
-def test_browser_controls_run_and_switch_layers(tmp_path: Path, data: ReportData) -> None:
-    page = render_report_html(data).replace("</body>", INTERACTION_JS)
-    html_path = tmp_path / "report.html"
-    html_path.write_text(page, encoding="utf-8")
-    dom, img = _browser_page(html_path, tmp_path)
-    ready, _, errors = _dom_state(dom)
-    assert errors == [] and ready == "1", (errors, ready)
-    assert 'data-interacted="1"' in dom
-    assert re.search(r'<div id="labels" hidden', dom)  # the ids go with the markers
-    canvas = _canvas_crop(dom, img)
-    b, g, r = canvas[..., 0], canvas[..., 1], canvas[..., 2]
-    orange = (r > 220) & (np.abs(g - 142) < 30) & (b < 50)
-    assert orange.sum() == 0  # skeleton off
-    # The pruned model's green (#6f8f3a, shaded) and the model's ghost are drawn.
-    green = (g > r + 10) & (g > b + 30)
-    assert green.sum() > 500, green.sum()
+def test_browser_draws_the_3d_view_without_errors(
+        browser: tuple[dict[str, Any], np.ndarray]) -> None:
+    reports, _ = browser
+    assert "webgl" in reports, f"the page never finished its checks: {sorted(reports)}"
+    webgl = reports["webgl"]
+    assert webgl["errors"] == [], webgl["errors"]
+    assert webgl["ready"] == "1", f"viewer not ready ({webgl['ready']!r}): WebGL did not draw"
 
 
 @needs_chromium
-def test_browser_without_webgl_shows_the_static_views(tmp_path: Path,
-                                                      data: ReportData) -> None:
-    html_path, _ = write_report(tmp_path / "results", data)
-    dom, img = _browser_page(html_path, tmp_path, "--disable-3d-apis")
-    ready, _, errors = _dom_state(dom)
-    assert errors == [] and ready == "fallback"
-    assert re.search(r'<img id="fallback-img"[^>]*src="data:image/png;base64,', dom)
-    assert re.search(r'<canvas id="viewer"[^>]*hidden', dom)
+def test_browser_first_frame_shows_the_tree(
+        browser: tuple[dict[str, Any], np.ndarray]) -> None:
+    reports, shot = browser
+    first = _png(reports["webgl"]["first"])
+    assert first.shape[0] > 300 and first.shape[1] > 300
+    assert first.std() > 8, "the 3D canvas is blank"
+    background = np.median(first.reshape(-1, 3), axis=0)
+    assert (np.abs(first - background).sum(axis=2) > 60).mean() > 0.01
+    seen = _colours(first)
+    assert seen["orange"] > 300 and seen["blue"] > 50, seen  # primaries and trunk
+    assert seen["red"] > 3 * 150, seen  # the three pruning markers
+    assert seen["purple"] < 50 and seen["teal"] < 50, seen  # models start hidden
+    assert tuple(int(c) for c in shot[5, 640]) == (60, 140, 30)  # the verdict's green
+
+
+@needs_chromium
+def test_browser_controls_run_and_switch_layers(
+        browser: tuple[dict[str, Any], np.ndarray]) -> None:
+    reports, _ = browser
+    webgl = reports["webgl"]
+    assert webgl["modelsButton"] == "Show the scan"
+    models = _colours(_png(webgl["models"]))
+    # The model after the cuts and the ghost of what they remove, in their own hues.
+    assert models["purple"] > 500 and models["teal"] > 100, models
+    off = _colours(_png(webgl["layersOff"]))
+    assert off["orange"] == 0 and off["red"] == 0, off  # skeleton and markers off
+    assert off["purple"] > 500, off
+    assert webgl["labelsHidden"] is True  # the ids go with the markers
+
+
+@needs_chromium
+def test_browser_without_webgl_shows_the_static_views(
+        browser: tuple[dict[str, Any], np.ndarray]) -> None:
+    reports, shot = browser
+    fallback = reports["fallback"]
+    assert fallback["errors"] == [] and fallback["ready"] == "fallback", fallback
+    assert fallback["canvasHidden"] and fallback["controlsHidden"]
+    assert fallback["image"] == "data:image/png;base64,"
     # The static picture stands in the viewer's place: its red markers show on screen.
-    top = img[180:860].astype(int)
-    red = (top[..., 2] > 200) & (top[..., 1] < 40) & (top[..., 0] < 60)
+    frame = shot[FRAME_H + 180:FRAME_H + 860].astype(int)
+    red = (frame[..., 2] > 200) & (frame[..., 1] < 40) & (frame[..., 0] < 60)
     assert red.sum() > 500
-
 
 
 def test_page_inlines_the_packaged_scripts(page: str) -> None:

@@ -326,6 +326,18 @@ function draw() {
     gl.uniform1f(pointProg.uni("uSize"), pointSize * dpr);
     gl.drawArrays(gl.POINTS, 0, layers.cloud.n);
   }
+  function drawSkeleton() {
+    if (!visible.skeleton || !layers.skeleton) { return; }
+    var L = layers.skeleton;
+    gl.useProgram(lineProg);
+    unbindAttribs();
+    attrib(lineProg, "aA", L.a, 3); attrib(lineProg, "aB", L.b, 3);
+    attrib(lineProg, "aSide", L.s, 2); attrib(lineProg, "aCol", L.c, 3);
+    attrib(lineProg, "aWidth", L.w, 1);
+    gl.uniformMatrix4fv(lineProg.uni("uMVP"), false, mvp);
+    gl.uniform2f(lineProg.uni("uViewport"), canvas.width / 2, canvas.height / 2);
+    gl.drawArrays(gl.TRIANGLES, 0, L.n);
+  }
   function mesh(layer, rgb, alpha) {
     gl.useProgram(meshProg);
     unbindAttribs();
@@ -337,28 +349,22 @@ function draw() {
     gl.uniform1f(meshProg.uni("uAlpha"), alpha);
     gl.drawArrays(gl.TRIANGLES, 0, layer.n);
   }
+  var models = (visible.pruned && layers.pruned) || (visible.model && layers.model);
+  // With a model shown, the skeleton is drawn first and depth-tested, so the solid model
+  // hides the centre lines inside it instead of being covered by them.
+  if (models) { drawSkeleton(); }
   if (visible.pruned && layers.pruned) { mesh(layers.pruned, hexRgb(D.colors.pruned), 1.0); }
   if (visible.model && layers.model) {  // a ghost: shows what the cut removes
     gl.enable(gl.BLEND);
     gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA);
     gl.depthMask(false);
-    mesh(layers.model, hexRgb(D.colors.model), visible.pruned ? 0.3 : 0.55);
+    mesh(layers.model, hexRgb(D.colors.model), visible.pruned ? 0.45 : 0.6);
     gl.depthMask(true);
     gl.disable(gl.BLEND);
   }
-  // The skeleton and the markers stay visible through the cloud and the model.
+  // Without a model, the skeleton stays visible through the cloud; the markers always.
   gl.disable(gl.DEPTH_TEST);
-  if (visible.skeleton && layers.skeleton) {
-    var L = layers.skeleton;
-    gl.useProgram(lineProg);
-    unbindAttribs();
-    attrib(lineProg, "aA", L.a, 3); attrib(lineProg, "aB", L.b, 3);
-    attrib(lineProg, "aSide", L.s, 2); attrib(lineProg, "aCol", L.c, 3);
-    attrib(lineProg, "aWidth", L.w, 1);
-    gl.uniformMatrix4fv(lineProg.uni("uMVP"), false, mvp);
-    gl.uniform2f(lineProg.uni("uViewport"), canvas.width / 2, canvas.height / 2);
-    gl.drawArrays(gl.TRIANGLES, 0, L.n);
-  }
+  if (!models) { drawSkeleton(); }
   if (visible.pruning && layers.pruning) {
     gl.useProgram(markerProg);
     unbindAttribs();
@@ -386,7 +392,7 @@ function draw() {
 var labelEls = D.pruning.map(function (p) {
   var el = document.createElement("div");
   el.className = "pp-label";
-  el.textContent = "P" + p.id;
+  el.textContent = String(p.id);  // the id of pruning_points.json
   labelsEl.appendChild(el);
   return el;
 });
@@ -470,6 +476,27 @@ document.querySelectorAll("input[data-layer]").forEach(function (box) {
     requestDraw();
   });
 });
+// One button between the scan (cloud and skeleton) and the models (after the cuts, and
+// the ghost of what they remove), for a clear look at either.
+var modelsButton = document.getElementById("models-toggle");
+function setLayer(name, on) {
+  var box = document.querySelector("input[data-layer=" + name + "]");
+  if (!box || box.disabled) { return; }
+  box.checked = on;
+  visible[name] = on;
+  if (name === "pruning") { labelsEl.hidden = !on; }
+}
+if (modelsButton) {
+  modelsButton.addEventListener("click", function () {
+    var show = modelsButton.dataset.showing !== "1";
+    setLayer("cloud", !show);
+    setLayer("model", show);
+    setLayer("pruned", show);
+    modelsButton.dataset.showing = show ? "1" : "0";
+    modelsButton.textContent = show ? "Show the scan" : "Show the models";
+    requestDraw();
+  });
+}
 var sizeInput = document.getElementById("point-size");
 pointSize = Number(sizeInput.value);
 sizeInput.addEventListener("input", function () {
