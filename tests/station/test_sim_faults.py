@@ -1,12 +1,11 @@
 """Faults during a simulated scan: the views already captured are kept, the scan records
 why it ended, and --resume captures only what is missing."""
 
-import json
 import os
 import signal
 import subprocess
 import sys
-import time
+import threading
 from pathlib import Path
 
 from drivers.sim.grbl_emulator import DisconnectAfter, Fault
@@ -86,18 +85,22 @@ def test_ctrl_c_during_a_move_stops_and_records_it(tmp_path: Path) -> None:
            "--set", "scan.settle_s=0"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "COLUMNS": "120"})
-    deadline = time.monotonic() + 60
-    manifest = None
-    while time.monotonic() < deadline:  # wait until view 000 is stored
-        found = list(tmp_path.glob("tree-0008/*/manifest.json"))
-        if found and "000" in json.loads(found[0].read_text())["views"]:
-            manifest = found[0]
-            break
-        time.sleep(0.05)
-    assert manifest is not None, "view 000 was never stored"
-    time.sleep(1.0)  # the platform is now turning toward 180 deg (12 s at this speed)
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    assert proc.stderr is not None
+    watchdog = threading.Timer(120.0, proc.kill)  # a hung scan fails the test, never hangs it
+    watchdog.start()
+    seen: list[str] = []
+    try:
+        for line in proc.stderr:  # the display announces each step (no terminal: one a line)
+            seen.append(line)
+            if "view 180: move to" in line:  # the 12 s turn toward 180 deg has begun
+                proc.send_signal(signal.SIGINT)
+                break
+        out, rest = proc.communicate(timeout=60)
+    finally:
+        watchdog.cancel()
+    err = "".join(seen) + rest
+    assert any("view 180: move to" in line for line in seen), err
+    manifest = next(tmp_path.glob("tree-0008/*/manifest.json"))
     assert proc.returncode == 130, err
     assert "Traceback" not in err
     m = load_session(manifest.parent).manifest
