@@ -1,4 +1,4 @@
-"""Regenerate docs/configuration.md's key table from the typed config (run after a change).
+"""Regenerate docs/configuration-keys.md from the typed config (run after a change).
 
     .venv/bin/python scripts/config_reference.py > docs/configuration-keys.md
 """

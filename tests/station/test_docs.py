@@ -28,3 +28,26 @@ def test_every_doc_the_readme_links_exists() -> None:
     readme = (ROOT / "README.md").read_text()
     for link in re.findall(r"\]\((docs/[^)]+)\)", readme):
         assert (ROOT / link).is_file(), link
+
+
+def _local_links(path: Path) -> list[str]:
+    import re
+
+    text = re.sub(r"```.*?```", "", path.read_text(), flags=re.S)  # code is not links
+    links = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+    return [link for link in links if "://" not in link and not link.startswith("mailto:")]
+
+
+def test_no_link_in_the_docs_points_nowhere() -> None:
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    assert len(pages) > 10
+    broken = [f"{page.relative_to(ROOT)} -> {link}" for page in pages
+              for link in _local_links(page) if not (page.parent / link).exists()]
+    assert not broken, broken
+
+
+def test_the_link_check_sees_a_broken_link(tmp_path: Path) -> None:
+    page = tmp_path / "page.md"
+    page.write_text("[a](missing.md) [b](https://example.org) [c](page.md#top)\n"
+                    "```\n[d](in-code.md)\n```\n")
+    assert _local_links(page) == ["missing.md", "page.md"]
