@@ -13,7 +13,10 @@ import numpy as np
 from fileio.atomic_io import write_bytes_atomic
 
 
-def cloud_ply_bytes(points: np.ndarray, colors: np.ndarray | None = None) -> bytes:
+def _vertex_block(points: np.ndarray, colors: np.ndarray | tuple[int, int, int] | None
+                  ) -> tuple[int, list[str], bytes]:
+    """(count, header property lines, binary rows) of float32 x y z [+ uchar r g b];
+    `colors` is one RGB per point, one RGB for all, or None."""
     pts = np.asarray(points, dtype="<f4").reshape(-1, 3)
     props = ["property float x", "property float y", "property float z"]
     dtype = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
@@ -23,33 +26,29 @@ def cloud_ply_bytes(points: np.ndarray, colors: np.ndarray | None = None) -> byt
     rows = np.empty(len(pts), dtype=dtype)
     rows["x"], rows["y"], rows["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
     if colors is not None:
-        c = np.asarray(colors, dtype=np.uint8).reshape(-1, 3)
+        c = np.broadcast_to(np.asarray(colors, dtype=np.uint8).reshape(-1, 3), (len(pts), 3))
         rows["r"], rows["g"], rows["b"] = c[:, 0], c[:, 1], c[:, 2]
+    return len(pts), props, rows.tobytes()
+
+
+def cloud_ply_bytes(points: np.ndarray, colors: np.ndarray | None = None) -> bytes:
+    n, props, rows = _vertex_block(points, colors)
     header = "\n".join(["ply", "format binary_little_endian 1.0",
-                        f"element vertex {len(pts)}", *props, "end_header", ""])
-    return header.encode("ascii") + rows.tobytes()
+                        f"element vertex {n}", *props, "end_header", ""])
+    return header.encode("ascii") + rows
 
 
 def mesh_ply_bytes(vertices: np.ndarray, triangles: np.ndarray,
                    color: tuple[int, int, int] | None = None) -> bytes:
-    v = np.asarray(vertices, dtype="<f4").reshape(-1, 3)
+    n, vprops, vrows = _vertex_block(vertices, color)
     t = np.asarray(triangles, dtype="<i4").reshape(-1, 3)
-    vprops = ["property float x", "property float y", "property float z"]
-    vdtype = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
-    if color is not None:
-        vprops += ["property uchar red", "property uchar green", "property uchar blue"]
-        vdtype += [("r", "u1"), ("g", "u1"), ("b", "u1")]
-    vrows = np.empty(len(v), dtype=vdtype)
-    vrows["x"], vrows["y"], vrows["z"] = v[:, 0], v[:, 1], v[:, 2]
-    if color is not None:
-        vrows["r"], vrows["g"], vrows["b"] = color
     frows = np.empty(len(t), dtype=[("n", "u1"), ("i", "<i4", (3,))])
     frows["n"], frows["i"] = 3, t
     header = "\n".join([
-        "ply", "format binary_little_endian 1.0", f"element vertex {len(v)}", *vprops,
+        "ply", "format binary_little_endian 1.0", f"element vertex {n}", *vprops,
         f"element face {len(t)}", "property list uchar int vertex_indices", "end_header", "",
     ])
-    return header.encode("ascii") + vrows.tobytes() + frows.tobytes()
+    return header.encode("ascii") + vrows + frows.tobytes()
 
 
 def write_cloud_ply(path: Path, points: np.ndarray, colors: np.ndarray | None = None) -> None:

@@ -40,6 +40,7 @@ from geometry.kinect_params import (
     IrParams,
     default_camera_params,
 )
+from geometry.kinect_undistort import distort
 
 logger = logging.getLogger(__name__)
 
@@ -85,16 +86,6 @@ class SimKinectSettings:
         return replace(self.tof, sigma_near_mm=near, sigma_far_mm=far)
 
 
-def distort_points(x: np.ndarray, y: np.ndarray, ir: IrParams) -> tuple[np.ndarray, np.ndarray]:
-    """libfreenect2's distortion: raw pixel coordinates of undistorted pixel (x, y)."""
-    dx, dy = (x - ir.cx) / ir.fx, (y - ir.cy) / ir.fy
-    r2 = dx * dx + dy * dy
-    kr = 1.0 + ((ir.k3 * r2 + ir.k2) * r2 + ir.k1) * r2
-    xd = ir.fx * (dx * kr + ir.p2 * (r2 + 2.0 * dx * dx) + 2.0 * ir.p1 * dx * dy) + ir.cx
-    yd = ir.fy * (dy * kr + ir.p1 * (r2 + 2.0 * dy * dy) + 2.0 * ir.p2 * dx * dy) + ir.cy
-    return xd, yd
-
-
 def undistort_points(
     xd: np.ndarray, yd: np.ndarray, ir: IrParams, iterations: int = 40
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -108,7 +99,7 @@ def undistort_points(
         dv = ir.p1 * (r2 + 2.0 * v * v) + 2.0 * ir.p2 * u * v
         u, v = (ud - du) / kr, (vd - dv) / kr
     x, y = u * ir.fx + ir.cx, v * ir.fy + ir.cy
-    rx, ry = distort_points(x, y, ir)
+    rx, ry = distort(x, y, ir)
     residual = float(np.max(np.hypot(rx - xd, ry - yd)))
     if not residual < 1e-4:
         raise CameraError(
@@ -472,7 +463,6 @@ __all__ = [
     "SimKinectSettings",
     "SimulatedKinect",
     "color_pixel_rays",
-    "distort_points",
     "ir_pixel_rays",
     "undistort_points",
 ]
