@@ -1,8 +1,13 @@
-"""Shared fixtures and the opt-in hardware flags."""
+"""Shared fixtures (simulated sessions made once per test session) and the opt-in
+hardware flags."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
+
+from benchmarks.sim_sessions import scan_tree
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -36,3 +41,10 @@ def _own_calibration_store(tmp_path_factory: pytest.TempPathFactory,
     """The default calibration root ($XDG_DATA_HOME/...) is a fresh folder per test: a
     developer's own calibrations never leak into a test, nor a test's into theirs."""
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path_factory.mktemp("xdg-data")))
+
+
+@pytest.fixture(scope="session")
+def sim_session_12(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A complete simulated session of tree 12, scanned once for the whole test session.
+    Tests that change it work on a copy (shutil.copytree)."""
+    return scan_tree(12, tmp_path_factory.mktemp("sessions"), frames=4)

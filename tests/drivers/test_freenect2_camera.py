@@ -542,8 +542,14 @@ def test_no_thread_left_waiting_after_a_normal_burst(modules: list[Any]) -> None
     cam.open()
     cam.capture_burst(3)
     cam.close()
-    time.sleep(0.05)
-    assert not [t for t in threading.enumerate() if t.name.startswith("kinect-")]
+
+    def waiting() -> list[threading.Thread]:
+        return [t for t in threading.enumerate() if t.name.startswith("kinect-")]
+
+    deadline = time.monotonic() + 2.0  # the helper threads end as soon as they return
+    while waiting() and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert not waiting()
 
 
 def test_enumeration_failure_is_camera_unavailable(modules: list[Any]) -> None:

@@ -28,6 +28,10 @@ def _run(*args: str) -> Any:
     return CliRunner().invoke(calibrate_app, ["platform", *args])
 
 
+# A calibration scan at six angles, then fits: several seconds for the module.
+pytestmark = pytest.mark.slow
+
+
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     root = tmp_path_factory.mktemp("platform")

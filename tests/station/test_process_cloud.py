@@ -109,6 +109,7 @@ def test_nan_coordinates_are_dropped(tmp_path: Path) -> None:
     assert code == 0, err
 
 
+@pytest.mark.slow
 def test_five_million_points_are_thinned_in_bounded_time(tmp_path: Path) -> None:
     tree = sample_cloud(jujube_tree(), seed=3)
     rng = np.random.default_rng(4)

@@ -140,6 +140,7 @@ def test_out_dir_with_foreign_files_is_refused(session: Path, tmp_path: Path) ->
     assert (tmp_path / "notes.txt").read_text() == "mine"
 
 
+@pytest.mark.slow  # two worker processes, each importing the whole stack
 def test_batch_of_sessions_in_parallel_with_one_failing(session: Path, tmp_path: Path) -> None:
     import shutil
 
