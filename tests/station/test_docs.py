@@ -51,3 +51,15 @@ def test_the_link_check_sees_a_broken_link(tmp_path: Path) -> None:
     page.write_text("[a](missing.md) [b](https://example.org) [c](page.md#top)\n"
                     "```\n[d](in-code.md)\n```\n")
     assert _local_links(page) == ["missing.md", "page.md"]
+
+
+def test_the_architecture_doc_states_the_layers_the_contracts_enforce() -> None:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+
+    contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
+    layers = next(c["layers"] for c in contracts["contracts"] if c["type"] == "layers")
+    stated = " ".join((ROOT / "docs" / "architecture.md").read_text().split())
+    assert f"`{' > '.join(layers)}`" in stated, " > ".join(layers)
