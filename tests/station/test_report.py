@@ -489,3 +489,30 @@ def test_packaged_scripts_are_valid_javascript(tmp_path: Path) -> None:
     broken.write_text("function (")
     assert subprocess.run(["node", "--check", str(broken)], capture_output=True,
                           timeout=60, check=False).returncode != 0
+
+
+def test_points_the_skeleton_never_reached_are_not_drawn() -> None:
+    from types import SimpleNamespace
+
+    from station.report.report_builder import tree_points_mask
+
+    nodes = np.array([[0.0, 0.0, z] for z in np.linspace(0.0, 1.0, 11)])
+    tree = SimpleNamespace(skeleton=SimpleNamespace(nodes=nodes))
+    near = np.array([[0.03, 0.0, 0.5], [0.0, 0.05, 0.95]])  # on the trunk's surface
+    far = np.array([[1.5, 0.0, 0.5], [0.0, 0.2, 0.3]])  # a neighbour's branch, clutter
+    mask = tree_points_mask(np.vstack([near, far]), tree, reach_m=0.082)  # type: ignore[arg-type]
+    assert mask.tolist() == [True, True, False, False]
+
+
+def test_the_header_says_where_the_camera_pose_came_from() -> None:
+    from station.report.report_builder import calibration_text
+
+    calibrated = {"calibration": {"view0_pose": "calibration", "file": "/c/SN1/platform.json",
+                                  "created_utc": "2024-05-01T08:00:00Z"}}
+    assert calibration_text(calibrated) == (
+        "platform calibration /c/SN1/platform.json (made 2024-05-01T08:00:00Z)")
+    configured = {"calibration": {"view0_pose": "configuration (rig.*)",
+                                  "reason": "calibration.use is off"}}
+    assert calibration_text(configured) == (
+        "configuration rig.* (no calibration used: calibration.use is off)")
+    assert calibration_text({"kind": "cloud"}).startswith("none")
