@@ -20,14 +20,12 @@ from drivers.sim.orchard_scene import (
     REFLECTIVITY,
     ROW_SPACING_M,
     STAND_ALBEDO,
-    BallTruth,
-    ScenePart,
-    SimScene,
     _ground_part,
     _sampled_axes,
     _tree_part,
     sphere_mesh,
 )
+from drivers.sim.scene_model import BallTruth, ScenePart, SimScene
 from drivers.sim.scene_truth import scene_set_truth
 from drivers.sim.tree_model import TreeModel, generate_tree
 from drivers.sim.tube_mesh import concatenate_meshes, tube_mesh

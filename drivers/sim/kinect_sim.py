@@ -27,8 +27,8 @@ from drivers.errors import CameraError
 from drivers.kinect.frames import TIMESTAMP_TICK_S, Burst, Frame, RawFrame, normalise_raw
 from drivers.protocols import DeviceIdentity
 from drivers.sim import tof_noise
-from drivers.sim.orchard_scene import SimScene
 from drivers.sim.rig import SimRig
+from drivers.sim.scene_model import SimScene
 from drivers.sim.tof_noise import ToFNoiseSettings
 from geometry.kinect_params import (
     COLOR_HEIGHT,

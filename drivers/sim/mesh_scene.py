@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from drivers.sim.errors import SceneError
-from drivers.sim.orchard_scene import REFLECTIVITY, ScenePart, SimScene
+from drivers.sim.orchard_scene import REFLECTIVITY
+from drivers.sim.scene_model import ScenePart, SimScene
 
 MESH_SUFFIXES = (".ply", ".obj")
 DEFAULT_MESH_ALBEDO = (0.40, 0.32, 0.25)

@@ -8,20 +8,16 @@ row, three target balls on stands and the ground.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
-from typing import Any
+from dataclasses import replace
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from drivers.sim.errors import SceneError
+from drivers.sim.scene_model import BallTruth, ScenePart, SimScene
 from drivers.sim.scene_truth import scene_set_truth
 from drivers.sim.tree_model import TreeModel, generate_tree
 from drivers.sim.tube_mesh import concatenate_meshes, tube_mesh
-
-GROUND_TRUTH_SCHEMA_VERSION = 1
-PART_KINDS = ("tree", "neighbour", "ball", "stand", "ground", "mesh", "leaves", "clutter")
-SCENE_SETS = ("standard", "hard")
 
 ROW_SPACING_M = 1.5  # plant spacing along the row (x)
 NOMINAL_VIEW_POSITIONS = ((0.0, -2.0, 0.9), (0.0, 2.0, 0.9))  # cameras at 0 and 180 deg
@@ -41,70 +37,20 @@ _CLEARANCE_HORIZON_M = 0.4
 _FIELD_HALF_ANGLE = math.radians(29.0)  # no requirement asks for more clearance than this
 
 
-@dataclass(frozen=True)
-class ScenePart:
-    """One named triangle mesh of the scene, station frame, metres."""
-
-    name: str
-    kind: str  # one of PART_KINDS
-    vertices: np.ndarray  # (M, 3) float64
-    triangles: np.ndarray  # (K, 3) int32
-    albedo: tuple[float, float, float]  # RGB 0-1
-    ir_reflectivity: float  # 0-1
-    triangle_albedo: np.ndarray | None = None  # (K, 3) RGB 0-1 when the colour varies
-
-
-@dataclass(frozen=True)
-class BallTruth:
-    centre: np.ndarray  # (3,)
-    radius: float
-
-
-@dataclass(frozen=True)
-class SimScene:
-    parts: tuple[ScenePart, ...]
-    tree: TreeModel | None = None
-    balls: tuple[BallTruth, ...] = ()
-    source: str = "procedural"
-    extra_truth: dict[str, Any] | None = None  # scene set, categories, visibility, clutter
-
-    def ground_truth(self) -> dict[str, Any]:
-        """The hidden truth, JSON-ready (lists of floats, metres, station frame)."""
-        tree = self.tree
-        return {**self._base_truth(tree), **(self.extra_truth or {})}
-
-    def _base_truth(self, tree: TreeModel | None) -> dict[str, Any]:
-        return {
-            "schema_version": GROUND_TRUTH_SCHEMA_VERSION,
-            "frame": "station",
-            "units": "m",
-            "source": self.source,
-            "tree_id": tree.tree_id if tree else None,
-            "branches": [b.to_dict() for b in tree.branches] if tree else [],
-            "pruning_points": [p.to_dict() for p in tree.pruning_points()] if tree else [],
-            "balls": [{"centre": b.centre.tolist(), "radius": b.radius} for b in self.balls],
-            "root_radius": tree.root_radius if tree else None,
-            "height": tree.height if tree else None,
-        }
+def check_ball_radius(ball_radius: float) -> None:
+    if not 0.01 <= ball_radius <= 0.25:
+        raise SceneError(f"target ball radius {ball_radius} m is outside 0.01-0.25 m")
 
 
 def build_orchard_scene(
     tree_id: int,
     ball_radius: float = 0.08,
     view_positions: tuple[tuple[float, float, float], ...] = NOMINAL_VIEW_POSITIONS,
-    scene_set: str = "standard",
 ) -> SimScene:
-    """The procedural orchard of `tree_id` (deterministic). `view_positions` are the camera
-    centres the balls must be visible from (0 and 180 degrees). `scene_set` "standard" is
-    the original orchard; "hard" widens it (drivers/sim/hard_scene.py)."""
-    if not 0.01 <= ball_radius <= 0.25:
-        raise SceneError(f"target ball radius {ball_radius} m is outside 0.01-0.25 m")
-    if scene_set not in SCENE_SETS:
-        raise SceneError(f"unknown scene set {scene_set!r} (one of {', '.join(SCENE_SETS)})")
-    if scene_set == "hard":
-        from drivers.sim.hard_scene import build_hard_scene  # it builds on this module
-
-        return build_hard_scene(tree_id, ball_radius, view_positions)
+    """The procedural orchard of `tree_id` (deterministic), the "standard" scene set.
+    `view_positions` are the camera centres the balls must be visible from (0 and 180
+    degrees). drivers/sim/scene_sets.py chooses between this and the "hard" set."""
+    check_ball_radius(ball_radius)
     tree = generate_tree(tree_id)
     # The row's neighbours are the trees of the adjacent ids (their own seeds).
     neighbours = [

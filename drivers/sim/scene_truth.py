@@ -14,7 +14,7 @@ import numpy as np
 from drivers.sim.tree_model import PRUNING_FRACTION, TreeModel, point_at_arc_length
 
 if TYPE_CHECKING:
-    from drivers.sim.orchard_scene import SimScene
+    from drivers.sim.scene_model import SimScene
 
 RULE_50CM_M = 0.50  # the paper's minimum primary length
 _HIT_TOLERANCE_M = 0.004  # a ray that stops this close to the target point reached it

@@ -18,7 +18,8 @@ from drivers.sim.hard_set import (
     hard_tree_shape,
 )
 from drivers.sim.kinect_sim import SimulatedKinect
-from drivers.sim.orchard_scene import SimScene, build_orchard_scene
+from drivers.sim.scene_model import SimScene
+from drivers.sim.scene_sets import build_scene
 from drivers.sim.tree_model import generate_tree
 from tests.drivers.test_sim_kinect import (
     camera_points,
@@ -69,18 +70,18 @@ def test_every_category_value_occurs_in_fifty_trees() -> None:
 
 
 def test_same_id_same_hard_scene_and_ids_differ() -> None:
-    a = json.dumps(build_orchard_scene(9, scene_set="hard").ground_truth())
-    b = json.dumps(build_orchard_scene(9, scene_set="hard").ground_truth())
-    c = json.dumps(build_orchard_scene(13, scene_set="hard").ground_truth())
+    a = json.dumps(build_scene(9, scene_set="hard").ground_truth())
+    b = json.dumps(build_scene(9, scene_set="hard").ground_truth())
+    c = json.dumps(build_scene(13, scene_set="hard").ground_truth())
     assert a == b and a != c
 
 
 def test_standard_set_is_unchanged_by_the_hard_set() -> None:
-    std = build_orchard_scene(4).ground_truth()
+    std = build_scene(4).ground_truth()
     assert std["scene_set"] == "standard" and std["categories"]["placement"] == "scalene"
     assert all(p["length"] > 0.7 for p in std["primaries"])
     # The hard scene of the same id is another tree.
-    hard = build_orchard_scene(4, scene_set="hard").ground_truth()
+    hard = build_scene(4, scene_set="hard").ground_truth()
     assert hard["scene_set"] == "hard" and hard["branches"] != std["branches"]
 
 
@@ -94,7 +95,7 @@ def test_young_trees_have_short_primaries_some_under_the_50_cm_rule() -> None:
         under += sum(x < 0.5 for x in lengths)
     assert under >= 5
     i = young[0]
-    truth = build_orchard_scene(i, scene_set="hard").ground_truth()
+    truth = build_scene(i, scene_set="hard").ground_truth()
     flags = [(p["length"] < 0.5, p["under_50cm_rule"]) for p in truth["primaries"]]
     assert all(a == b for a, b in flags) and any(a for a, _ in flags)
     for p in truth["primaries"]:  # the true cut at 2/3 of the polyline
@@ -116,7 +117,7 @@ def test_old_and_leaning_trees_are_thicker_and_lean() -> None:
 
 def test_central_leader_trunk_runs_to_the_top_with_scaffolds_along_it() -> None:
     i = _first(lambda c: c.form == "central_leader")
-    truth = build_orchard_scene(i, scene_set="hard").ground_truth()
+    truth = build_scene(i, scene_set="hard").ground_truth()
     assert truth["form"] == "central_leader"
     trunk = next(b for b in truth["branches"] if b["kind"] == "trunk")
     trunk_top = np.asarray(trunk["polyline"])[-1, 2]
@@ -129,7 +130,7 @@ def test_central_leader_trunk_runs_to_the_top_with_scaffolds_along_it() -> None:
 @pytest.fixture(scope="module")
 def near_isosceles_gap() -> tuple[dict, dict[float, np.ndarray]]:
     i = _first(lambda c: c.placement == "near_isosceles" and c.occlusion == "gap")
-    scene = build_orchard_scene(i, scene_set="hard")
+    scene = build_scene(i, scene_set="hard")
     return scene.ground_truth(), _render(scene)
 
 
@@ -167,7 +168,7 @@ def test_gap_hides_a_stretch_of_a_primary_from_both_views(near_isosceles_gap) ->
 
 def test_hidden_ball_is_occluded_from_one_camera_only() -> None:
     i = _first(lambda c: c.placement == "hidden_ball" and c.age != "young")
-    scene = build_orchard_scene(i, scene_set="hard")
+    scene = build_scene(i, scene_set="hard")
     truth = scene.ground_truth()
     hidden = truth["hidden_ball"]
     ball = truth["balls"][hidden["ball"]]
@@ -182,7 +183,7 @@ def test_hidden_ball_is_occluded_from_one_camera_only() -> None:
 
 def test_four_balls_are_all_seen_from_both_views() -> None:
     i = _first(lambda c: c.placement == "four_balls")
-    scene = build_orchard_scene(i, scene_set="hard")
+    scene = build_scene(i, scene_set="hard")
     truth = scene.ground_truth()
     assert len(truth["balls"]) == 4
     views = _render(scene)
@@ -193,7 +194,7 @@ def test_four_balls_are_all_seen_from_both_views() -> None:
 
 def test_clutter_and_dead_leaves_are_in_the_scene() -> None:
     i = _first(lambda c: c.clutter and c.dead_leaves)
-    scene = build_orchard_scene(i, scene_set="hard")
+    scene = build_scene(i, scene_set="hard")
     kinds = Counter(p.kind for p in scene.parts)
     names = {p.name for p in scene.parts}
     assert kinds["clutter"] >= 2 and "weeds" in names and ({"post", "wire"} & names)

@@ -20,8 +20,9 @@ from drivers.sim import kinect_sim
 from drivers.sim.errors import SceneError
 from drivers.sim.kinect_sim import SimFaults, SimKinectSettings, SimulatedKinect
 from drivers.sim.mesh_scene import load_mesh_scene
-from drivers.sim.orchard_scene import ScenePart, SimScene, build_orchard_scene, sphere_mesh
+from drivers.sim.orchard_scene import build_orchard_scene, sphere_mesh
 from drivers.sim.rig import RigMechanics, SimRig
+from drivers.sim.scene_model import ScenePart, SimScene
 from drivers.sim.tof_noise import ToFNoiseSettings
 from geometry.kinect_params import ColorParams, IrParams
 from geometry.station_pose import view0_camera_pose
