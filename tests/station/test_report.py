@@ -160,20 +160,22 @@ def test_pruning_table_has_one_unit_per_quantity(data: ReportData, page: str) ->
     table = page[page.index("<table class='pruning'>"):page.index("</table>")]
     heads = re.findall(r"<th>([^<]*)</th>", table)
     assert heads == ["id", "primary", "x (m)", "y (m)", "z (m)", "along branch (m)",
-                     "branch length (m)", "branch radius (mm)"]
+                     "branch length (m)", "branch radius (mm)", "flags", "confidence"]
     first = re.search(r"<tr data-pid='0'[^>]*>(.*?)</tr>", table).group(1)
     cells = re.findall(r"<td[^>]*>([^<]*)</td>", first)
     assert [len(c.split(".")[1]) for c in cells[2:7]] == [3] * 5  # metres: 3 decimals
     assert cells[7] == "15.0"  # 0.015 m radius, in mm with 1 decimal
 
 
-def test_flags_and_confidence_show_when_the_points_carry_them(data: ReportData) -> None:
-    points = [dict(p, flags=["far_end_unseen"] if p["id"] == 1 else [], confidence=0.5)
+def test_flags_and_confidence_show_for_every_point(data: ReportData, page: str) -> None:
+    assert page.count("<td class='clear' title=''>none</td>") == 3  # nothing in doubt
+    points = [dict(p, flags=["far_end_unseen"] if p["id"] == 1 else [], confidence=0.5,
+                   flag_reasons=["the tip was not seen"] if p["id"] == 1 else [])
               for p in data.pruning_points]
-    page = render_report_html(dataclasses.replace(data, pruning_points=tuple(points)))
-    assert "<th>flags</th><th>confidence</th>" in page
-    assert "<td class='flagged'>far_end_unseen</td><td>0.50</td>" in page
-    assert page.count("<td class='clear'>none</td>") == 2
+    flagged = render_report_html(dataclasses.replace(data, pruning_points=tuple(points)))
+    assert ("<td class='flagged' title='the tip was not seen'>far_end_unseen</td>"
+            "<td>0.50</td>") in flagged
+    assert flagged.count("<td class='clear' title=''>none</td>") == 2
     with pytest.raises(ReportDataError, match="flags"):
         ReportData(title="x", pruning_points=({"id": 0, "position": [0, 0, 1], "flags": "a"},))
 
