@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from station.batch_runs import TaskSpec, Variant, run_key, sweep_variants
+from station.config import load_config
 from station.errors import ConfigError, SessionError
 
 
@@ -24,10 +25,7 @@ def _key(session: Path, *overrides: str, variant: Variant | None = None) -> str:
     return run_key(TaskSpec(str(session), variant or Variant(), None, overrides))
 
 
-def test_key_follows_configuration_manifest_and_calibration(tmp_path: Path,
-                                                           monkeypatch: pytest.MonkeyPatch
-                                                           ) -> None:
-    monkeypatch.chdir(tmp_path)
+def test_key_follows_configuration_manifest_and_calibration(tmp_path: Path) -> None:
     s = _session(tmp_path)
     base = _key(s)
     assert _key(s) == base  # deterministic
@@ -39,7 +37,7 @@ def test_key_follows_configuration_manifest_and_calibration(tmp_path: Path,
     (s / "manifest.json").write_text(json.dumps(manifest))
     changed = _key(s)
     assert changed != base
-    cal = tmp_path / "calibrations" / "CAM1"
+    cal = load_config().calibration.root_path() / "CAM1"  # the test's own store (conftest)
     cal.mkdir(parents=True)
     (cal / "platform.json").write_text("{}")
     assert _key(s) != changed  # a new calibration of this camera
