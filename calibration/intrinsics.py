@@ -7,13 +7,14 @@ Images are the true (un-mirrored) view, as drivers.kinect.frames.Frame delivers 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import cv2
 import numpy as np
 
 from calibration.errors import CalibrationError
+from config_field import opt
 
 PATTERN_KINDS = ("chessboard", "circles", "acircles")
 DISTORTION_MODEL = "k1,k2,p1,p2,k3"  # OpenCV order; iai_kinect2 "rational" adds k4,k5,k6
@@ -30,14 +31,10 @@ class PatternSpec:
     ((2j + i % 2) * spacing, i * spacing): rows are `spacing` apart, circles in a row 2x.
     """
 
-    kind: str = field(default="chessboard", metadata={
-        "doc": "pattern type", "choices": list(PATTERN_KINDS)})
-    columns: int = field(default=9, metadata={
-        "doc": "inner corners (chessboard) or circles along a row", "min": 2})
-    rows: int = field(default=6, metadata={
-        "doc": "inner corners (chessboard) or circles along a column", "min": 2})
-    spacing_m: float = field(default=0.025, metadata={
-        "doc": "square side or circle spacing, metres", "min": 0.001, "max": 1.0})
+    kind: str = opt("chessboard", "pattern type", choices=list(PATTERN_KINDS))
+    columns: int = opt(9, "inner corners (chessboard) or circles along a row", min=2)
+    rows: int = opt(6, "inner corners (chessboard) or circles along a column", min=2)
+    spacing_m: float = opt(0.025, "square side or circle spacing, metres", min=0.001, max=1.0)
 
     def __post_init__(self) -> None:
         if self.kind not in PATTERN_KINDS:

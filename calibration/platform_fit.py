@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from calibration.errors import CalibrationError
+from config_field import opt
 from pipeline.ball_registration import (
     BallMatchConfig,
     centre_errors,
@@ -37,39 +38,28 @@ CAMERA_UP = np.array([0.0, -1.0, 0.0])  # camera frame: y points down
 
 @dataclass(frozen=True)
 class PlatformFitConfig:
-    centre_error: float = field(
-        default=0.001,
-        metadata={"doc": "ball-centre error assumed when matching the views' balls, metres "
-                  "(the correspondence test of pipeline.ball_registration)",
-                  "min": 0.00001, "max": 0.02},
+    centre_error: float = opt(
+        0.001, "ball-centre error assumed when matching the views' balls, metres (the "
+        "correspondence test of pipeline.ball_registration)",
+        min=0.00001, max=0.02
     )
-    match_distance: float = field(
-        default=0.03,
-        metadata={"doc": "a ball is paired with a view-0 ball predicted within this, metres",
-                  "min": 0.001, "max": 0.5},
+    match_distance: float = opt(
+        0.03, "a ball is paired with a view-0 ball predicted within this, metres",
+        min=0.001, max=0.5
     )
-    max_angle_error_deg: float = field(
-        default=5.0,
-        metadata={"doc": "largest difference between a view's true and commanded angle, "
-                  "degrees (wider gets a mismatch through)", "min": 0.1, "max": 45.0},
+    max_angle_error_deg: float = opt(
+        5.0, "largest difference between a view's true and commanded angle, degrees (wider "
+        "gets a mismatch through)",
+        min=0.1, max=45.0
     )
-    min_full_views: int = field(
-        default=3,
-        metadata={"doc": "views (view 0 included) that must show 3 matched balls", "min": 3},
+    min_full_views: int = opt(3, "views (view 0 included) that must show 3 matched balls", min=3)
+    min_angle_span_deg: float = opt(
+        30.0, "the largest turn among the full views must reach this, degrees", min=1.0, max=180.0
     )
-    min_angle_span_deg: float = field(
-        default=30.0,
-        metadata={"doc": "the largest turn among the full views must reach this, degrees",
-                  "min": 1.0, "max": 180.0},
+    max_residual: float = opt(
+        0.005, "largest ball-centre residual of an accepted calibration, metres", min=0.0001
     )
-    max_residual: float = field(
-        default=0.005,
-        metadata={"doc": "largest ball-centre residual of an accepted calibration, metres",
-                  "min": 0.0001},
-    )
-    iterations: int = field(
-        default=30, metadata={"doc": "Levenberg-Marquardt iterations at most", "min": 1}
-    )
+    iterations: int = opt(30, "Levenberg-Marquardt iterations at most", min=1)
 
 
 @dataclass(frozen=True)

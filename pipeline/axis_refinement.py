@@ -18,83 +18,65 @@ repeated.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
 from scipy.optimize import least_squares
 
+from config_field import opt
 from pipeline.ball_registration import transform_points
 
 
 @dataclass(frozen=True)
 class AxisRefinementConfig:
-    enabled: bool = field(
-        default=True, metadata={"doc": "refine the platform fallback (angle about the "
-                                "calibrated axis and the axis offset)"})
-    max_angle_deg: float = field(
-        default=2.0,
-        metadata={"doc": "largest angle correction accepted, degrees", "min": 0.1,
-                  "max": 10.0},
+    enabled: bool = opt(
+        True, "refine the platform fallback (angle about the calibrated axis and the axis "
+        "offset)"
     )
-    max_shift: float = field(
-        default=0.02,
-        metadata={"doc": "largest horizontal shift accepted (about twice the axis offset), "
-                  "metres", "min": 0.0, "max": 0.2},
+    max_angle_deg: float = opt(2.0, "largest angle correction accepted, degrees", min=0.1, max=10.0)
+    max_shift: float = opt(
+        0.02, "largest horizontal shift accepted (about twice the axis offset), metres",
+        min=0.0, max=0.2
     )
-    band_low: float = field(
-        default=0.06,
-        metadata={"doc": "vertical cylinders are fitted between this height and band_high, "
-                  "metres above the station origin (the ground)", "min": -1.0, "max": 3.0},
+    band_low: float = opt(
+        0.06, "vertical cylinders are fitted between this height and band_high, metres above "
+        "the station origin (the ground)",
+        min=-1.0, max=3.0
     )
-    band_high: float = field(
-        default=0.30,
-        metadata={"doc": "top of that band, metres (below the balls and, on most trees, "
-                  "the first fork)",
-                  "min": -1.0, "max": 3.0},
+    band_high: float = opt(
+        0.30, "top of that band, metres (below the balls and, on most trees, the first fork)",
+        min=-1.0, max=3.0
     )
-    cell: float = field(
-        default=0.02,
-        metadata={"doc": "grid cell that groups the band's points into cylinders, metres",
-                  "min": 0.002, "max": 0.2},
+    cell: float = opt(
+        0.02, "grid cell that groups the band's points into cylinders, metres", min=0.002, max=0.2
     )
-    max_cylinder_width: float = field(
-        default=0.6,
-        metadata={"doc": "wider groups are not a cylinder (a wall, a bush), metres",
-                  "min": 0.01, "max": 5.0},
+    max_cylinder_width: float = opt(
+        0.6, "wider groups are not a cylinder (a wall, a bush), metres", min=0.01, max=5.0
     )
-    min_cylinder_points: int = field(
-        default=40, metadata={"doc": "points each view needs on a cylinder", "min": 5})
-    points_per_cylinder: int = field(
-        default=400, metadata={"doc": "random subset per cylinder and view (seeded)",
-                               "min": 10})
-    fit_scale: float = field(
-        default=0.002,
-        metadata={"doc": "scale of the robust (Cauchy) loss of radial residuals, metres",
-                  "min": 0.0001, "max": 0.05},
+    min_cylinder_points: int = opt(40, "points each view needs on a cylinder", min=5)
+    points_per_cylinder: int = opt(400, "random subset per cylinder and view (seeded)", min=10)
+    fit_scale: float = opt(
+        0.002, "scale of the robust (Cauchy) loss of radial residuals, metres",
+        min=0.0001, max=0.05
     )
-    max_fit_rms: float = field(
-        default=0.004,
-        metadata={"doc": "a cylinder whose robust RMS residual exceeds this is dropped, "
-                  "metres", "min": 0.0001, "max": 0.05},
+    max_fit_rms: float = opt(
+        0.004, "a cylinder whose robust RMS residual exceeds this is dropped, metres",
+        min=0.0001, max=0.05
     )
-    max_cylinders: int = field(
-        default=12, metadata={"doc": "cylinders in the joint fit at most (best sampled)",
-                              "min": 1})
-    min_lever: float = field(
-        default=0.25,
-        metadata={"doc": "the angle is estimated only when two cylinders or balls are this "
-                  "far from the axis, metres", "min": 0.0, "max": 3.0},
+    max_cylinders: int = opt(12, "cylinders in the joint fit at most (best sampled)", min=1)
+    min_lever: float = opt(
+        0.25, "the angle is estimated only when two cylinders or balls are this far from the "
+        "axis, metres",
+        min=0.0, max=3.0
     )
-    anchor_weight: float = field(
-        default=30.0,
-        metadata={"doc": "weight of a paired ball centre against one cylinder point",
-                  "min": 0.0},
+    anchor_weight: float = opt(
+        30.0, "weight of a paired ball centre against one cylinder point", min=0.0
     )
-    anchor_gate: float = field(
-        default=0.04,
-        metadata={"doc": "a ball pairs with the other view's ball predicted within this "
-                  "by the nominal rotation, metres", "min": 0.001, "max": 0.5},
+    anchor_gate: float = opt(
+        0.04, "a ball pairs with the other view's ball predicted within this by the nominal "
+        "rotation, metres",
+        min=0.001, max=0.5
     )
 
 

@@ -13,11 +13,12 @@ wins (a fourth ball is used), then the lowest cost.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from itertools import combinations, permutations
 
 import numpy as np
 
+from config_field import opt
 from geometry.station_pose import rotation_about_vertical_axis
 
 MIN_BALLS = 3
@@ -25,17 +26,16 @@ MIN_BALLS = 3
 
 @dataclass(frozen=True)
 class BallMatchConfig:
-    centre_error_floor: float = field(
-        default=0.0003,
-        metadata={"doc": "least centre error assumed for a ball, metres (the sphere fit's "
-                  "own standard error is used when larger; covers what the fit's "
-                  "statistics miss: range bias, radius error)", "min": 0.00001, "max": 0.02},
+    centre_error_floor: float = opt(
+        0.0003, "least centre error assumed for a ball, metres (the sphere fit's own standard "
+        "error is used when larger; covers what the fit's statistics miss: range bias, "
+        "radius error)",
+        min=0.00001, max=0.02
     )
-    gate_sigmas: float = field(
-        default=5.0,
-        metadata={"doc": "side-length differences and Kabsch residuals of a correspondence "
-                  "must stay within this many combined centre errors", "min": 1.0,
-                  "max": 100.0},
+    gate_sigmas: float = opt(
+        5.0, "side-length differences and Kabsch residuals of a correspondence must stay "
+        "within this many combined centre errors",
+        min=1.0, max=100.0
     )
 
 

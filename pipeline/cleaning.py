@@ -10,11 +10,12 @@ centres, which keeps balls and stands); `target_mask` then drops them from the t
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from config_field import opt
 from pipeline.local_surface import as_points
 from pipeline.registration_errors import InvalidPointsError
 
@@ -23,69 +24,43 @@ Box = tuple[Sequence[float], Sequence[float]]
 
 @dataclass(frozen=True)
 class CleaningConfig:
-    box_min: tuple[float, ...] = field(
-        default=(-1.2, -1.2, -0.2),
-        metadata={"doc": "pass-through box lower corner (x, y, z), station frame, metres",
-                  "length": 3},
+    box_min: tuple[float, ...] = opt(
+        (-1.2, -1.2, -0.2), "pass-through box lower corner (x, y, z), station frame, metres",
+        length=3
     )
-    box_max: tuple[float, ...] = field(
-        default=(1.2, 1.2, 2.2),
-        metadata={"doc": "pass-through box upper corner (x, y, z); neighbours stand 1.5 m "
-                  "away along x", "length": 3},
+    box_max: tuple[float, ...] = opt(
+        (1.2, 1.2, 2.2),
+        "pass-through box upper corner (x, y, z); neighbours stand 1.5 m away along x",
+        length=3
     )
-    remove_ground: bool = field(
-        default=True, metadata={"doc": "fit and drop the ground plane"}
+    remove_ground: bool = opt(True, "fit and drop the ground plane")
+    ground_search_height: float = opt(
+        0.25, "only points below this z (metres) are ground candidates", min=-1.0, max=2.0
     )
-    ground_search_height: float = field(
-        default=0.25,
-        metadata={"doc": "only points below this z (metres) are ground candidates",
-                  "min": -1.0, "max": 2.0},
+    ground_distance: float = opt(
+        0.02, "RANSAC inlier distance to the ground plane, metres", min=0.001, max=0.2
     )
-    ground_distance: float = field(
-        default=0.02,
-        metadata={"doc": "RANSAC inlier distance to the ground plane, metres",
-                  "min": 0.001, "max": 0.2},
+    ground_max_tilt_deg: float = opt(
+        10.0, "largest tilt of the ground plane from horizontal, degrees", min=0.0, max=45.0
     )
-    ground_max_tilt_deg: float = field(
-        default=10.0,
-        metadata={"doc": "largest tilt of the ground plane from horizontal, degrees",
-                  "min": 0.0, "max": 45.0},
+    ground_band: float = opt(
+        0.03, "points below plane + this height (metres) are dropped as ground", min=0.0, max=0.5
     )
-    ground_band: float = field(
-        default=0.03,
-        metadata={"doc": "points below plane + this height (metres) are dropped as ground",
-                  "min": 0.0, "max": 0.5},
+    ground_iterations: int = opt(200, "RANSAC samples for the ground plane", min=1)
+    min_ground_points: int = opt(
+        200, "fewer ground inliers than this: no plane, drop z < ground_band", min=3
     )
-    ground_iterations: int = field(
-        default=200, metadata={"doc": "RANSAC samples for the ground plane", "min": 1}
+    sor_k: int = opt(40, "Statistical Outlier Removal neighbours k (paper: 40)", min=1)
+    sor_std_ratio: float = opt(
+        0.5, "SOR lambda: outlier if mean distance > mean + lambda*std (paper: 0.5)",
+        min=0.0, max=10.0
     )
-    min_ground_points: int = field(
-        default=200,
-        metadata={"doc": "fewer ground inliers than this: no plane, drop z < ground_band",
-                  "min": 3},
+    voxel_size: float = opt(0.0, "voxel grid size in metres; 0 keeps every point", min=0.0)
+    target_margin: float = opt(
+        0.015, "points within ball radius + this of a ball centre are target", min=0.0, max=0.2
     )
-    sor_k: int = field(
-        default=40,
-        metadata={"doc": "Statistical Outlier Removal neighbours k (paper: 40)", "min": 1},
-    )
-    sor_std_ratio: float = field(
-        default=0.5,
-        metadata={"doc": "SOR lambda: outlier if mean distance > mean + lambda*std "
-                  "(paper: 0.5)", "min": 0.0, "max": 10.0},
-    )
-    voxel_size: float = field(
-        default=0.0,
-        metadata={"doc": "voxel grid size in metres; 0 keeps every point", "min": 0.0},
-    )
-    target_margin: float = field(
-        default=0.015,
-        metadata={"doc": "points within ball radius + this of a ball centre are target",
-                  "min": 0.0, "max": 0.2},
-    )
-    stand_radius: float = field(
-        default=0.03,
-        metadata={"doc": "points within this horizontal distance below a ball are its stand",
-                  "min": 0.0, "max": 0.3},
+    stand_radius: float = opt(
+        0.03, "points within this horizontal distance below a ball are its stand", min=0.0, max=0.3
     )
 
 

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+from config_field import opt
 from pipeline.axis_refinement import AxisRefinement, AxisRefinementConfig, refine_about_axis
 from pipeline.ball_registration import (
     MIN_BALLS,
@@ -50,32 +51,26 @@ BALL_EXCLUSION = 0.02  # m beyond the radius: ball surfaces left out of the over
 @dataclass(frozen=True)
 class RegistrationConfig:
     spheres: SphereDetectionConfig = field(default_factory=SphereDetectionConfig)
-    use_balls: bool = field(
-        default=True,
-        metadata={"doc": "register by the target balls; false forces the platform fallback "
-                  "(to measure it)"},
+    use_balls: bool = opt(
+        True, "register by the target balls; false forces the platform fallback (to measure "
+        "it)"
     )
     matching: BallMatchConfig = field(default_factory=BallMatchConfig)
-    max_ball_residual: float = field(
-        default=0.005,
-        metadata={"doc": "largest ball-centre residual of an accepted ball transform, metres",
-                  "min": 0.0001},
+    max_ball_residual: float = opt(
+        0.005, "largest ball-centre residual of an accepted ball transform, metres", min=0.0001
     )
-    max_angle_from_nominal_deg: float = field(
-        default=3.0,
-        metadata={"doc": "a ball correspondence agrees with the platform only if its "
-                  "rotation is within this of the nominal one, degrees", "min": 0.0,
-                  "max": 180.0},
+    max_angle_from_nominal_deg: float = opt(
+        3.0, "a ball correspondence agrees with the platform only if its rotation is within "
+        "this of the nominal one, degrees",
+        min=0.0, max=180.0
     )
-    max_offset_from_nominal: float = field(
-        default=0.05,
-        metadata={"doc": "... and it moves no ball farther than this from where the nominal "
-                  "rotation puts it, metres", "min": 0.0},
+    max_offset_from_nominal: float = opt(
+        0.05, "... and it moves no ball farther than this from where the nominal rotation "
+        "puts it, metres",
+        min=0.0
     )
-    platform_axis_xy: tuple[float, ...] = field(
-        default=(0.0, 0.0),
-        metadata={"doc": "calibrated platform axis (x, y) in the station frame, metres",
-                  "length": 2},
+    platform_axis_xy: tuple[float, ...] = opt(
+        (0.0, 0.0), "calibrated platform axis (x, y) in the station frame, metres", length=2
     )
     fine: FineRegistrationConfig = field(default_factory=FineRegistrationConfig)
     fallback: AxisRefinementConfig = field(default_factory=AxisRefinementConfig)

@@ -21,95 +21,131 @@ the leader carries no cut.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from config_field import opt
 from pipeline.skeleton_errors import NoTrunkError
 from pipeline.space_colonization import Skeleton
 
 
 @dataclass(frozen=True)
 class AnalysisConfig:
-    trunk_max_turn_rad: float = field(default=math.radians(30.0), metadata={
-        "doc": "the trunk goes on through a vertex while the least turn there stays within "
-               "this, rad (the paper gives no value)", "min": 0.0, "max": math.pi})
-    trunk_max_length: float = field(default=0.8, metadata={
-        "doc": "an open-center trunk is short (paper: 0.3-0.6 m): a least-turn trunk longer "
-               "than this has run up a steep primary and is cut back to the highest fork "
-               "below it where a primary-length branch leaves, m; 0: no cap (paper)",
-        "min": 0.0})
-    trunk_spur_length: float = field(default=0.10, metadata={
-        "doc": "the trunk does not follow a child whose subtree reaches less than this "
-               "(a noise spur or a stub), while a longer one exists, m", "min": 0.0})
-    junction_reach: float = field(default=0.20, metadata={
-        "doc": "beyond the trunk top, a fork this close (path length) where two "
-               "primary-length branches part, in the trunk's direction, continues the trunk "
-               "there (space colonization pulls nodes sideways at crowded junctions), m; "
-               "0: off (paper)", "min": 0.0})
-    top_fork_merge_length: float = field(default=0.08, metadata={
-        "doc": "a fork this close below the trunk top (along a single-child chain) becomes "
-               "the top, so every primary parting there starts there, m; 0: paper",
-        "min": 0.0})
-    min_primary_length: float = field(default=0.50, metadata={
-        "doc": "candidate primaries shorter than this are rejected, m", "min": 0.0})
-    pruning_fraction: float = field(default=2.0 / 3.0, metadata={
-        "doc": "pruning point at this fraction of the primary's length from its start",
-        "min": 0.0, "max": 1.0})
-    form: str = field(default="open-center", metadata={
-        "doc": "tree form: open-center (a short trunk, every branch parting at its top is "
-               "a primary) or central-leader (the trunk goes on as the leader, the scaffold "
-               "branches parting from it are the primaries, no cut on the leader)",
-        "choices": ["open-center", "central-leader"]})
-    primary_selection: str = field(default="continuation", metadata={
-        "doc": "path chosen from a candidate start: at each fork the least change of "
-               "direction weighed with length (continuation), the longest path (paper), or "
-               "the whole path scored by length and summed fork turns (scored)",
-        "choices": ["continuation", "longest", "scored"]})
-    continuation_turn_weight: float = field(default=2.0, metadata={
-        "doc": "continuation selection: a child's score is the length it leads on "
-               "(relative to the longest child) minus this times its turn (in units of pi)",
-        "min": 0.0})
-    fork_ambiguity_margin: float = field(default=0.10, metadata={
-        "doc": "a fork on a primary where another continuation scores within this of the "
-               "one taken is ambiguous (flag fork_ambiguous)", "min": 0.0, "max": 1.0})
-    fork_ambiguity_min_length: float = field(default=0.15, metadata={
-        "doc": "only a continuation leading on at least this far can make a fork "
-               "ambiguous (spurs and short laterals do not), m", "min": 0.0})
-    length_weight: float = field(default=1.0, metadata={
-        "doc": "scored selection: weight of the path length (relative to the longest)",
-        "min": 0.0})
-    turn_weight: float = field(default=0.5, metadata={
-        "doc": "scored selection: weight of the summed turn at forks along the path "
-               "(in units of pi)", "min": 0.0})
-    turn_window: int = field(default=2, metadata={
-        "doc": "edges on each side of a vertex used to measure a turn (noise of short "
-               "edges averages out)", "min": 1, "max": 10})
-    flag_box_margin: float = field(default=0.03, metadata={
-        "doc": "a primary whose tip is this close to a pass-through box face is flagged "
-               "far_end_unseen, m", "min": 0.0})
-    flag_box_points_margin: float = field(default=0.01, metadata={
-        "doc": "a primary whose tip node's own cloud points come this close to a "
-               "pass-through box face is flagged far_end_unseen, m", "min": 0.0})
-    flag_tip_reach: float = field(default=0.30, metadata={
-        "doc": "unreached points this close beyond a primary's tip count toward "
-               "far_end_unseen, m", "min": 0.0})
-    flag_tip_unreached_points: int = field(default=10, metadata={
-        "doc": "this many unreached points beyond a primary's tip flag it far_end_unseen",
-        "min": 1})
-    flag_min_taper_ratio: float = field(default=0.75, metadata={
-        "doc": "a primary whose measured tip radius is at least this fraction of its start "
-               "radius does not taper: far_end_unseen", "min": 0.0})
-    flag_thick_tip_radius: float = field(default=0.0065, metadata={
-        "doc": "a primary whose measured radius over its last fifth is at least this, m, "
-               "while tapering less than to flag_thick_tip_ratio, ends thick: it goes on "
-               "unseen (far_end_unseen)", "min": 0.0})
-    flag_thick_tip_ratio: float = field(default=0.45, metadata={
-        "doc": "see flag_thick_tip_radius: the tip / start radius ratio from which a thick "
-               "tip counts", "min": 0.0})
-    tangent_half_window: float = field(default=0.04, metadata={
-        "doc": "pruning direction: chord of the polyline this far either side, m",
-        "min": 0.0})
+    trunk_max_turn_rad: float = opt(
+        math.radians(30.0),
+        "the trunk goes on through a vertex while the least turn there stays within "
+        "this, rad (the paper gives no value)",
+        min=0.0, max=math.pi
+    )
+    trunk_max_length: float = opt(
+        0.8, "an open-center trunk is short (paper: 0.3-0.6 m): a least-turn trunk longer "
+        "than this has run up a steep primary and is cut back to the highest fork "
+        "below it where a primary-length branch leaves, m; 0: no cap (paper)",
+        min=0.0
+    )
+    trunk_spur_length: float = opt(
+        0.10, "the trunk does not follow a child whose subtree reaches less than this (a "
+        "noise spur or a stub), while a longer one exists, m",
+        min=0.0
+    )
+    junction_reach: float = opt(
+        0.20, "beyond the trunk top, a fork this close (path length) where two "
+        "primary-length branches part, in the trunk's direction, continues the trunk "
+        "there (space colonization pulls nodes sideways at crowded junctions), m; 0: "
+        "off (paper)",
+        min=0.0
+    )
+    top_fork_merge_length: float = opt(
+        0.08, "a fork this close below the trunk top (along a single-child chain) becomes "
+        "the top, so every primary parting there starts there, m; 0: paper",
+        min=0.0
+    )
+    min_primary_length: float = opt(
+        0.50, "candidate primaries shorter than this are rejected, m", min=0.0
+    )
+    pruning_fraction: float = opt(
+        2.0 / 3.0, "pruning point at this fraction of the primary's length from its start",
+        min=0.0, max=1.0
+    )
+    form: str = opt(
+        "open-center",
+        "tree form: open-center (a short trunk, every branch parting at its top is a "
+        "primary) or central-leader (the trunk goes on as the leader, the scaffold "
+        "branches parting from it are the primaries, no cut on the leader)",
+        choices=["open-center", "central-leader"]
+    )
+    primary_selection: str = opt(
+        "continuation", "path chosen from a candidate start: at each fork the least change of "
+        "direction weighed with length (continuation), the longest path (paper), or "
+        "the whole path scored by length and summed fork turns (scored)",
+        choices=["continuation", "longest", "scored"]
+    )
+    continuation_turn_weight: float = opt(
+        2.0, "continuation selection: a child's score is the length it leads on (relative "
+        "to the longest child) minus this times its turn (in units of pi)",
+        min=0.0
+    )
+    fork_ambiguity_margin: float = opt(
+        0.10, "a fork on a primary where another continuation scores within this of the one "
+        "taken is ambiguous (flag fork_ambiguous)",
+        min=0.0, max=1.0
+    )
+    fork_ambiguity_min_length: float = opt(
+        0.15, "only a continuation leading on at least this far can make a fork ambiguous "
+        "(spurs and short laterals do not), m",
+        min=0.0
+    )
+    length_weight: float = opt(
+        1.0, "scored selection: weight of the path length (relative to the longest)", min=0.0
+    )
+    turn_weight: float = opt(
+        0.5, "scored selection: weight of the summed turn at forks along the path (in units "
+        "of pi)",
+        min=0.0
+    )
+    turn_window: int = opt(
+        2, "edges on each side of a vertex used to measure a turn (noise of short edges "
+        "averages out)",
+        min=1, max=10
+    )
+    flag_box_margin: float = opt(
+        0.03, "a primary whose tip is this close to a pass-through box face is flagged "
+        "far_end_unseen, m",
+        min=0.0
+    )
+    flag_box_points_margin: float = opt(
+        0.01, "a primary whose tip node's own cloud points come this close to a pass-through "
+        "box face is flagged far_end_unseen, m",
+        min=0.0
+    )
+    flag_tip_reach: float = opt(
+        0.30, "unreached points this close beyond a primary's tip count toward "
+        "far_end_unseen, m",
+        min=0.0
+    )
+    flag_tip_unreached_points: int = opt(
+        10, "this many unreached points beyond a primary's tip flag it far_end_unseen", min=1
+    )
+    flag_min_taper_ratio: float = opt(
+        0.75, "a primary whose measured tip radius is at least this fraction of its start "
+        "radius does not taper: far_end_unseen",
+        min=0.0
+    )
+    flag_thick_tip_radius: float = opt(
+        0.0065, "a primary whose measured radius over its last fifth is at least this, m, "
+        "while tapering less than to flag_thick_tip_ratio, ends thick: it goes on "
+        "unseen (far_end_unseen)",
+        min=0.0
+    )
+    flag_thick_tip_ratio: float = opt(
+        0.45, "see flag_thick_tip_radius: the tip / start radius ratio from which a thick "
+        "tip counts",
+        min=0.0
+    )
+    tangent_half_window: float = opt(
+        0.04, "pruning direction: chord of the polyline this far either side, m", min=0.0
+    )
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: compare fields, not objects

@@ -4,90 +4,118 @@ and how growth, gap bridging and parameter scaling are chosen (docs/pipeline-ske
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+
+from config_field import opt
 
 
 @dataclass(frozen=True)
 class SkeletonConfig:
-    search_radius: float = field(default=0.082, metadata={
-        "doc": "R: a point influences its nearest node if closer than this, m",
-        "min": 0.005, "max": 1.0})
-    sector_half_angle_rad: float = field(default=math.radians(22.5), metadata={
-        "doc": "theta: growth-sector half-angle around the neighbourhood direction, rad",
-        "min": 0.01, "max": math.pi / 2})
-    step: float = field(default=0.04, metadata={
-        "doc": "D: distance from a node to its new child, m", "min": 0.002, "max": 0.5})
-    deletion_radius: float = field(default=0.06, metadata={
-        "doc": "Rd: points closer than this to a new node are deleted, m",
-        "min": 0.001, "max": 1.0})
-    root_mode: str = field(default="lowest_slice_centroid", metadata={
-        "doc": "root: centroid of the lowest slice (on the trunk axis) or the lowest point "
-               "(paper)", "choices": ["lowest_slice_centroid", "lowest_point"]})
-    root_slice_height: float = field(default=0.05, metadata={
-        "doc": "height of the lowest slice whose centroid is the root, m",
-        "min": 0.001, "max": 0.5})
-    empty_sector: str = field(default="mean_shift", metadata={
-        "doc": "influenced node with no point in its sector: grow toward the densest "
-               "direction (mean_shift), along the neighbourhood direction, or not (stop)",
-        "choices": ["mean_shift", "neighbourhood", "stop"]})
-    fallback_half_angle_rad: float = field(default=math.radians(45.0), metadata={
-        "doc": "mean-shift window half-angle used when the sector is empty, rad",
-        "min": 0.01, "max": math.pi / 2})
-    min_sector_fraction: float = field(default=0.25, metadata={
-        "doc": "a sector holding fewer than this fraction of the node's points counts as "
-               "empty (one side of a thick trunk)", "min": 0.0, "max": 1.0})
-    duplicate_fraction: float = field(default=0.5, metadata={
-        "doc": "a new child closer than this times D to an existing child of the same "
-               "node is not added", "min": 0.0, "max": 2.0})
-    crowding_fraction: float = field(default=0.9, metadata={
-        "doc": "a new child closer than this times D to a node of another chain (not its "
-               "parent or siblings) is not added; 0 disables", "min": 0.0, "max": 2.0})
-    recentre: str = field(default="both", metadata={
-        "doc": "move nodes to the centre of a circle fitted to the cloud's cross-section: "
-               "each new node as it grows, all nodes after growth, both, or none",
-        "choices": ["growth", "after", "both", "none"]})
-    recentre_max_shift: float = field(default=0.03, metadata={
-        "doc": "a recentring fit that would move a node farther than this is ignored, m",
-        "min": 0.0, "max": 0.5})
-    extend_tips: bool = field(default=True, metadata={
-        "doc": "add a node at the far end of the points each leaf deleted (the last node "
-               "otherwise stops up to Rd short of the branch tip)"})
-    scale: str = field(default="auto", metadata={
-        "doc": "size-dependent lengths (R, D, Rd, recentring shift, root slice, bridged "
-               "gap): scaled with the measured trunk radius and point spacing (auto; a "
-               "3-5 cm trunk at <= 1 cm spacing keeps the paper's values), or these "
-               "values as given (fixed)", "choices": ["auto", "fixed"]})
-    taper: bool = field(default=True, metadata={
-        "doc": "with scale = auto, each node's lengths follow the branch radius fitted at "
-               "it (never above its parent's, never below the spacing's or the paper's "
-               "values): thin branches of a big tree get lengths that fit them"})
-    bridge_gaps: bool = field(default=True, metadata={
-        "doc": "continue growth across occlusion gaps: a cluster of unreached points "
-               "along a node's direction is joined to it (nodes flagged bridged)"})
-    bridge_max_gap: float = field(default=0.15, metadata={
-        "doc": "longest hidden stretch bridged, m (the jump from a node may be this plus "
-               "Rd, where the node's own deletion ended)", "min": 0.0, "max": 5.0})
-    bridge_max_angle_rad: float = field(default=math.radians(40.0), metadata={
-        "doc": "a bridge may turn at most this much from the node's direction and from "
-               "the direction of the cluster it reaches, rad", "min": 0.0,
-        "max": math.pi / 2})
-    bridge_min_points: int = field(default=8, metadata={
-        "doc": "unreached clusters with fewer points than this are not bridged to (noise)",
-        "min": 1})
-    revive_rounds: int = field(default=2, metadata={
-        "doc": "after growth, deleted points farther than revive_margin*D beyond the "
-               "branch surface of the nearest skeleton edge (a lateral consumed by its "
-               "parent's deletion balls) are given back to the growth, up to this many "
-               "times; 0: never (paper)", "min": 0, "max": 10})
-    revive_margin: float = field(default=0.35, metadata={
-        "doc": "margin beyond the local branch radius, in units of D, past which a "
-               "deleted point counts as unrepresented", "min": 0.05, "max": 5.0})
-    revive_min_points: int = field(default=4, metadata={
-        "doc": "unrepresented points are revived only in clusters of at least this many "
-               "(a short lateral's seen base holds 4-20)", "min": 1})
-    min_points: int = field(default=20, metadata={
-        "doc": "fewer cloud points than this is an error", "min": 1})
-    max_iterations: int = field(default=5000, metadata={
-        "doc": "safety cap on iterations", "min": 1})
-    max_nodes: int = field(default=50_000, metadata={
-        "doc": "safety cap on skeleton nodes", "min": 2})
+    search_radius: float = opt(
+        0.082, "R: a point influences its nearest node if closer than this, m", min=0.005, max=1.0
+    )
+    sector_half_angle_rad: float = opt(
+        math.radians(22.5),
+        "theta: growth-sector half-angle around the neighbourhood direction, rad",
+        min=0.01, max=math.pi / 2
+    )
+    step: float = opt(0.04, "D: distance from a node to its new child, m", min=0.002, max=0.5)
+    deletion_radius: float = opt(
+        0.06, "Rd: points closer than this to a new node are deleted, m", min=0.001, max=1.0
+    )
+    root_mode: str = opt(
+        "lowest_slice_centroid",
+        "root: centroid of the lowest slice (on the trunk axis) or the lowest point "
+        "(paper)",
+        choices=["lowest_slice_centroid", "lowest_point"]
+    )
+    root_slice_height: float = opt(
+        0.05, "height of the lowest slice whose centroid is the root, m", min=0.001, max=0.5
+    )
+    empty_sector: str = opt(
+        "mean_shift", "influenced node with no point in its sector: grow toward the densest "
+        "direction (mean_shift), along the neighbourhood direction, or not (stop)",
+        choices=["mean_shift", "neighbourhood", "stop"]
+    )
+    fallback_half_angle_rad: float = opt(
+        math.radians(45.0), "mean-shift window half-angle used when the sector is empty, rad",
+        min=0.01, max=math.pi / 2
+    )
+    min_sector_fraction: float = opt(
+        0.25, "a sector holding fewer than this fraction of the node's points counts as "
+        "empty (one side of a thick trunk)",
+        min=0.0, max=1.0
+    )
+    duplicate_fraction: float = opt(
+        0.5, "a new child closer than this times D to an existing child of the same node is "
+        "not added",
+        min=0.0, max=2.0
+    )
+    crowding_fraction: float = opt(
+        0.9, "a new child closer than this times D to a node of another chain (not its "
+        "parent or siblings) is not added; 0 disables",
+        min=0.0, max=2.0
+    )
+    recentre: str = opt(
+        "both", "move nodes to the centre of a circle fitted to the cloud's cross-section: "
+        "each new node as it grows, all nodes after growth, both, or none",
+        choices=["growth", "after", "both", "none"]
+    )
+    recentre_max_shift: float = opt(
+        0.03, "a recentring fit that would move a node farther than this is ignored, m",
+        min=0.0, max=0.5
+    )
+    extend_tips: bool = opt(
+        True, "add a node at the far end of the points each leaf deleted (the last node "
+        "otherwise stops up to Rd short of the branch tip)"
+    )
+    scale: str = opt(
+        "auto", "size-dependent lengths (R, D, Rd, recentring shift, root slice, bridged gap): "
+        "scaled with the measured trunk radius and point spacing (auto; a 3-5 cm trunk "
+        "at <= 1 cm spacing keeps the paper's values), or these values as given "
+        "(fixed)",
+        choices=["auto", "fixed"]
+    )
+    taper: bool = opt(
+        True, "with scale = auto, each node's lengths follow the branch radius fitted at it "
+        "(never above its parent's, never below the spacing's or the paper's values): "
+        "thin branches of a big tree get lengths that fit them"
+    )
+    bridge_gaps: bool = opt(
+        True, "continue growth across occlusion gaps: a cluster of unreached points along a "
+        "node's direction is joined to it (nodes flagged bridged)"
+    )
+    bridge_max_gap: float = opt(
+        0.15, "longest hidden stretch bridged, m (the jump from a node may be this plus Rd, "
+        "where the node's own deletion ended)",
+        min=0.0, max=5.0
+    )
+    bridge_max_angle_rad: float = opt(
+        math.radians(40.0),
+        "a bridge may turn at most this much from the node's direction and from the "
+        "direction of the cluster it reaches, rad",
+        min=0.0, max=math.pi / 2
+    )
+    bridge_min_points: int = opt(
+        8, "unreached clusters with fewer points than this are not bridged to (noise)", min=1
+    )
+    revive_rounds: int = opt(
+        2, "after growth, deleted points farther than revive_margin*D beyond the branch "
+        "surface of the nearest skeleton edge (a lateral consumed by its parent's "
+        "deletion balls) are given back to the growth, up to this many times; 0: never "
+        "(paper)",
+        min=0, max=10
+    )
+    revive_margin: float = opt(
+        0.35, "margin beyond the local branch radius, in units of D, past which a deleted "
+        "point counts as unrepresented",
+        min=0.05, max=5.0
+    )
+    revive_min_points: int = opt(
+        4, "unrepresented points are revived only in clusters of at least this many (a "
+        "short lateral's seen base holds 4-20)",
+        min=1
+    )
+    min_points: int = opt(20, "fewer cloud points than this is an error", min=1)
+    max_iterations: int = opt(5000, "safety cap on iterations", min=1)
+    max_nodes: int = opt(50_000, "safety cap on skeleton nodes", min=2)

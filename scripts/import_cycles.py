@@ -16,8 +16,8 @@ from pathlib import Path
 import grimp
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("station", "calibration", "pipeline", "drivers", "geometry", "fileio", "tests",
-            "benchmarks")
+PACKAGES = ("station", "calibration", "pipeline", "drivers", "geometry", "fileio",
+            "config_field", "tests", "benchmarks")
 
 
 def import_cycles(graph: grimp.ImportGraph) -> list[list[str]]:

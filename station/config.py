@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from calibration.platform_fit import PlatformFitConfig
+from config_field import opt
 from pipeline.burst_fusion import FusionConfig
 from pipeline.cleaning import CleaningConfig
 from pipeline.cylinder_mesh import MeshConfig
@@ -23,11 +24,6 @@ from pipeline.space_colonization import SkeletonConfig
 from pipeline.tree_likeness import TreeLikenessConfig
 from station import config_schema
 from station.errors import ConfigError
-
-
-def opt(default: Any, doc: str, **meta: Any) -> Any:
-    """A config field with its documentation and validation metadata."""
-    return field(default=default, metadata={"doc": doc, **meta})
 
 
 @dataclass(frozen=True)

@@ -28,12 +28,13 @@ import math
 import os
 import threading
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import ModuleType
 from typing import Any
 
 import numpy as np
 
+from config_field import opt
 from drivers.errors import CameraError, CameraUnavailableError, DeviceTimeoutError
 from drivers.kinect.frames import Burst, Frame, FrameFormatError, RawFrame, normalise_raw
 from drivers.kinect.library_logging import configure_library_logging
@@ -75,16 +76,15 @@ NO_DEVICE_ADVICE = (
 
 @dataclass(frozen=True)
 class Freenect2Settings:
-    serial: str = field(default="", metadata={
-        "doc": "Kinect serial to open; empty takes the first enumerated device"})
-    pipeline: str = field(default="auto", metadata={
-        "doc": "depth pipeline; auto: LIBFREENECT2_PIPELINE, else cuda, cl, gl, cpu",
-        "choices": list(PIPELINE_CHOICES)})
-    frame_timeout_s: float = field(default=2.0, metadata={
-        "doc": "longest wait for one frame, seconds", "min": 0.05})
-    watchdog_margin_s: float = field(default=1.0, metadata={
-        "doc": "extra time before a frame wait that ignores its timeout counts as hung",
-        "min": 0.0})
+    serial: str = opt("", "Kinect serial to open; empty takes the first enumerated device")
+    pipeline: str = opt(
+        "auto", "depth pipeline; auto: LIBFREENECT2_PIPELINE, else cuda, cl, gl, cpu",
+        choices=list(PIPELINE_CHOICES)
+    )
+    frame_timeout_s: float = opt(2.0, "longest wait for one frame, seconds", min=0.05)
+    watchdog_margin_s: float = opt(
+        1.0, "extra time before a frame wait that ignores its timeout counts as hung", min=0.0
+    )
 
 
 def load_module() -> ModuleType:

@@ -19,10 +19,10 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
-from typing import Any
 
 import numpy as np
 
+from config_field import opt
 from drivers.errors import CameraError
 from drivers.kinect.frames import TIMESTAMP_TICK_S, Burst, Frame, RawFrame, normalise_raw
 from drivers.protocols import DeviceIdentity
@@ -53,9 +53,6 @@ AMBIENT = 0.40  # share of light that does not depend on the surface's orientati
 _POSE_CACHE_SIZE = 4
 
 
-def _opt(default: Any, doc: str, **meta: Any) -> Any:
-    return field(default=default, metadata={"doc": doc, **meta})
-
 
 @dataclass(frozen=True)
 class SimFaults:
@@ -68,15 +65,14 @@ class SimFaults:
 
 @dataclass(frozen=True)
 class SimKinectSettings:
-    seed: int = _opt(0, "seed of all noise of this simulated camera", min=0)
-    frame_rate_hz: float = _opt(30.0, "frame rate", min=1.0, max=120.0)
-    pace_frames: bool = _opt(True, "deliver frames no faster than the frame rate")
-    depth_noise_mm: tuple[float, float] = _opt(
-        (1.0, 2.0), "ToF noise sigma at 0.5 m and at 4.5 m, mm (wins over tof)", length=2,
-        min=0.0,
+    seed: int = opt(0, "seed of all noise of this simulated camera", min=0)
+    frame_rate_hz: float = opt(30.0, "frame rate", min=1.0, max=120.0)
+    pace_frames: bool = opt(True, "deliver frames no faster than the frame rate")
+    depth_noise_mm: tuple[float, float] = opt(
+        (1.0, 2.0), "ToF noise sigma at 0.5 m and at 4.5 m, mm (wins over tof)", length=2, min=0.0
     )
-    serial: str = _opt("SIM0000001", "serial number the camera reports")
-    color_noise_levels: int = _opt(2, "per-frame colour noise, +- grey levels", min=0, max=20)
+    serial: str = opt("SIM0000001", "serial number the camera reports")
+    color_noise_levels: int = opt(2, "per-frame colour noise, +- grey levels", min=0, max=20)
     params: CameraParams = field(default_factory=default_camera_params)
     tof: ToFNoiseSettings = field(default_factory=ToFNoiseSettings)
     faults: SimFaults = field(default_factory=SimFaults)

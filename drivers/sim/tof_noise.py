@@ -17,42 +17,39 @@ Effects:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 
-
-def _opt(default: Any, doc: str, **meta: Any) -> Any:
-    return field(default=default, metadata={"doc": doc, **meta})
+from config_field import opt
 
 
 @dataclass(frozen=True)
 class ToFNoiseSettings:
-    sigma_near_mm: float = _opt(1.0, "depth noise sigma at 0.5 m, mm", min=0.0)
-    sigma_far_mm: float = _opt(2.0, "depth noise sigma at 4.5 m, mm", min=0.0)
-    incidence_noise_cap: float = _opt(
+    sigma_near_mm: float = opt(1.0, "depth noise sigma at 0.5 m, mm", min=0.0)
+    sigma_far_mm: float = opt(2.0, "depth noise sigma at 4.5 m, mm", min=0.0)
+    incidence_noise_cap: float = opt(
         3.0, "largest growth of sigma at oblique incidence (1 / sqrt(cos))", min=1.0
     )
-    flying_pixel_fraction: float = _opt(
+    flying_pixel_fraction: float = opt(
         0.3, "share of pixels at a depth jump given a mixed depth", min=0.0, max=1.0
     )
-    edge_dropout_fraction: float = _opt(
+    edge_dropout_fraction: float = opt(
         0.15, "share of pixels at a depth jump or silhouette with no depth", min=0.0, max=1.0
     )
-    edge_jump_mm: float = _opt(40.0, "depth step between neighbours that makes an edge", min=1.0)
-    edge_jump_relative: float = _opt(
+    edge_jump_mm: float = opt(40.0, "depth step between neighbours that makes an edge", min=1.0)
+    edge_jump_relative: float = opt(
         0.02, "... or this fraction of the depth, whichever is larger", min=0.0
     )
-    grazing_mid_deg: float = _opt(
+    grazing_mid_deg: float = opt(
         78.0, "incidence angle at which half the pixels drop out", min=0.0, max=90.0
     )
-    grazing_width_deg: float = _opt(
+    grazing_width_deg: float = opt(
         2.5, "steepness of the grazing dropout (logistic width)", min=0.1
     )
-    random_dropout: float = _opt(0.002, "dropout rate everywhere", min=0.0, max=1.0)
-    min_depth_mm: float = _opt(500.0, "nearest depth reported", min=0.0)
-    max_depth_mm: float = _opt(4500.0, "farthest depth reported", min=1.0)
+    random_dropout: float = opt(0.002, "dropout rate everywhere", min=0.0, max=1.0)
+    min_depth_mm: float = opt(500.0, "nearest depth reported", min=0.0)
+    max_depth_mm: float = opt(4500.0, "farthest depth reported", min=1.0)
 
     @classmethod
     def noiseless(cls) -> ToFNoiseSettings:

@@ -19,11 +19,12 @@ Nothing in processing may read these values.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from config_field import opt
 from drivers.sim.errors import TreeGenerationError
 
 TREE_SEED_SALT = 0x6A756A75  # keeps tree streams apart from other seeded simulator streams
@@ -34,66 +35,59 @@ _STEP_M = 0.02  # spacing of polyline points before scaling
 _MAX_ATTEMPTS = 400
 
 
-def _opt(default: Any, doc: str, **meta: Any) -> Any:
-    return field(default=default, metadata={"doc": doc, **meta})
-
 
 @dataclass(frozen=True)
 class TreeShape:
     """Ranges of the procedural tree. Lengths in metres; angles in degrees (configuration)."""
 
-    height_m: tuple[float, float] = _opt(
+    height_m: tuple[float, float] = opt(
         (1.5, 1.9), "total height range (highest branch axis point)", length=2, min=0.5
     )
-    trunk_height_m: tuple[float, float] = _opt(
+    trunk_height_m: tuple[float, float] = opt(
         (0.30, 0.60), "trunk top height range", length=2, min=0.05
     )
-    root_radius_m: tuple[float, float] = _opt(
+    root_radius_m: tuple[float, float] = opt(
         (0.034, 0.041), "trunk radius at the ground", length=2, min=0.005
     )
-    trunk_lean_max_deg: float = _opt(6.0, "largest trunk lean from vertical", min=0.0, max=30.0)
-    trunk_lean_min_deg: float = _opt(0.0, "smallest trunk lean from vertical", min=0.0, max=30.0)
-    form: str = _opt(
-        "open_center", "training form", choices=["open_center", "central_leader"]
-    )
-    primary_count: tuple[int, int] = _opt((3, 4), "number of primaries (min, max)", length=2)
-    two_at_top_probability: float = _opt(
+    trunk_lean_max_deg: float = opt(6.0, "largest trunk lean from vertical", min=0.0, max=30.0)
+    trunk_lean_min_deg: float = opt(0.0, "smallest trunk lean from vertical", min=0.0, max=30.0)
+    form: str = opt("open_center", "training form", choices=["open_center", "central_leader"])
+    primary_count: tuple[int, int] = opt((3, 4), "number of primaries (min, max)", length=2)
+    two_at_top_probability: float = opt(
         0.35, "chance that two primaries start at the trunk top", min=0.0, max=1.0
     )
-    primary_length_m: tuple[float, float] = _opt(
+    primary_length_m: tuple[float, float] = opt(
         (0.70, 1.40), "primary branch length range", length=2, min=0.55
     )
-    primary_elevation_deg: tuple[float, float] = _opt(
+    primary_elevation_deg: tuple[float, float] = opt(
         (35.0, 65.0), "primary direction above horizontal", length=2, min=0.0, max=90.0
     )
-    primary_min_separation_deg: float = _opt(
+    primary_min_separation_deg: float = opt(
         60.0, "smallest azimuth gap between primaries", min=0.0, max=90.0
     )
-    primary_radius_ratio: tuple[float, float] = _opt(
+    primary_radius_ratio: tuple[float, float] = opt(
         (0.55, 0.70), "primary start radius / trunk radius there", length=2, min=0.1, max=1.0
     )
-    crown_radius_max_m: float = _opt(
+    crown_radius_max_m: float = opt(
         0.85, "largest horizontal reach of a primary (plant spacing is 1.5 m)", min=0.3
     )
-    tip_radius_m: float = _opt(0.005, "primary tip radius", min=0.001)
-    lateral_count: tuple[int, int] = _opt((2, 5), "laterals per primary (min, max)", length=2)
-    lateral_length_m: tuple[float, float] = _opt(
+    tip_radius_m: float = opt(0.005, "primary tip radius", min=0.001)
+    lateral_count: tuple[int, int] = opt((2, 5), "laterals per primary (min, max)", length=2)
+    lateral_length_m: tuple[float, float] = opt(
         (0.10, 0.40), "lateral branch length range", length=2, min=0.02
     )
-    lateral_radius_m: tuple[float, float] = _opt(
+    lateral_radius_m: tuple[float, float] = opt(
         (0.004, 0.010), "lateral radius range (tip, largest start)", length=2, min=0.001
     )
-    dead_branch_probability: float = _opt(
-        0.4, "chance of one short dead branch", min=0.0, max=1.0
-    )
-    dead_length_m: tuple[float, float] = _opt(
+    dead_branch_probability: float = opt(0.4, "chance of one short dead branch", min=0.0, max=1.0)
+    dead_length_m: tuple[float, float] = opt(
         (0.08, 0.35), "dead branch length range (stays under 0.4 m)", length=2, min=0.02
     )
-    lateral_tip_margin_m: float = _opt(
+    lateral_tip_margin_m: float = opt(
         0.12, "a lateral ends this much short of its primary's length from the lateral's "
         "start on the primary (negative: it may reach beyond the primary's tip)"
     )
-    mirror_pair: bool = _opt(
+    mirror_pair: bool = opt(
         False, "two primaries mirrored across the x axis: one hides the other from a camera"
     )
 
