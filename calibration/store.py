@@ -14,7 +14,6 @@ import json
 import logging
 import re
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +41,8 @@ log = logging.getLogger(__name__)
 
 def _software_version() -> str:
     """The installed package's version (pyproject.toml), as the station reports it."""
+    from importlib import metadata  # only when a calibration is written
+
     try:
         return metadata.version(SOFTWARE_NAME)
     except metadata.PackageNotFoundError:  # a source tree that was never installed
