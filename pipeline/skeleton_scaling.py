@@ -41,6 +41,16 @@ FACTOR_MAX = 12.0  # R = 1 m: beyond, a cloud is not a tree this station can pru
 TRUNK_SLICE = (0.02, 0.12)  # m above the lowest point: above ground contact and flare
 TRUNK_LINK = 0.15  # m: slice points closer than this belong to one object (the gap
 # between two views' arcs at a big trunk's flanks is about 10 cm)
+# A weed, a post or a ball stand within 15 cm of a thin trunk joins its cluster and the
+# union is no ring: then the slice is clustered again with shorter links (a jujube
+# trunk's two arcs are at most a few cm apart). The arcs two opposite views see of a
+# trunk of radius r leave gaps of about r at its flanks, so a ring linked whole at a
+# link L has r <= RING_PER_LINK * L; a bigger "ring" at a short link is a chance blob
+# (the bottom of a bush). Nor is a ring under MIN_FINE_RING a trunk there: one twig of a
+# bush standing upright (2-7 mm), where a young jujube's trunk is 1.2-2 cm in radius.
+FINER_LINKS = (0.05, 0.025)  # m
+RING_PER_LINK = 1.5
+MIN_FINE_RING = 0.01  # m
 SPACING_SAMPLE = 4000  # points used to measure the spacing (deterministic stride)
 # A trunk section: most of its points on the fitted circle, around much of it (two
 # opposite views see some 300 deg of a trunk; a wall or one face of a post far less).
@@ -63,9 +73,20 @@ def trunk_radius(points: np.ndarray) -> float | None:
     """Radius of the lowest trunk section (trimmed circle fit of its trunk cluster in
     plan view), or None when the slice holds no trunk: a poor fit, too few of the slice's
     points on the circle (a filled patch: the bottom of a bush, noise, the ground) or
-    points on too small an arc of it (a wall, a post's face)."""
+    points on too small an arc of it (a wall, a post's face). The cluster is taken with
+    TRUNK_LINK, then FINER_LINKS while it is no ring (clutter beside the trunk)."""
     z0 = float(points[:, 2].min())
-    xy = trunk_slice(points, z0 + TRUNK_SLICE[0], z0 + TRUNK_SLICE[1], TRUNK_LINK)[:, :2]
+    for link in (TRUNK_LINK, *FINER_LINKS):
+        xy = trunk_slice(points, z0 + TRUNK_SLICE[0], z0 + TRUNK_SLICE[1], link)[:, :2]
+        radius = _ring_radius(xy)
+        if radius is not None and (
+                link == TRUNK_LINK or MIN_FINE_RING <= radius <= RING_PER_LINK * link):
+            return radius
+    return None
+
+
+def _ring_radius(xy: np.ndarray) -> float | None:
+    """The circle's radius if these plan-view points form a trunk's ring, else None."""
     if len(xy) < 12:
         return None
     centre, radius, _ = circle_fit_2d(xy)

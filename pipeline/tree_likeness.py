@@ -10,8 +10,13 @@ dimension: around a point on a surface (bark, a wall, the ground) the number of
 neighbours grows with the square of the radius, along a thin twig linearly, in noise
 with the cube. It is measured between r and 2r, r the larger of the 16th neighbour's
 distance and 2 cm (above a scanner's noise), so it is the same for noise of any size or
-density; that cue alone decides. The others decide together: the cloud is not a tree when
-`min_failed_cues` of them fail. The cues' distributions on simulated and real trees and on
+density; that cue alone decides. Two cues look at the base, where a tree is one stem:
+the lowest section of the cloud is a ring (the trunk radius the skeleton stage measured,
+pipeline.skeleton_scaling.trunk_radius, NaN when the slice holds no ring), and a plane
+`stem_height` above the root is crossed by few of the skeleton's edges (the trunk, a low
+branch, a weed or a post grown with it), where a bush's twigs cross it everywhere. The
+others decide together: the cloud is not a tree when `min_failed_cues` of them fail (the
+two base cues among them). The cues' distributions on simulated and real trees and on
 non-trees, and the thresholds chosen from them, are in docs/pipeline-skeleton.md.
 """
 
@@ -64,9 +69,15 @@ class TreeLikenessConfig:
     max_taper_correlation: float = field(default=-0.2, metadata={
         "doc": "the rank correlation of measured radius with distance from the root must be "
                "below this (radii decrease toward the tips)", "min": -1.0, "max": 1.0})
+    stem_height: float = field(default=0.2, metadata={
+        "doc": "the base cue counts the skeleton's edges crossing a horizontal plane this "
+               "high above the root, m", "min": 0.0})
+    max_stem_crossings: int = field(default=10, metadata={
+        "doc": "more edges than this crossing the plane above the root: not one stem "
+               "(simulated and real trees 1-5, bushes 14-56)", "min": 1})
     min_failed_cues: int = field(default=2, metadata={
         "doc": "the cloud is not a tree when at least this many cues fail", "min": 1,
-        "max": 4})
+        "max": 6})
 
 
 @dataclass(frozen=True)
@@ -77,6 +88,8 @@ class TreeLikeness:
     forks_per_metre: float
     taper_correlation: float  # Spearman, radius vs path distance from the root
     skeleton_length: float
+    trunk_radius: float  # the lowest ring's radius (NaN: no ring at the base), m
+    stem_crossings: int  # skeleton edges crossing the plane stem_height above the root
     failed: tuple[str, ...]  # cue names that fail their threshold, in words
     is_tree: bool
 
@@ -87,6 +100,9 @@ class TreeLikeness:
                 "forks_per_metre": round(self.forks_per_metre, 3),
                 "taper_correlation": round(self.taper_correlation, 4),
                 "skeleton_length_m": round(self.skeleton_length, 3),
+                "trunk_radius_m": (round(self.trunk_radius, 4)
+                                   if np.isfinite(self.trunk_radius) else None),
+                "stem_crossings": self.stem_crossings,
                 "failed": list(self.failed), "is_tree": self.is_tree}
 
 
@@ -169,6 +185,15 @@ def _taper_correlation(skeleton: Skeleton, fit: SkeletonFit) -> float:
     return float(np.mean((a - a.mean()) * (b - b.mean())) / (sa * sb))
 
 
+def stem_crossings(skeleton: Skeleton, height: float) -> int:
+    """How many skeleton edges cross the horizontal plane `height` above the root."""
+    if skeleton.size < 2:
+        return 0
+    rel = skeleton.nodes[:, 2] - skeleton.nodes[int(skeleton.roots[0]), 2] - height
+    child = np.flatnonzero(skeleton.parent >= 0)
+    return int(np.count_nonzero(rel[child] * rel[skeleton.parent[child]] < 0))
+
+
 def cloud_dimension(points: np.ndarray, cfg: TreeLikenessConfig, seed: int = 0) -> float:
     """The cloud's local dimension; raises NotATreeError above max_local_dimension (when
     the test is enabled), before a skeleton is grown through noise for nothing (a minute
@@ -200,7 +225,15 @@ def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
     straight = _straightness(skeleton, _chains(skeleton, children))
     per_metre = forks / length if length > 0 else 0.0
     taper = _taper_correlation(skeleton, fit)
+    trunk = float(skeleton.parameters.get("trunk_radius", float("nan")))
+    crossings = stem_crossings(skeleton, cfg.stem_height)
     failed = []
+    if not np.isfinite(trunk):
+        failed.append("no trunk: the lowest section of the cloud is not a ring")
+    if crossings > cfg.max_stem_crossings:
+        failed.append(f"not one stem: {crossings} branches cross the plane "
+                      f"{cfg.stem_height * 100:.0f} cm above the base (a tree: <= "
+                      f"{cfg.max_stem_crossings})")
     if shell < cfg.min_shell_fraction:
         failed.append(f"only {shell:.0%} of the points lie on a branch surface "
                       f"(a tree: >= {cfg.min_shell_fraction:.0%})")
@@ -217,5 +250,5 @@ def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
     if dimension > cfg.max_local_dimension:
         failed.insert(0, _volume_words(dimension, cfg))
         is_tree = not cfg.enabled
-    return TreeLikeness(dimension, shell, straight, per_metre, taper, length, tuple(failed),
-                        is_tree)
+    return TreeLikeness(dimension, shell, straight, per_metre, taper, length, trunk,
+                        crossings, tuple(failed), is_tree)

@@ -148,3 +148,27 @@ def test_no_trunk_no_scaling(cloud: np.ndarray) -> None:
     assert trunk_radius(cloud) is None
     _, record = effective_config(cloud, SkeletonConfig())
     assert record["scale_factor"] < 1.1  # the spacing's only
+
+
+def _weed(x: float, y: float, seed: int) -> np.ndarray:
+    """A tuft of grass blades 25 cm tall standing 8 cm from the trunk's surface."""
+    rng = np.random.default_rng(seed)
+    base = np.array([x, y]) + rng.normal(0.0, 0.02, (40, 2))
+    t = rng.uniform(0.0, 0.25, (40, 60))
+    pts = [np.column_stack([np.full(60, b[0]) + 0.1 * ti, np.full(60, b[1]), ti])
+           for b, ti in zip(base, t, strict=True)]
+    return np.vstack(pts) + rng.normal(0.0, 0.002, (2400, 3))
+
+
+def test_a_weed_beside_the_trunk_does_not_hide_its_ring() -> None:
+    # Linked at 15 cm the weed and the trunk are one object and no ring; the finer links
+    # separate them and the trunk's ring is measured.
+    cloud = np.vstack([sample_cloud(jujube_tree(), seed=7, density=30_000),
+                       _weed(0.12, 0.0, 7)])
+    assert trunk_radius(cloud) == pytest.approx(0.037, abs=0.004)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_bottom_of_a_bush_is_never_a_ring(seed: int) -> None:
+    # The finer links find blobs and single upright twigs among a bush's twig ends: no trunk.
+    assert trunk_radius(nt.bush(seed=seed)) is None

@@ -74,3 +74,20 @@ def test_noise_stops_before_a_skeleton_is_grown() -> None:
     with pytest.raises(NotATreeError, match="fill a volume like noise"):
         analyse_tree(nt.uniform_cube(200_000, seed=3), SkeletonConfig(), AnalysisConfig(),
                      ModelConfig(), MeshConfig())
+
+
+def test_a_bush_has_no_trunk_and_no_single_stem() -> None:
+    # Its twigs pass the surface, straightness, fork and taper cues; its base does not.
+    lk = _likeness(nt.bush())
+    assert not lk.is_tree
+    assert np.isnan(lk.trunk_radius) and lk.stem_crossings > 10
+    assert any("no trunk" in f for f in lk.failed)
+    assert any("not one stem" in f for f in lk.failed)
+
+
+def test_a_tree_rises_from_one_ringed_stem() -> None:
+    lk = _likeness(sample_cloud(jujube_tree(), seed=0))
+    assert lk.trunk_radius == pytest.approx(0.037, abs=0.004)
+    assert lk.stem_crossings == 1
+    record = lk.as_record()
+    assert record["stem_crossings"] == 1 and record["trunk_radius_m"] > 0.03
