@@ -100,9 +100,12 @@ def analyse_tree(
                          "measure it and set model.root_radius")
     radii = pipe_radii(skeleton, root_radius, model_cfg)
     structure = analyse_skeleton(skeleton, analysis_cfg, radii)
-    fit = fit_points(skeleton, points, skeleton_cfg.search_radius)
-    structure = flag_pruning_points(structure, skeleton, points, fit,
-                                    skeleton_cfg.search_radius, crop_box, analysis_cfg)
+    # The radius growth used (scaled with the trunk on a big tree), not the configured one:
+    # with the paper's 8.2 cm a big tree's trunk surface would count as unreached.
+    search_radius = float(skeleton.parameters.get("search_radius", skeleton_cfg.search_radius))
+    fit = fit_points(skeleton, points, search_radius)
+    structure = flag_pruning_points(structure, skeleton, points, fit, search_radius,
+                                    crop_box, analysis_cfg)
     likeness = tree_likeness(skeleton, points, fit, likeness_cfg, seed, dimension)
     tick("analysis")
     model = cone_mesh(skeleton, radii, mesh_cfg)

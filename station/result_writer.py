@@ -11,6 +11,7 @@ import numpy as np
 
 from fileio.atomic_io import write_json_atomic, write_text_atomic
 from pipeline.reconstruction import Reconstruction
+from pipeline.space_colonization import Skeleton
 from pipeline.tree_analysis import TreeResult
 from station.ply_io import write_cloud_ply, write_mesh_ply
 
@@ -77,6 +78,12 @@ def pruning_records(tree: TreeResult) -> tuple[list[dict[str, Any]], list[dict[s
     return points, branches
 
 
+def skeleton_parameters(skeleton: Skeleton) -> dict[str, float | None]:
+    """The effective growth parameters (metres; the factors unitless), NaN as null."""
+    return {k: (round(float(v), 6) if np.isfinite(v) else None)
+            for k, v in skeleton.parameters.items()}
+
+
 def tree_record(tree: TreeResult) -> dict[str, Any]:
     """What result.json says about the skeleton's hold on the cloud."""
     sk = tree.skeleton
@@ -84,6 +91,7 @@ def tree_record(tree: TreeResult) -> dict[str, Any]:
         "unreached_fraction": round(tree.unreached_fraction, 4),
         "unreached_points": int(sk.unreached_points),
         "bridged_nodes": None if sk.bridged is None else int(np.count_nonzero(sk.bridged)),
+        "skeleton_parameters": skeleton_parameters(sk),
         "tree_likeness": None if tree.likeness is None else tree.likeness.as_record(),
         "flagged_points": sum(1 for p in tree.structure.pruning_points if p.flags),
     }
@@ -101,6 +109,12 @@ def write_tree(out: Path, tree: TreeResult) -> None:
         "radius": [round(float(r), 6) for r in tree.radii],
         "root_radius": round(tree.root_radius, 6),
         "root_radius_source": tree.root_radius_source,
+        # Optional fields (issue 8): which nodes were reached across an occlusion gap,
+        # the share of the cloud never reached, and the lengths growth used.
+        "bridged": None if sk.bridged is None else [bool(b) for b in sk.bridged],
+        "bridged_nodes": sk.bridged_count,
+        "unreached_fraction": round(tree.unreached_fraction, 4),
+        "parameters": skeleton_parameters(sk),
     })
     points, branches = pruning_records(tree)
     write_json_atomic(out / "pruning_points.json", {

@@ -175,3 +175,21 @@ def test_a_step_removing_most_of_a_cloud_is_check(tmp_path: Path) -> None:
     assert code == exit_codes.OK and "CHECK" in err, err
     assert "cleaning step ground removed" in err
     assert _result(out)["source"]["cleaning_removed"]["ground"] > 0.5 * (4 * len(tree))
+
+
+def test_the_skeleton_records_what_was_bridged_and_the_lengths_used(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    code, err = _run("--cloud", str(_tree_file(tmp_path, sample_cloud(tapered_tree(), seed=1))),
+                     "--out", str(out))
+    assert code == exit_codes.OK, err
+    skeleton = json.loads((out / "skeleton.json").read_text())
+    assert len(skeleton["bridged"]) == len(skeleton["nodes"])
+    assert skeleton["bridged_nodes"] == sum(skeleton["bridged"])
+    params = skeleton["parameters"]
+    # A jujube-sized trunk at the paper's spacing keeps the paper's lengths, recorded.
+    assert params["search_radius"] == pytest.approx(0.082)
+    assert params["trunk_radius"] == pytest.approx(0.037, abs=0.005)
+    tree = _result(out)["tree"]
+    assert tree["skeleton_parameters"] == params
+    assert skeleton["unreached_fraction"] == tree["unreached_fraction"]
+    assert tree["bridged_nodes"] == skeleton["bridged_nodes"]
