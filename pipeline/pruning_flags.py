@@ -8,6 +8,9 @@
   little (a primary's natural tip is thin).
 - `gap_bridged`: the branch, up to its tip, crosses nodes grown across an occlusion gap.
 - `fork_ambiguous`: at a fork on the branch two continuations scored close.
+- `shared_base`: from its start the primary runs beside another for more than
+  `flag_shared_base_length` (pipeline.shared_base): the trunk top, and so where the
+  primary starts and where it is cut, is unsure.
 A robot cuts unattended only where a point has no flag. The confidence is 1 with no
 flag and each flag multiplies it by its factor below. Pure.
 """
@@ -19,6 +22,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from pipeline.shared_base import shared_run
 from pipeline.skeleton_analysis import AnalysisConfig, Branch, PruningPoint, TreeStructure
 from pipeline.skeleton_fit import SkeletonFit
 from pipeline.space_colonization import Skeleton
@@ -28,7 +32,9 @@ Box = tuple[Sequence[float], Sequence[float]]
 FAR_END_UNSEEN = "far_end_unseen"
 GAP_BRIDGED = "gap_bridged"
 FORK_AMBIGUOUS = "fork_ambiguous"
-CONFIDENCE_FACTOR = {FAR_END_UNSEEN: 0.4, GAP_BRIDGED: 0.6, FORK_AMBIGUOUS: 0.6}
+SHARED_BASE = "shared_base"
+CONFIDENCE_FACTOR = {FAR_END_UNSEEN: 0.4, GAP_BRIDGED: 0.6, FORK_AMBIGUOUS: 0.6,
+                     SHARED_BASE: 0.6}
 
 
 def _arc(polyline: np.ndarray) -> np.ndarray:
@@ -119,6 +125,24 @@ def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
     return reasons
 
 
+def _shared_base_reason(branch: Branch, structure: TreeStructure, skeleton: Skeleton,
+                        fit: SkeletonFit, cfg: AnalysisConfig) -> str | None:
+    radius = float(skeleton.parameters.get("trunk_radius", float("nan")))
+    if not np.isfinite(radius):  # no trunk ring: the radius measured at the primary's base
+        base = fit.node_radius[np.asarray(branch.nodes[:6])]
+        base = base[np.isfinite(base)]
+        if len(base) == 0:
+            return None
+        radius = float(np.median(base))
+    others = [b for b in structure.primaries if b.id != branch.id]
+    run, other = shared_run(branch, others, cfg.flag_shared_base_width * radius)
+    if run <= cfg.flag_shared_base_length:
+        return None
+    return (f"its first {run * 100:.0f} cm run beside primary {other}'s (within "
+            f"{cfg.flag_shared_base_width:.0f} trunk radii): where it leaves the trunk is "
+            f"unsure, the cut may be up to {run / 3 * 100:.0f} cm off")
+
+
 def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np.ndarray,
                         fit: SkeletonFit, search_radius: float,
                         crop_box: Box | None = None,
@@ -149,6 +173,10 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
             n = len(branch.ambiguous_forks)
             reasons.append(f"{n} fork{'s' if n > 1 else ''} where two continuations scored "
                            "close: the branch may go the other way")
+        shared = _shared_base_reason(branch, structure, skeleton, fit, cfg)
+        if shared is not None:
+            flags.append(SHARED_BASE)
+            reasons.append(shared)
         confidence = float(np.prod([CONFIDENCE_FACTOR[f] for f in flags])) if flags else 1.0
         out.append(replace(p, flags=tuple(flags), flag_reasons=tuple(reasons),
                            confidence=round(confidence, 3)))

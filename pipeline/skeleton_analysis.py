@@ -107,6 +107,13 @@ class AnalysisConfig:
     flag_thick_tip_ratio: float = field(default=0.45, metadata={
         "doc": "see flag_thick_tip_radius: the tip / start radius ratio from which a thick "
                "tip counts", "min": 0.0})
+    flag_shared_base_width: float = field(default=2.0, metadata={
+        "doc": "shared_base: a primary counts as running beside another while within this "
+               "many trunk radii of it", "min": 0.0})
+    flag_shared_base_length: float = field(default=0.15, metadata={
+        "doc": "shared_base: a primary running beside another for more than this from their "
+               "start is flagged (its start, and the cut by a third of this, unsure), m",
+        "min": 0.0})
     tangent_half_window: float = field(default=0.04, metadata={
         "doc": "pruning direction: chord of the polyline this far either side, m",
         "min": 0.0})

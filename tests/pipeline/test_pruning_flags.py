@@ -161,3 +161,50 @@ def test_a_primary_splitting_in_two_equal_arms_is_fork_ambiguous() -> None:
     assert "two continuations" in " ".join(split[0].flag_reasons)
     assert split[0].confidence == pytest.approx(0.6)
     assert straight[0].flags == ()
+
+
+def _chain_skeleton(paths: list[list[tuple[float, float, float]]],
+                    trunk_top: float) -> Skeleton:
+    """A trunk from the ground to `trunk_top`, then one chain per path of waypoints from
+    its top (4 cm steps), trunk radius 3.7 cm recorded as the skeleton stage measures it."""
+    nodes, parent = [np.zeros(3)], [-1]
+
+    def chain(start: int, end: np.ndarray) -> int:
+        a = nodes[start]
+        n = max(2, int(np.ceil(np.linalg.norm(end - a) / 0.04)) + 1)
+        for q in a + np.linspace(0.0, 1.0, n)[1:, None] * (end - a):
+            parent.append(start)
+            nodes.append(q)
+            start = len(nodes) - 1
+        return start
+
+    top = chain(0, np.array([0.0, 0.0, trunk_top]))
+    for path in paths:
+        v = top
+        for w in path:
+            v = chain(v, np.array(w))
+    return Skeleton(np.array(nodes), np.array(parent), parameters={"trunk_radius": 0.037})
+
+
+def _shared_flags(skel: Skeleton) -> list[tuple[str, ...]]:
+    points = skel.nodes + np.random.default_rng(0).normal(0.0, 0.002, skel.nodes.shape)
+    st = analyse_skeleton(skel)
+    flagged = flag_pruning_points(st, skel, points, fit_points(skel, points, R), R, WIDE)
+    return [p.flags for p in flagged.pruning_points]
+
+
+def test_primaries_grown_up_the_trunk_side_by_side_are_shared_base() -> None:
+    # The trunk goes on to 0.7 m but was grown as three parallel chains from 0.35 m, one
+    # toward each primary. The trunk follows one chain to its top (that primary is right);
+    # the other two take in 20-25 cm of trunk each and their cuts move a third of that.
+    paths = [[(0.03, 0.0, 0.45), (0.03, 0.0, 0.7), (0.8, 0.0, 1.2)],
+             [(-0.02, 0.03, 0.45), (-0.02, 0.03, 0.6), (-0.5, 0.6, 1.1)],
+             [(-0.02, -0.03, 0.45), (-0.02, -0.03, 0.55), (-0.4, -0.7, 1.0)]]
+    flags = _shared_flags(_chain_skeleton(paths, 0.35))
+    assert len(flags) == 3 and sum("shared_base" in f for f in flags) == 2
+
+
+def test_primaries_parting_at_the_trunk_top_are_not_shared_base() -> None:
+    paths = [[(0.8, 0.0, 1.2)], [(-0.5, 0.6, 1.1)], [(-0.4, -0.7, 1.0)]]
+    flags = _shared_flags(_chain_skeleton(paths, 0.6))
+    assert len(flags) == 3 and all("shared_base" not in f for f in flags)

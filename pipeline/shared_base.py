@@ -1,0 +1,38 @@
+"""How far a primary runs beside another from their common start (a `shared_base` flag).
+
+Two primaries are two pieces of wood: leaving the trunk top they part. Where the trunk
+goes on above the first primaries (an old tree carrying them 30 cm apart along it), space
+colonization can grow the trunk's upper part as several parallel chains, one toward each
+primary, all starting at the first fork; the trunk top is then found too low and each
+such primary takes in a stretch s of trunk: its length grows by s and the cut at 2/3 of
+it moves s/3 toward the trunk. The stretch is measured as the arc along the primary, from
+its start, over which it stays within `flag_shared_base_width` trunk radii of another
+primary. Pure.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.skeleton_analysis import Branch
+
+
+def _arc(polyline: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(polyline, axis=0), axis=1))])
+
+
+def shared_run(branch: Branch, others: list[Branch], width: float) -> tuple[float, int | None]:
+    """The longest arc from `branch`'s start over which it stays within `width` of one of
+    `others` (their polylines' vertices), and that other branch's id."""
+    pl = np.asarray(branch.polyline, dtype=float)
+    arc = _arc(pl)
+    best, best_id = 0.0, None
+    for other in others:
+        q = np.asarray(other.polyline, dtype=float)
+        d = np.min(np.linalg.norm(pl[:, None, :] - q[None, :, :], axis=2), axis=1)
+        apart = np.flatnonzero(d > width)
+        end = int(apart[0]) if len(apart) else len(pl)
+        run = float(arc[end - 1]) if end > 0 else 0.0
+        if run > best:
+            best, best_id = run, other.id
+    return best, best_id
