@@ -22,6 +22,11 @@ category each) and overall:
   (share of the skeleton within 3 cm of the true wood surface);
 - verdict counts and the median processing time.
 
+--form orchard processes each tree with `analysis.form` set to its scene's training form,
+as the operator of that orchard configures it (open-center, central-leader: a setting of
+the orchard, not a measurement of the tree); the default, --form configured, leaves the
+station's default (open-center) for every tree.
+
 --sessions DIR keeps the sessions (DIR/tree-NNNN for the standard set, DIR/hard/...)
 and reuses them on the next run, so an interrupted run resumes. --jobs runs trees in
 parallel processes. Each process is single-threaded (OMP_NUM_THREADS=1).
@@ -50,7 +55,8 @@ EXTRAS = ("lean", "dead_leaves", "clutter", "post")  # printed after the categor
 OFF_CUT_M = 0.10
 
 
-def evaluate_tree(tree_id: int, scene_set: str, root: Path, frames: int) -> dict[str, Any]:
+def evaluate_tree(tree_id: int, scene_set: str, root: Path, frames: int,
+                  form: str = "configured") -> dict[str, Any]:
     """Scan (or reuse), process and score one tree; a JSON-ready row."""
     from benchmarks.sim_sessions import session_for
     from benchmarks.truth_metrics import (
@@ -69,7 +75,10 @@ def evaluate_tree(tree_id: int, scene_set: str, root: Path, frames: int) -> dict
     row: dict[str, Any] = {"tree": tree_id, "categories": categories}
     t = time.perf_counter()
     try:
-        outcome = process_session(session, overrides=["calibration.use=false"])
+        overrides = ["calibration.use=false"]
+        if form == "orchard" and truth.get("form"):
+            overrides.append(f"analysis.form={str(truth['form']).replace('_', '-')}")
+        outcome = process_session(session, overrides=overrides)
     except Exception as exc:  # a benchmark records the failure and goes on
         row.update(verdict="error", error=f"{type(exc).__name__}: {exc}",
                    time_s=time.perf_counter() - t)
@@ -223,6 +232,9 @@ def main() -> None:
     parser.add_argument("--sessions", type=Path, default=None,
                         help="keep the simulated sessions here (reused on the next run)")
     parser.add_argument("--json", type=Path, default=None, help="also write the rows here")
+    parser.add_argument("--form", choices=("configured", "orchard"), default="configured",
+                        help="analysis.form: the station default, or each scene's training "
+                             "form as its orchard's operator sets it")
     args = parser.parse_args()
     n = args.trees or (50 if args.scene_set == "hard" else 30)
     ids = list(range(args.first, args.first + n))
@@ -232,9 +244,9 @@ def main() -> None:
         if args.jobs > 1:
             with ProcessPoolExecutor(args.jobs) as pool:
                 rows = list(pool.map(evaluate_tree, ids, [args.scene_set] * n, [root] * n,
-                                     [args.frames] * n))
+                                     [args.frames] * n, [args.form] * n))
         else:
-            rows = [evaluate_tree(i, args.scene_set, root, args.frames) for i in ids]
+            rows = [evaluate_tree(i, args.scene_set, root, args.frames, args.form) for i in ids]
     for r in rows:
         regs = " ".join(f"{v['method']}:{v['mean'] * 100:.2f}" for v in r.get("registration", []))
         along = " ".join(f"{c[1] * 100:.1f}" for c in r.get("cuts", []) if c[1] is not None)
@@ -245,8 +257,9 @@ def main() -> None:
               f"{'/'.join(str(v) for v in r['categories'].values())}")
     print()
     print_report(rows)
-    print(f"\n{n} trees ({args.scene_set} set, ids {ids[0]}-{ids[-1]}) scanned/processed/scored"
-          f" in {time.perf_counter() - start:.0f} s with {args.jobs} job(s)")
+    print(f"\n{n} trees ({args.scene_set} set, ids {ids[0]}-{ids[-1]}, form {args.form}) "
+          f"scanned/processed/scored in {time.perf_counter() - start:.0f} s with {args.jobs} "
+          "job(s)")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
 
