@@ -51,6 +51,13 @@ TRUNK_LINK = 0.15  # m: slice points closer than this belong to one object (the 
 FINER_LINKS = (0.05, 0.025)  # m
 RING_PER_LINK = 1.5
 MIN_FINE_RING = 0.01  # m
+# A trunk's foot can be too sparse for a ring after ground removal and outlier filtering
+# (AdTree's tree33: 33 points in its lowest slice) or hidden in grass: while a slice holds
+# fewer than SPARSE_SLICE points the next one up, to 30 cm above the lowest point, is
+# tried. A slice that holds more and is no ring ends the search: a bush's bottom (600-1700
+# points in the test clouds) lifted would show blobs that pass for rings.
+SLICE_LIFTS = (0.0, 0.1, 0.2)  # m
+SPARSE_SLICE = 60  # points (a Kinect-scanned jujube trunk's slice: 178 or more)
 SPACING_SAMPLE = 4000  # points used to measure the spacing (deterministic stride)
 # A trunk section: most of its points on the fitted circle, around much of it (two
 # opposite views see some 300 deg of a trunk; a wall or one face of a post far less).
@@ -74,14 +81,18 @@ def trunk_radius(points: np.ndarray) -> float | None:
     plan view), or None when the slice holds no trunk: a poor fit, too few of the slice's
     points on the circle (a filled patch: the bottom of a bush, noise, the ground) or
     points on too small an arc of it (a wall, a post's face). The cluster is taken with
-    TRUNK_LINK, then FINER_LINKS while it is no ring (clutter beside the trunk)."""
+    TRUNK_LINK, then FINER_LINKS while it is no ring (clutter beside the trunk); the
+    slice is lifted by SLICE_LIFTS while none is (a sparse or hidden foot)."""
     z0 = float(points[:, 2].min())
-    for link in (TRUNK_LINK, *FINER_LINKS):
-        xy = trunk_slice(points, z0 + TRUNK_SLICE[0], z0 + TRUNK_SLICE[1], link)[:, :2]
-        radius = _ring_radius(xy)
-        if radius is not None and (
-                link == TRUNK_LINK or MIN_FINE_RING <= radius <= RING_PER_LINK * link):
-            return radius
+    for lift in SLICE_LIFTS:
+        lo, hi = z0 + TRUNK_SLICE[0] + lift, z0 + TRUNK_SLICE[1] + lift
+        for link in (TRUNK_LINK, *FINER_LINKS):
+            radius = _ring_radius(trunk_slice(points, lo, hi, link)[:, :2])
+            if radius is not None and (
+                    link == TRUNK_LINK or MIN_FINE_RING <= radius <= RING_PER_LINK * link):
+                return radius
+        if np.count_nonzero((points[:, 2] >= lo) & (points[:, 2] <= hi)) >= SPARSE_SLICE:
+            return None  # a slice full enough to show a ring, and none: no trunk
     return None
 
 

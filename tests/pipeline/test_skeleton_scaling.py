@@ -172,3 +172,14 @@ def test_a_weed_beside_the_trunk_does_not_hide_its_ring() -> None:
 def test_the_bottom_of_a_bush_is_never_a_ring(seed: int) -> None:
     # The finer links find blobs and single upright twigs among a bush's twig ends: no trunk.
     assert trunk_radius(nt.bush(seed=seed)) is None
+
+
+def test_a_sparse_trunk_foot_is_skipped_for_the_slice_above() -> None:
+    # Ground removal, outlier filtering or grass can leave a trunk's foot a few points
+    # (here its lowest 14 cm keep 5): the ring is measured on the next slice up.
+    cloud = sample_cloud(jujube_tree(), seed=8, density=30_000)
+    foot = cloud[cloud[:, 2] < 0.14]
+    sparse = np.vstack([cloud[cloud[:, 2] >= 0.14], foot[np.argsort(foot[:, 2])[:5]]])
+    z0 = sparse[:, 2].min()
+    assert np.count_nonzero(sparse[:, 2] <= z0 + 0.12) < 12  # too few for a ring
+    assert trunk_radius(sparse) == pytest.approx(0.037, abs=0.004)
