@@ -143,6 +143,16 @@ class AnalysisConfig:
         "tip counts",
         min=0.0
     )
+    flag_shared_base_width: float = opt(
+        2.0, "shared_base: a primary counts as running beside another while within this "
+        "many trunk radii of it",
+        min=0.0
+    )
+    flag_shared_base_length: float = opt(
+        0.15, "shared_base: a primary running beside another for more than this from their "
+        "start is flagged (its start, and the cut by a third of this, unsure), m",
+        min=0.0
+    )
     tangent_half_window: float = opt(
         0.04, "pruning direction: chord of the polyline this far either side, m", min=0.0
     )
