@@ -27,6 +27,8 @@ from scipy.optimize import least_squares
 from config_field import opt
 from pipeline.ball_registration import transform_points
 
+MAX_DROPS = 3  # cylinders dropped one by one at most (each costs a refit: ~20-50 ms)
+
 
 @dataclass(frozen=True)
 class AxisRefinementConfig:
@@ -64,7 +66,17 @@ class AxisRefinementConfig:
         0.004, "a cylinder whose robust RMS residual exceeds this is dropped, metres",
         min=0.0001, max=0.05
     )
+    max_off_axis_fit_rms: float = opt(
+        0.002, "the same limit for cylinders farther than min_lever from the axis (a square "
+        "post fits 2.6-3.5 mm there and turns the angle), metres",
+        min=0.0001, max=0.05
+    )
     max_cylinders: int = opt(12, "cylinders in the joint fit at most (best sampled)", min=1)
+    single_object_angle: bool = opt(
+        True, "estimate the angle from one cylinder away from the axis when it lies at least "
+        "min_lever in front of or behind the axis (the turn moves it across the view, where "
+        "its fit has no depth bias); reported as weak"
+    )
     min_lever: float = opt(
         0.25, "the angle is estimated only when two cylinders or balls are this far from the "
         "axis, metres",
@@ -72,6 +84,25 @@ class AxisRefinementConfig:
     )
     anchor_weight: float = opt(
         30.0, "weight of a paired ball centre against one cylinder point", min=0.0
+    )
+    max_depth_bias: float = opt(
+        0.003, "a larger estimated depth bias is not believed (a post or weed took the "
+        "freedom): refit without it, metres",
+        min=0.0, max=0.05
+    )
+    systematic_error: float = opt(
+        0.001, "error the refinement leaves beyond its statistics (the trunk's own depth "
+        "error: 1 mm RMS along the view on the benchmark's standard set), metres; enters "
+        "estimated_error",
+        min=0.0, max=0.05
+    )
+    shift_from_axis: bool = opt(
+        True, "after the joint fit, refit the shift on the cylinders near the axis alone "
+        "(the trunk), the angle held"
+    )
+    depth_bias: bool = opt(
+        True, "estimate one common depth bias of the halves of the cylinders away from the "
+        "axis (their radius fits small: lost grazing edges)"
     )
     anchor_gate: float = opt(
         0.04, "a ball pairs with the other view's ball predicted within this by the nominal "
@@ -91,6 +122,9 @@ class AxisRefinement:
     angle_estimated: bool  # False: only the shift was observable
     used: bool
     reason: str
+    depth_bias: float = float("nan")  # estimated depth bias of off-axis halves (nan: none)
+    estimated_error: float = float("nan")  # metres, typical tree-point error (nan: unknown)
+    confidence: str = "none"  # "balls", "refined", "weak angle", "shift only", "none"
 
 
 def _turn(delta: float, shift: np.ndarray, axis_xy: np.ndarray) -> np.ndarray:
@@ -179,8 +213,16 @@ class _JointFit:
 
     def __init__(self, cylinders: list[_Cylinder], axis: np.ndarray,
                  anchors: tuple[np.ndarray, np.ndarray], with_angle: bool,
-                 cfg: AxisRefinementConfig) -> None:
+                 cfg: AxisRefinementConfig, bias_dirs: np.ndarray | None = None) -> None:
         self.axis, self.with_angle, self.cfg = axis, with_angle, cfg
+        # Per cylinder: the direction its moving half is displaced by the depth bias
+        # (zero: no bias term, the reference).
+        self.bias_dirs = bias_dirs
+        self.with_bias = bias_dirs is not None
+        self.n_bias = 0
+        self.bias_of = np.zeros(len(cylinders), dtype=np.int64)
+        if bias_dirs is not None:  # one bias for all (a per-cylinder one measured no better)
+            self.n_bias = 1
         self.anchor_src, self.anchor_dst = anchors
         self.n_cyl = len(cylinders)
         self.fixed = np.vstack([c.fixed for c in cylinders])
@@ -197,13 +239,19 @@ class _JointFit:
                                 for c in cylinders])
 
     def n_global(self) -> int:
-        return 3 if self.with_angle else 2
+        return (3 if self.with_angle else 2) + self.n_bias
 
     def motion(self, q: np.ndarray) -> tuple[float, np.ndarray]:
         return (float(q[0]), q[1:3]) if self.with_angle else (0.0, q[0:2])
 
+    def bias(self, q: np.ndarray) -> np.ndarray:
+        """Per cylinder, the depth bias of its moving half (metres)."""
+        n = self.n_global()
+        return q[n - self.n_bias:n][self.bias_of] if self.n_bias else np.zeros(self.n_cyl)
+
     def initial(self, delta: float, shift: np.ndarray) -> np.ndarray:
         g = [delta, *shift] if self.with_angle else [*shift]
+        g += [0.0] * self.n_bias
         t = _turn(delta, shift, self.axis)
         moved = transform_points(t, self.moving)
         per = np.zeros((self.n_cyl, 5))
@@ -220,8 +268,10 @@ class _JointFit:
         point = self.centre + per[:, 0:1] * self.e1 + per[:, 1:2] * self.e2
         u = self.d0 + per[:, 2:3] * self.e1 + per[:, 3:4] * self.e2
         u /= np.linalg.norm(u, axis=1)[:, None]
-        pts = np.vstack([self.fixed, transform_points(_turn(delta, shift, self.axis),
-                                                      self.moving)])
+        moved = transform_points(_turn(delta, shift, self.axis), self.moving)
+        if self.bias_dirs is not None:
+            moved = moved + (self.bias(q)[:, None] * self.bias_dirs)[self.id_m]
+        pts = np.vstack([self.fixed, moved])
         ids = np.concatenate([self.id_f, self.id_m])
         rel = pts - point[ids]
         along = np.einsum("ij,ij->i", rel, u[ids])
@@ -254,6 +304,156 @@ def _two_ball_fit(anchors: tuple[np.ndarray, np.ndarray], axis: np.ndarray) -> n
     return np.array([delta, *(cb - np.array([[c, -s], [s, c]]) @ ca)])
 
 
+def _bias_directions(cylinders: list[_Cylinder], axis: np.ndarray,
+                     camera_xy: tuple[float, float] | None, cfg: AxisRefinementConfig
+                     ) -> np.ndarray | None:
+    """Per cylinder, the horizontal viewing direction of the fixed camera at it for the
+    cylinders away from the axis (zero near the axis: the reference that keeps the
+    shift observable); None when the depth bias is not estimated."""
+    if not cfg.depth_bias or camera_xy is None:
+        return None
+    centres = np.array([np.vstack([c.fixed, c.moving])[:, :2].mean(axis=0)
+                        for c in cylinders])
+    off = np.linalg.norm(centres - axis, axis=1) >= cfg.min_lever
+    if off.all() or not off.any():
+        return None
+    d = centres - np.asarray(camera_xy, dtype=float)
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    out = np.zeros((len(cylinders), 3))
+    out[off, :2] = d[off]
+    return out
+
+
+@dataclass
+class _Fitted:
+    delta: float  # angle correction, radians (0 when not estimated)
+    shift: np.ndarray  # (2,) metres
+    with_angle: bool  # the angle was estimated
+    weak: bool  # ... from one object away from the axis
+    cylinders: list[_Cylinder]  # those kept
+    rms: float  # robust RMS radial residual, metres
+    n_bias: int  # 0 or 1: the depth bias was estimated
+    bias: float  # metres (0 when not estimated)
+    cov: np.ndarray  # covariance of (angle?, shift x, shift y)
+
+
+def _fit(cylinders: list[_Cylinder], delta: float, shift: np.ndarray, axis: np.ndarray,
+         anchors: tuple[np.ndarray, np.ndarray], far_anchors: int,
+         cfg: AxisRefinementConfig, camera_xy: tuple[float, float] | None
+         ) -> _Fitted | None:
+    """Joint fit; drop the worst cylinder over its limit and fit again, until all fit.
+    The angle is estimated while `min_angle_objects` cylinders or balls stay away from
+    the axis. None: no cylinder or the solver failed."""
+    out: _Fitted | None = None
+    for _ in range(MAX_DROPS + 1):
+        if not cylinders:
+            break
+        levers = _levers(cylinders, axis)
+        with_angle, weak = _angle_observable(cylinders, axis, far_anchors, camera_xy, cfg)
+        fit = _JointFit(cylinders, axis, anchors, with_angle, cfg,
+                        _bias_directions(cylinders, axis, camera_xy, cfg))
+        try:
+            res = least_squares(fit.residuals, fit.initial(delta if with_angle else 0.0,
+                                                           shift),
+                                loss="cauchy", f_scale=cfg.fit_scale, x_scale="jac",
+                                max_nfev=100)
+        except (ValueError, np.linalg.LinAlgError):
+            return None
+        q = res.x[:fit.n_global()]
+        per = np.array([_robust_rms(r, cfg.fit_scale) for r in fit.cylinder_residuals(res.x)])
+        # A square post or a weed tuft fits 2.6-3.5 mm; stands and trunks 0.6-1.7 mm
+        # (measured on the simulator's hard set at the true motion). Off the axis the
+        # limit is tight: a bad cylinder there turns the angle.
+        limit = np.array([cfg.max_fit_rms if lv < cfg.min_lever else
+                          cfg.max_off_axis_fit_rms for lv in levers])
+        ok = per <= limit
+        rms = float(np.sqrt(np.mean(np.square(per[ok])))) if ok.any() else float("nan")
+        d, sh = fit.motion(q)
+        out = _Fitted(d, np.array(sh, dtype=float), with_angle, weak,
+                      [c for c, k in zip(cylinders, ok, strict=True) if k], rms,
+                      fit.n_bias, float(q[fit.n_global() - 1]) if fit.n_bias else 0.0,
+                      _motion_covariance(res, fit.n_global(), 1 if with_angle else 0))
+        if ok.all():
+            break
+        worst = int(np.argmax(per / limit))
+        cylinders = [c for k, c in enumerate(cylinders) if k != worst]
+        delta, shift = 0.0, np.zeros(2)  # the dropped cylinder may have pulled the fit
+    return out
+
+
+def _shift_from_axis_cylinders(cylinders: list[_Cylinder], delta: float,
+                               shift: np.ndarray, axis: np.ndarray,
+                               cfg: AxisRefinementConfig) -> np.ndarray:
+    """The shift refitted, the angle held, on the cylinders near the axis alone (the
+    trunk): the thin ones away from it carry their shape errors into the shift even with
+    the depth bias term (standard set: 0.107 instead of 0.161 cm mean). `shift` when
+    there is none near the axis or the fit fails."""
+    near = [c for c, lv in zip(cylinders, _levers(cylinders, axis), strict=True)
+            if lv < cfg.min_lever]
+    if not near:
+        return shift
+    turn = _turn(delta, np.zeros(2), axis)  # then _turn(0, s) @ turn == _turn(delta, s)
+    near = [_Cylinder(c.fixed, transform_points(turn, c.moving), c.direction) for c in near]
+    fit = _JointFit(near, axis, (np.zeros((0, 3)), np.zeros((0, 3))), False, cfg)
+    try:
+        res = least_squares(fit.residuals, fit.initial(0.0, shift), loss="cauchy",
+                            f_scale=cfg.fit_scale, x_scale="jac", max_nfev=100)
+    except (ValueError, np.linalg.LinAlgError):
+        return shift
+    return np.asarray(res.x[:2], dtype=float)
+
+
+def _angle_observable(cylinders: list[_Cylinder], axis: np.ndarray, far_anchors: int,
+                      camera_xy: tuple[float, float] | None, cfg: AxisRefinementConfig
+                      ) -> tuple[bool, bool]:
+    """(the angle can be estimated, only weakly). Two things away from the axis: yes.
+    One ball: yes (a point). One cylinder: only if it lies min_lever along the viewing
+    direction from the axis: a turn then moves it across the view, which its fit sees
+    without the depth bias (a cylinder beside the axis moves along the view, where the
+    bias term takes the motion up: 4.3 cm worst on the hard set)."""
+    levers = _levers(cylinders, axis)
+    far = [c for c, lv in zip(cylinders, levers, strict=True) if lv >= cfg.min_lever]
+    if far_anchors + len(far) >= 2:
+        return True, False
+    if far_anchors == 1:
+        return True, True
+    if len(far) != 1 or len(cylinders) < 2 or not cfg.single_object_angle \
+            or camera_xy is None:  # one cylinder alone cannot give the shift and the angle
+        return False, False
+    centre = np.vstack([far[0].fixed, far[0].moving])[:, :2].mean(axis=0)
+    view = centre - np.asarray(camera_xy, dtype=float)
+    view /= np.linalg.norm(view)
+    return bool(abs(float((centre - axis) @ view)) >= cfg.min_lever), True
+
+
+def _levers(cylinders: list[_Cylinder], axis: np.ndarray) -> list[float]:
+    return [float(np.linalg.norm(np.vstack([c.fixed, c.moving])[:, :2].mean(axis=0) - axis))
+            for c in cylinders]
+
+
+def _motion_covariance(res: object, n_global: int, first_shift: int) -> np.ndarray:
+    """Gauss-Newton covariance of (angle?, shift x, shift y): the first n_global - bias
+    parameters; inf when singular."""
+    jac = np.asarray(res.jac)  # type: ignore[attr-defined]
+    dof = max(jac.shape[0] - jac.shape[1], 1)
+    s2 = 2.0 * float(res.cost) / dof  # type: ignore[attr-defined]
+    try:
+        cov = np.linalg.inv(jac.T @ jac) * s2
+    except np.linalg.LinAlgError:
+        return np.full((first_shift + 2, first_shift + 2), np.inf)
+    return cov[:first_shift + 2, :first_shift + 2]
+
+
+def _point_sigma(cov: np.ndarray, with_angle: bool, lever: float) -> float:
+    """Statistical standard error of a tree point `lever` from the axis, metres."""
+    if not np.all(np.isfinite(cov)):
+        return float("inf")
+    k = 1 if with_angle else 0
+    shift_var = float(max(np.linalg.eigvalsh(cov[k:k + 2, k:k + 2]).max(), 0.0))
+    angle_var = float(max(cov[0, 0], 0.0)) if with_angle else 0.0
+    return float(np.sqrt(shift_var + angle_var * lever**2))
+
+
 def _robust_rms(r: np.ndarray, scale: float) -> float:
     """RMS of the residuals within 3 loss scales (the points the fit follows)."""
     near = np.abs(r) <= 3.0 * scale
@@ -264,6 +464,7 @@ def refine_about_axis(
     source: np.ndarray, target: np.ndarray, nominal: np.ndarray,
     axis_xy: tuple[float, float], cfg: AxisRefinementConfig, seed: int = 0,
     anchors: tuple[np.ndarray, np.ndarray] | None = None,
+    camera_xy: tuple[float, float] | None = None,
 ) -> AxisRefinement:
     """Refine `nominal` (4x4, source into the target's frame: the commanded turn about the
     calibrated axis) by a turn about that axis and a horizontal shift. anchors: paired
@@ -274,42 +475,35 @@ def refine_about_axis(
     src_a = transform_points(nominal, src_a)  # nominally placed, like the cylinders
     n_anchor = int(src_a.shape[0])
     cylinders = _cylinders(target, transform_points(nominal, source), cfg, rng)
-    levers = [float(np.linalg.norm(np.vstack([c.fixed, c.moving])[:, :2].mean(axis=0)
-                                   - axis)) for c in cylinders]
-    levers += [float(np.linalg.norm(a[:2] - axis)) for a in dst_a]
-    # The angle needs two things away from the axis: one alone can be a bad fit (a
-    # square post, a weed) that nothing else checks.
-    with_angle = n_anchor >= 2 or sum(lv >= cfg.min_lever for lv in levers) >= 2
-    x0 = np.zeros(3)
-    if n_anchor >= 2:
-        x0 = _two_ball_fit((src_a, dst_a), axis)
+    far_anchors = sum(float(np.linalg.norm(a[:2] - axis)) >= cfg.min_lever for a in dst_a)
     if not cylinders and n_anchor < 2:
         return AxisRefinement(nominal, 0.0, (0.0, 0.0), 0, n_anchor, float("nan"), False,
                               False, "no cylinder (trunk, stand, post, branch) seen by "
                               "both views")
-    rms = float("nan")
-    q = x0 if with_angle else x0[1:3]
+    rms, bias, cov = float("nan"), float("nan"), np.zeros((3, 3))
     if n_anchor >= 2:  # two balls settle all three numbers better than any cylinder
-        cylinders = []
-    for _ in range(2):  # fit, drop badly fitting cylinders, fit again
-        if not cylinders:
-            break
-        fit = _JointFit(cylinders, axis, (src_a, dst_a), with_angle, cfg)
-        try:
-            res = least_squares(fit.residuals, fit.initial(*fit.motion(q)), loss="cauchy",
-                                f_scale=cfg.fit_scale, x_scale="jac", max_nfev=100)
-        except (ValueError, np.linalg.LinAlgError):
+        x0 = _two_ball_fit((src_a, dst_a), axis)
+        delta, shift, with_angle, cylinders = float(x0[0]), x0[1:3], True, []
+        weak = False
+    else:
+        fitted = _fit(cylinders, 0.0, np.zeros(2), axis, (src_a, dst_a), far_anchors, cfg,
+                      camera_xy)
+        if fitted is not None and fitted.n_bias and (
+                abs(fitted.bias) > cfg.max_depth_bias
+                or abs(fitted.delta) > np.radians(cfg.max_angle_deg)):
+            # An implausible bias: a cylinder that is no cylinder (a post, a weed) took
+            # the freedom; fit without it.
+            fitted = _fit(cylinders, 0.0, np.zeros(2), axis, (src_a, dst_a), far_anchors,
+                          cfg, None)
+        if fitted is None:
             return AxisRefinement(nominal, 0.0, (0.0, 0.0), len(cylinders), n_anchor,
-                                  float("nan"), with_angle, False, "the cylinder fit failed")
-        q = res.x[:fit.n_global()]
-        per = [_robust_rms(r, cfg.fit_scale) for r in fit.cylinder_residuals(res.x)]
-        keep = [c for c, e in zip(cylinders, per, strict=True) if e <= cfg.max_fit_rms]
-        rms = float(np.sqrt(np.mean(np.square([e for e in per if e <= cfg.max_fit_rms]))))\
-            if keep else float("nan")
-        if len(keep) == len(cylinders):
-            break
-        cylinders = keep
-    delta, shift = (float(q[0]), q[1:3]) if with_angle else (0.0, q[0:2])
+                                  float("nan"), False, False, "the cylinder fit failed")
+        delta, shift, with_angle = fitted.delta, fitted.shift, fitted.with_angle
+        weak = fitted.weak
+        if with_angle and cfg.shift_from_axis:
+            shift = _shift_from_axis_cylinders(fitted.cylinders, delta, shift, axis, cfg)
+        cylinders, rms, cov = fitted.cylinders, fitted.rms, fitted.cov
+        bias = fitted.bias if fitted.n_bias else float("nan")
     transform = _turn(delta, shift, axis) @ nominal
     shift_len = float(np.linalg.norm(shift))
     n_cyl = len(cylinders)
@@ -323,9 +517,25 @@ def refine_about_axis(
                               f"deg, {shift_len * 1000:.1f} mm)")
     what = (f"{n_anchor} balls" if n_anchor >= 2 else
             f"{n_cyl} cylinder(s)" + (f" and {n_anchor} ball" if n_anchor else ""))
-    angle = (f"turned {np.degrees(delta):+.3f} deg about the axis" if with_angle else
+    angle = (f"turned {np.degrees(delta):+.3f} deg about the axis"
+             + (" (weak: from one cylinder away from the axis)" if weak else "")
+             if with_angle else
              "angle not observable (fewer than two cylinders or balls away from the axis): "
              "shift only")
+    if n_anchor >= 2:
+        estimated, confidence = float("nan"), "balls"
+    elif with_angle:
+        moving = transform_points(nominal, source)[:, :2] - axis
+        lever = float(np.sqrt(np.mean(np.sum(moving**2, axis=1)))) if len(moving) else 0.0
+        sigma = _point_sigma(cov, True, lever)
+        estimated = float(np.hypot(sigma, cfg.systematic_error))
+        confidence = "weak angle" if weak else "refined"
+    else:  # the angle error is what it was: not known
+        estimated, confidence = float("nan"), "shift only"
+    bias_note = "" if np.isnan(bias) else f", depth bias {bias * 1000:+.2f} mm"
+    error_note = ("" if np.isnan(estimated) else
+                  f"; estimated error {estimated * 1000:.1f} mm")
     return AxisRefinement(transform, *common, True,
                           f"{angle}, shifted {shift_len * 1000:.1f} mm, from {what}"
-                          + ("" if np.isnan(rms) else f" (fit RMS {rms * 1000:.2f} mm)"))
+                          + ("" if np.isnan(rms) else f" (fit RMS {rms * 1000:.2f} mm)")
+                          + bias_note + error_note, bias, estimated, confidence)

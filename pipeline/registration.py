@@ -146,6 +146,9 @@ class RegistrationResult:
                 "shift_xy_m": list(ref.shift_xy), "cylinders": ref.cylinders,
                 "balls": ref.anchors,
                 "cylinder_fit_rms_m": None if np.isnan(ref.fit_rms) else ref.fit_rms,
+                "depth_bias_m": num(ref.depth_bias),
+                "estimated_error_m": num(ref.estimated_error),
+                "confidence": ref.confidence,
             },
             "notes": list(self.notes),
         }
@@ -276,7 +279,7 @@ def register_two_views(
         anchors = (_predicted_pairs(c0, c180, nominal, config.fallback.anchor_gate, gap)
                    if config.use_balls else (np.zeros((0, 3)), np.zeros((0, 3))))
         refinement = refine_about_axis(o180, o0, nominal, axis, config.fallback, seed,
-                                       anchors)
+                                       anchors, camera_xy=(float(cam[0]), float(cam[1])))
         notes.append(("fallback refined: " if refinement.used else "fallback not refined: ")
                      + refinement.reason)
         if refinement.used:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pipeline.axis_refinement import AxisRefinementConfig
 from pipeline.ball_registration import platform_transform
 from pipeline.cleaning import CleaningConfig, clean_view
 from pipeline.registration import RegistrationConfig, RegistrationResult, register_two_views
@@ -121,3 +122,49 @@ def test_ignoring_the_balls_forces_the_fallback_and_says_so() -> None:
     assert res.refinement is not None and res.refinement.anchors == 0
     assert _tree_error(tv, res).max() <= 0.003
     assert res.as_record()["fallback_reason"] == res.fallback_reason
+
+
+def _stands_pulled_toward_the_camera(tv: sv.TwoViews, by: float) -> sv.TwoViews:
+    """Each view's half of every stand `by` closer to its camera (the lost grazing edges
+    of a thin cylinder: its radius fits small, its centre moves toward the camera)."""
+    def pull(points: np.ndarray, labels: np.ndarray) -> np.ndarray:
+        out = points.copy()
+        ray = out[labels == sv.STAND] - sv.CAMERA0  # both input frames see from CAMERA0
+        out[labels == sv.STAND] -= by * ray / np.linalg.norm(ray, axis=1)[:, None]
+        return out
+    return sv.TwoViews(pull(tv.view0, tv.labels0), tv.labels0,
+                       pull(tv.view180, tv.labels180), tv.labels180, tv.true_transform)
+
+
+def test_the_stands_depth_bias_is_taken_up_and_the_shift_comes_from_the_trunk() -> None:
+    truth = sv.true_180_transform(0.7, (0.003, -0.003))
+    tv = _stands_pulled_toward_the_camera(
+        sv.two_views(37, true_transform=truth, with_balls=False), 0.0015)
+    before = _register(tv, RegistrationConfig(fallback=AxisRefinementConfig(
+        depth_bias=False, shift_from_axis=False)))  # the refinement as it was
+    res = _register(tv)
+    ref = res.refinement
+    assert ref is not None and ref.used and ref.angle_estimated
+    assert abs(np.degrees(ref.angle_correction_rad) - 0.7) < 0.05
+    # Both halves too close to their cameras: the moving one must come back toward the
+    # fixed one (negative bias).
+    assert ref.depth_bias < -0.0003
+    err, err_before = _tree_error(tv, res), _tree_error(tv, before)
+    assert err_before.mean() > 0.0018  # the stands' bias went into the shift
+    assert err.mean() <= 0.001 and err.max() <= 0.0015
+    assert before.refinement is not None and np.isnan(before.refinement.depth_bias)
+    # The result says how good it thinks it is, and the truth is within reach of it.
+    assert ref.confidence == "refined" and 0.0 < ref.estimated_error < 0.003
+    assert err.mean() < 2.0 * ref.estimated_error
+    record = res.as_record()["refinement"]
+    assert record["estimated_error_m"] == pytest.approx(ref.estimated_error)
+    assert record["depth_bias_m"] == pytest.approx(ref.depth_bias)
+    assert record["confidence"] == "refined"
+
+
+def test_a_shift_only_refinement_claims_no_error_figure() -> None:
+    truth = sv.true_180_transform(0.8, (0.003, -0.004))
+    tv = sv.two_views(35, true_transform=truth, balls=np.zeros((0, 3)))
+    ref = _register(tv).refinement
+    assert ref is not None and ref.confidence == "shift only"
+    assert np.isnan(ref.estimated_error) and np.isnan(ref.depth_bias)
