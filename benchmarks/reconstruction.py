@@ -56,6 +56,7 @@ def main() -> None:
     fb_means: list[float] = []
     fb_maxes: list[float] = []
     fb_times: list[float] = []
+    fb_by_confidence: dict[str, list[tuple[float, float, float]]] = {}
     fallbacks: list[str] = []
     by_placement: dict[str, list[tuple[float, float]]] = {}
     stage_times: dict[str, list[float]] = {}
@@ -106,6 +107,10 @@ def main() -> None:
                     mean, worst = registration_error(reg.transform, true, fb.views[label].points)
                     fb_means.append(mean)
                     fb_maxes.append(worst)
+                    ref = reg.refinement
+                    fb_by_confidence.setdefault(
+                        "not refined" if ref is None or not ref.used else ref.confidence, []
+                    ).append((mean, worst, float("nan") if ref is None else ref.estimated_error))
                     print(f"{tree_id:4d} {reg.method:>16} {mean * 100:8.3f} {worst * 100:7.3f} "
                           f"{'':>8} {fb_times[-1]:8.3f}  (balls ignored) {_refinement(reg)}")
     print(f"\nover {len(means)} registered views of {len(ids)} trees:")
@@ -124,6 +129,13 @@ def main() -> None:
               f"{statistics.mean(fb_means) * 100:.3f} cm, worst mean {max(fb_means) * 100:.3f} "
               f"cm, max {max(fb_maxes) * 100:.3f} cm (target <= 0.2 cm); registration stage "
               f"median {statistics.median(fb_times):.3f} s")
+    for confidence, rows in sorted(fb_by_confidence.items()):
+        estimated = [(m, e) for m, _, e in rows if math.isfinite(e)]
+        within = (f"; mean within 2x its estimated error in {sum(m <= 2 * e for m, e in estimated)}"
+                  f" of {len(estimated)}" if estimated else "")
+        print(f"    refinement {confidence}: {len(rows)} views, error mean of means "
+              f"{statistics.mean(r[0] for r in rows) * 100:.3f} cm, max "
+              f"{max(r[1] for r in rows) * 100:.3f} cm{within}")
     print("  stage time per session (median, s): " + ", ".join(
         f"{k} {statistics.median(v):.3f}" for k, v in stage_times.items()))
     print(f"  reconstruction median {statistics.median(times):.3f} s, max {max(times):.3f} s "

@@ -6,14 +6,15 @@ What two opposite views both see is not shared surface (a branch's front half in
 view, its back half in the other; nearest-point costs pull the halves together) but
 shared *shapes*: the trunk's base, the ball stands, a post are vertical cylinders, and
 each view sees one side of each. One joint fit puts both views' halves of every such
-cylinder on a common cylinder (own centre, lean and radius) under one turn and shift:
-the depth ambiguity of a half-cylinder alone cancels, the trunk (near the axis) fixes
-the shift, the cylinders away from the axis fix the angle. A single ball paired by the
-nominal rotation enters the fit as a point term; two balls give all three numbers on
-their own (2-D Procrustes about the axis) and the cylinders are not used: their
-systematic depth error (docs/pipeline-registration.md) is larger than the balls'.
-Robust (Cauchy) loss; cylinders that fit badly (weeds, clutter) are dropped and the fit
-repeated.
+cylinder on a common cylinder (own centre, lean and radius) under one turn and shift,
+plus one common depth bias of the halves away from the axis (a thin cylinder's radius
+fits small, which pulls its halves together); the cylinders away from the axis fix the
+angle, and the shift is then refitted on the trunk (near the axis) alone with the angle
+held. Cylinders that fit badly (square posts, weeds, clutter) are dropped one by one and
+the fit repeated; the angle is estimated only while enough stays away from the axis. A
+single ball paired by the nominal rotation enters the fit as a point term; two balls
+give all three numbers on their own (2-D Procrustes about the axis). The result says
+how sure it is (confidence, estimated error). Measured: docs/pipeline-registration.md.
 """
 
 from __future__ import annotations
