@@ -168,3 +168,71 @@ def test_a_shift_only_refinement_claims_no_error_figure() -> None:
     ref = _register(tv).refinement
     assert ref is not None and ref.confidence == "shift only"
     assert np.isnan(ref.estimated_error) and np.isnan(ref.depth_bias)
+
+
+def _square_post(tv: sv.TwoViews, centre_xy: tuple[float, float], half: float = 0.05,
+                 seed: int = 0) -> sv.TwoViews:
+    """A square trellis post (from the ground to 1.2 m) added to both views: each camera
+    sees its faces that face it, sampled at ~2 mm with 1.5 mm range noise."""
+    rng = np.random.default_rng(seed)
+
+    def faces(camera: np.ndarray, to_input: np.ndarray) -> np.ndarray:
+        pts = []
+        for normal in ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)):
+            n = np.array([*normal, 0.0])
+            centre = np.array([*centre_xy, 0.6]) + half * n
+            if (camera - centre) @ n <= 0.1 * np.linalg.norm(camera - centre):
+                continue  # faces away (or grazing)
+            along = np.array([-n[1], n[0], 0.0])
+            k = 3000
+            p = (centre + rng.uniform(-half, half, (k, 1)) * along
+                 + rng.uniform(-0.6, 0.6, (k, 1)) * np.array([0.0, 0.0, 1.0]))
+            ray = p - camera
+            ray /= np.linalg.norm(ray, axis=1)[:, None]
+            pts.append(p + 0.0015 * rng.standard_normal((k, 1)) * ray)
+        world = np.vstack(pts)
+        return world @ to_input[:3, :3].T + to_input[:3, 3]
+
+    cam180 = (tv.true_transform @ np.append(sv.CAMERA0, 1.0))[:3]
+    p0 = faces(sv.CAMERA0, np.eye(4))
+    p180 = faces(cam180, np.linalg.inv(tv.true_transform))
+    return sv.TwoViews(np.vstack([tv.view0, p0]),
+                       np.concatenate([tv.labels0, np.full(len(p0), sv.NEIGHBOUR)]),
+                       np.vstack([tv.view180, p180]),
+                       np.concatenate([tv.labels180, np.full(len(p180), sv.NEIGHBOUR)]),
+                       tv.true_transform)
+
+
+def test_a_square_post_off_the_axis_is_dropped_and_does_not_turn_the_angle() -> None:
+    truth = sv.true_180_transform(-0.6, (0.002, 0.003))
+    tv = _square_post(sv.two_views(38, true_transform=truth, with_balls=False),
+                      (0.45, -0.35), half=0.05)
+    loose = _register(tv, RegistrationConfig(fallback=AxisRefinementConfig(
+        max_off_axis_fit_rms=0.004)))  # the post kept, as before
+    res = _register(tv)
+    ref = res.refinement
+    assert ref is not None and ref.used and ref.angle_estimated
+    assert ref.cylinders == 4  # trunk and three stands; the post went
+    assert abs(np.degrees(ref.angle_correction_rad) + 0.6) < 0.05
+    err = _tree_error(tv, res)
+    assert err.mean() <= 0.001 and err.max() <= 0.0015
+    # With the old 4 mm limit the post stays in (this ideal box happens to fit the
+    # truth anyway; the simulator's posts turned the angle by 2-7 deg).
+    assert loose.refinement is not None and loose.refinement.cylinders == 5
+
+
+@pytest.mark.parametrize(("stand_xy", "confidence"), [((0.0, 0.8), "weak angle"),
+                                                      ((0.8, -0.35), "shift only")])
+def test_one_stand_gives_the_angle_only_when_it_lies_along_the_view(
+        stand_xy: tuple[float, float], confidence: str) -> None:
+    truth = sv.true_180_transform(0.7, (0.003, -0.002))
+    tv = sv.two_views(39, balls=np.array([[*stand_xy, 0.7]]), true_transform=truth,
+                      with_balls=False)
+    ref = _register(tv).refinement
+    assert ref is not None and ref.used and ref.confidence == confidence
+    err = _tree_error(tv, _register(tv))
+    if confidence == "weak angle":  # the turn moves it across the view: seen unbiased
+        assert abs(np.degrees(ref.angle_correction_rad) - 0.7) < 0.1
+        assert err.mean() <= 0.002 and np.isfinite(ref.estimated_error)
+    else:  # here the turn moves it along the (perspective) view: not claimed
+        assert not ref.angle_estimated and np.isnan(ref.estimated_error)
