@@ -339,7 +339,8 @@ class GrblPlatform:
         """Feed hold already sent: wait until it has decelerated, then soft-reset (no
         ALARM:3 once stopped) so the queued motion is gone and the board is quiet."""
         try:
-            protocol.wait_for_state({"Hold:0", "Idle", "Alarm"}, _HOLD_TIMEOUT_S)
+            protocol.wait_for_state({"Hold:0", "Idle", "Alarm"}, _HOLD_TIMEOUT_S,
+                                    report_timeout_s=self.settings.response_timeout_s)
         except PortError:
             raise
         except DeviceError as exc:  # no report or an alarm: reset anyway

@@ -333,9 +333,12 @@ class GrblProtocol:
         except DeviceTimeoutError:
             return False
 
-    def wait_for_state(self, states: set[str], timeout_s: float) -> GrblStatus:
+    def wait_for_state(self, states: set[str], timeout_s: float,
+                       report_timeout_s: float | None = None) -> GrblStatus:
         """Poll status (at the poll interval) until its state, full ("Hold:0") or base
-        ("Idle"), is one of `states`."""
+        ("Idle"), is one of `states`. `report_timeout_s` bounds the wait for each report:
+        GRBL answers `?` in real time even mid-move (protocol.c, protocol_exec_rt_system),
+        so a board that stays silent that long will not answer later either."""
         deadline = time.monotonic() + timeout_s
         while True:
             remaining = deadline - time.monotonic()
@@ -343,6 +346,8 @@ class GrblProtocol:
                 raise DeviceTimeoutError(
                     f"GRBL did not reach {sorted(states)} within {timeout_s:.1f} s"
                 )
+            if report_timeout_s is not None:
+                remaining = min(remaining, report_timeout_s)
             report = self.status(remaining)
             if report.state in states or report.base_state in states:
                 return report
