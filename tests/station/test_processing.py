@@ -151,7 +151,8 @@ def test_batch_of_sessions_in_parallel_with_one_failing(session: Path, tmp_path:
     shutil.copytree(session, bad, ignore=shutil.ignore_patterns("results"))
     victim = next((bad / "views" / "180").glob("a1_f00_depth.png"))
     victim.write_bytes(b"broken")
-    result = runner.invoke(app, ["process", str(root), "--jobs", "2"])
+    # A wide console: the table folds long cells, and tmp paths vary in length.
+    result = runner.invoke(app, ["process", str(root), "--jobs", "2"], env={"COLUMNS": "400"})
     assert result.exit_code == exit_codes.BAD_INPUT
     assert "a1_f00_depth.png" in result.stderr  # the summary says why
     assert (good / "results" / "pruning_points.json").is_file()
