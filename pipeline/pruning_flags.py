@@ -11,6 +11,9 @@
 - `shared_base`: from its start the primary runs beside another for more than
   `flag_shared_base_length` (pipeline.shared_base): the trunk top, and so where the
   primary starts and where it is cut, is unsure.
+- `clutter_cut`: a member running down to the ground (a trellis post, weeds) was cut away
+  from the skeleton at a node of this branch (pipeline.clutter_members): the branch
+  touches clutter there, so where it goes on is unsure.
 A robot cuts unattended only where a point has no flag. The confidence is 1 with no
 flag and each flag multiplies it by its factor below. Pure.
 """
@@ -33,8 +36,9 @@ FAR_END_UNSEEN = "far_end_unseen"
 GAP_BRIDGED = "gap_bridged"
 FORK_AMBIGUOUS = "fork_ambiguous"
 SHARED_BASE = "shared_base"
+CLUTTER_CUT = "clutter_cut"
 CONFIDENCE_FACTOR = {FAR_END_UNSEEN: 0.4, GAP_BRIDGED: 0.6, FORK_AMBIGUOUS: 0.6,
-                     SHARED_BASE: 0.6}
+                     SHARED_BASE: 0.6, CLUTTER_CUT: 0.6}
 
 
 def _arc(polyline: np.ndarray) -> np.ndarray:
@@ -146,16 +150,19 @@ def _shared_base_reason(branch: Branch, structure: TreeStructure, skeleton: Skel
 def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np.ndarray,
                         fit: SkeletonFit, search_radius: float,
                         crop_box: Box | None = None,
-                        config: AnalysisConfig | None = None) -> TreeStructure:
+                        config: AnalysisConfig | None = None,
+                        clutter_junctions: Sequence[int] = ()) -> TreeStructure:
     """The structure with every pruning point's flags, reasons and confidence set.
 
     `fit` places the cloud around the skeleton (pipeline/skeleton_fit.py); points farther
     than `search_radius` from every node count as unreached. `crop_box` is the
-    pass-through box the cloud was cut to (None: not cut)."""
+    pass-through box the cloud was cut to (None: not cut). `clutter_junctions`: nodes where
+    a member running to the ground was cut away (pipeline.clutter_members)."""
     cfg = config or AnalysisConfig()
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     unreached = fit.distance > search_radius
     bridged = skeleton.bridged
+    junctions = {int(j) for j in clutter_junctions}
     out: list[PruningPoint] = []
     for p in structure.pruning_points:
         branch = structure.branches[p.branch_id]
@@ -177,6 +184,10 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
         if shared is not None:
             flags.append(SHARED_BASE)
             reasons.append(shared)
+        if set(branch.nodes) & junctions:
+            flags.append(CLUTTER_CUT)
+            reasons.append("a member running down to the ground (a post or weeds) touched "
+                           "this branch and was cut away: where the branch goes on is unsure")
         confidence = float(np.prod([CONFIDENCE_FACTOR[f] for f in flags])) if flags else 1.0
         out.append(replace(p, flags=tuple(flags), flag_reasons=tuple(reasons),
                            confidence=round(confidence, 3)))

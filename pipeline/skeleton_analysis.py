@@ -156,6 +156,36 @@ class AnalysisConfig:
     tangent_half_window: float = opt(
         0.04, "pruning direction: chord of the polyline this far either side, m", min=0.0
     )
+    clutter_ground_height: float = opt(
+        0.20, "a skeleton part reaching within this of the root's height, away from the "
+        "trunk's foot, runs down to the ground: not wood (a post, weeds), cut away before "
+        "analysis (pipeline/clutter_members.py), m; 0: off",
+        min=0.0
+    )
+    clutter_ground_offset: float = opt(
+        0.25, "ground nodes count only this far from the root horizontally (the trunk's "
+        "own foot and a leaning trunk's base are not clutter), m",
+        min=0.0
+    )
+    clutter_descent_tolerance: float = opt(
+        0.05, "walking up from a ground node toward the root, the path may dip this much "
+        "(noise, a level wire) before the walk ends at the run's junction, m",
+        min=0.0
+    )
+    clutter_line_radius: float = opt(
+        0.08, "a removed run standing on a vertical member straight to within half of this "
+        "is a post; a chain on its line (within this: a post's half width, 4-6 cm, plus "
+        "the skeleton on its faces) over a post's length is removed too, m",
+        min=0.0
+    )
+    clutter_post_max_tilt_rad: float = opt(
+        math.radians(20.0), "a post stands within this of vertical, rad", min=0.0,
+        max=math.pi / 2
+    )
+    clutter_min_member_length: float = opt(
+        0.30, "a post's straight foot is at least this long, m",
+        min=0.0
+    )
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: compare fields, not objects
@@ -220,6 +250,12 @@ def _path_to_root(parent: np.ndarray, node: int) -> list[int]:
     while parent[path[-1]] >= 0:
         path.append(int(parent[path[-1]]))
     return path
+
+
+def trunk_nodes(skeleton: Skeleton, config: AnalysisConfig | None = None) -> tuple[int, ...]:
+    """The trunk's nodes from the root to the trunk top, as analyse_skeleton finds it.
+    Raises NoTrunkError for a skeleton without an edge."""
+    return tuple(_trunk(skeleton, skeleton.children(), config or AnalysisConfig()))
 
 
 def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> list[int]:

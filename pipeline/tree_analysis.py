@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.clutter_members import cut_ground_members
 from pipeline.cylinder_mesh import MeshConfig, alpha_shape_mesh, cone_mesh, prune_with_radii
 from pipeline.pipe_model import ModelConfig, RootRadiusFit, estimate_root_radius, pipe_radii
 from pipeline.pruning_flags import Box, flag_pruning_points
@@ -85,6 +86,12 @@ def analyse_tree(
     if skeleton.unreached_points:
         notes.append(f"{skeleton.unreached_points} points not connected to the tree were left "
                      "out (neighbouring branches, clutter)")
+    clutter = cut_ground_members(skeleton, analysis_cfg)
+    skeleton = clutter.skeleton
+    if clutter.removed_nodes:
+        notes.append(f"{clutter.removed_nodes} skeleton nodes ({clutter.removed_length:.2f} m) "
+                     "running down to the ground were cut away: a post or weeds, not wood")
+    notes.extend(clutter.kept_doubts)
 
     root = skeleton.nodes[int(skeleton.roots[0])]
     fit: RootRadiusFit | None = None
@@ -105,7 +112,7 @@ def analyse_tree(
     search_radius = float(skeleton.parameters.get("search_radius", skeleton_cfg.search_radius))
     fit = fit_points(skeleton, points, search_radius)
     structure = flag_pruning_points(structure, skeleton, points, fit, search_radius,
-                                    crop_box, analysis_cfg)
+                                    crop_box, analysis_cfg, clutter.junctions)
     likeness = tree_likeness(skeleton, points, fit, likeness_cfg, seed, dimension)
     tick("analysis")
     model = cone_mesh(skeleton, radii, mesh_cfg)

@@ -1,0 +1,221 @@
+"""Skeleton parts that are not the tree's wood: members that run down to the ground.
+
+A dormant jujube's primaries rise or spread from the trunk top and a branch never comes
+back down to ground level once it has left the trunk. Space colonization grows wherever
+the cloud is, so where a branch touches a trellis post or wire the skeleton crosses onto
+it and runs down the post to the ground (or through weeds along it). Such a run is cut
+away before the skeleton is analysed, so that no primary follows it:
+
+- a ground node is a node within `clutter_ground_height` of the root's height and at least
+  `clutter_ground_offset` from the root horizontally (the trunk's own foot is not one);
+- from a ground node the path toward the root is walked while it keeps rising (it may dip
+  by `clutter_descent_tolerance` for noise and a level wire); its highest node is where the
+  run to the ground leaves the tree (the junction), and the junction's child on that
+  path is removed with its whole subtree;
+- where a removed run stands on a straight vertical member (a post: from a ground node up
+  its path, straight to `clutter_line_radius` / 2 over `clutter_min_member_length`), every
+  other chain that enters the post's line and stays on it (80 % of its subtree within
+  `clutter_line_radius`) is removed too: the post above the point where a branch touched
+  it. A branch crossing the line goes on past it and is kept.
+
+A run is cut only from a junction above ground level (along the ground from the trunk's
+foot is weeds, not a descent) and never when it would take trunk nodes (the trunk as the
+analysis finds it): that removal is not made and the caller gets it as a doubt. Pure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from pipeline.skeleton_analysis import AnalysisConfig, trunk_nodes
+from pipeline.skeleton_errors import NoTrunkError
+from pipeline.space_colonization import Skeleton
+
+
+@dataclass(frozen=True)
+class ClutterCut:
+    skeleton: Skeleton  # without the removed members (nodes re-indexed, parents first kept)
+    junctions: tuple[int, ...]  # nodes of the new skeleton where a member was cut away
+    removed_nodes: int
+    removed_length: float  # m, summed edge length removed
+    kept_doubts: tuple[str, ...] = ()  # removals not made, in words
+
+
+def _children(parent: np.ndarray) -> list[list[int]]:
+    kids: list[list[int]] = [[] for _ in range(len(parent))]
+    for v, p in enumerate(parent):
+        if p >= 0:
+            kids[int(p)].append(v)
+    return kids
+
+
+def _subtree(children: list[list[int]], start: int) -> list[int]:
+    out, stack = [], [start]
+    while stack:
+        v = stack.pop()
+        out.append(v)
+        stack.extend(children[v])
+    return out
+
+
+def _edge_length(nodes: np.ndarray, parent: np.ndarray, vs: list[int]) -> float:
+    vs_arr = np.asarray([v for v in vs if parent[v] >= 0], dtype=np.int64)
+    if len(vs_arr) == 0:
+        return 0.0
+    return float(np.linalg.norm(nodes[vs_arr] - nodes[parent[vs_arr]], axis=1).sum())
+
+
+def _junction(nodes: np.ndarray, parent: np.ndarray, ground: int,
+              tolerance: float) -> tuple[int, int] | None:
+    """(junction, its child toward the ground node) for the run from `ground` up to the
+    highest node reached while the path toward the root keeps rising; None when the
+    ground node hangs straight from the root."""
+    path = [ground]
+    top, z_top = 0, float(nodes[ground, 2])
+    while parent[path[-1]] >= 0:
+        v = int(parent[path[-1]])
+        z = float(nodes[v, 2])
+        if z < z_top - tolerance:
+            break
+        path.append(v)
+        if z > z_top:
+            top, z_top = len(path) - 1, z
+    if top == 0 or parent[path[top]] < 0:
+        return None
+    return path[top], path[top - 1]
+
+
+def _line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Centre, unit direction and RMS distance of the points to their fitted line."""
+    centre = points.mean(axis=0)
+    axis = np.linalg.svd(points - centre)[2][0]
+    rel = points - centre
+    off = rel - np.outer(rel @ axis, axis)
+    return centre, axis, float(np.sqrt((off**2).sum(axis=1).mean()))
+
+
+def _line_distance(points: np.ndarray, centre: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    rel = points - centre
+    return np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
+
+
+def _post_line(nodes: np.ndarray, parent: np.ndarray, ground: int,
+               cfg: AnalysisConfig) -> tuple[np.ndarray, np.ndarray] | None:
+    """The line of the post a ground node stands on: from the ground node up its path
+    while every node stays within clutter_line_radius / 2 of the line fitted so far; None
+    when that straight part is shorter than clutter_min_member_length or leans more than
+    clutter_post_max_tilt_rad from vertical (a post stands; wood leaving the ground there
+    would be another tree)."""
+    path = [ground]
+    while parent[path[-1]] >= 0:
+        path.append(int(parent[path[-1]]))
+    kept = path[:3]
+    for v in path[3:]:
+        centre, axis, _ = _line(nodes[[*kept, v]])
+        if float(_line_distance(nodes[[*kept, v]], centre, axis).max()) > \
+                cfg.clutter_line_radius / 2:
+            break
+        kept.append(v)
+    if len(kept) < 3:
+        return None
+    centre, axis, _ = _line(nodes[kept])
+    if float(np.ptp(nodes[kept] @ axis)) < cfg.clutter_min_member_length:
+        return None
+    if abs(float(axis[2])) < np.cos(cfg.clutter_post_max_tilt_rad):
+        return None
+    return centre, axis
+
+
+def _post_lines(nodes: np.ndarray, parent: np.ndarray, ground: np.ndarray,
+                removed: np.ndarray, cfg: AnalysisConfig) -> list[tuple[np.ndarray, np.ndarray]]:
+    """One line per post the removed runs stand on, through the centre of the removed
+    nodes around it (the skeleton grows up each face a camera sees, a few cm apart)."""
+    lines: list[tuple[np.ndarray, np.ndarray]] = []
+    for g in (int(v) for v in ground if removed[v]):
+        line = _post_line(nodes, parent, g, cfg)
+        if line is None:
+            continue
+        centre, axis = line
+        if any(float(_line_distance(centre[None], c, a)[0]) <= cfg.clutter_line_radius
+               for c, a in lines):
+            continue  # the same post
+        foot = removed & (_line_distance(nodes, centre, axis) <= cfg.clutter_line_radius)
+        if foot.sum() >= 4:  # refit on every face's chain: the axis of the post itself
+            centre, axis, _ = _line(nodes[foot])
+        lines.append((centre, axis))
+    return lines
+
+
+def _breadth_first(children: list[list[int]], root: int) -> list[int]:
+    order, i = [root], 0
+    while i < len(order):
+        order.extend(children[order[i]])
+        i += 1
+    return order
+
+
+def cut_ground_members(skeleton: Skeleton, cfg: AnalysisConfig) -> ClutterCut:
+    """The skeleton without the members that run down to the ground (module docstring)."""
+    nodes, parent = skeleton.nodes, skeleton.parent
+    if skeleton.size < 2 or cfg.clutter_ground_height <= 0 or len(skeleton.roots) == 0:
+        return ClutterCut(skeleton, (), 0, 0.0)
+    root = int(skeleton.roots[np.argmin(nodes[skeleton.roots, 2])])
+    children = _children(parent)
+    try:
+        trunk = trunk_nodes(skeleton, cfg)
+    except NoTrunkError:
+        return ClutterCut(skeleton, (), 0, 0.0)  # the analysis says why
+    on_trunk = np.zeros(skeleton.size, dtype=bool)
+    on_trunk[list(trunk)] = True
+    height = nodes[:, 2] - nodes[root, 2]
+    offset = np.linalg.norm(nodes[:, :2] - nodes[root, :2], axis=1)
+    ground = np.flatnonzero((height < cfg.clutter_ground_height)
+                            & (offset >= cfg.clutter_ground_offset))
+    removed = np.zeros(skeleton.size, dtype=bool)
+    junctions: list[int] = []
+    doubts: list[str] = []
+    # Farthest first (deterministic); ground nodes already removed with a run are skipped.
+    for g in (int(v) for v in ground[np.argsort(-offset[ground], kind="stable")]):
+        if removed[g]:
+            continue
+        found = _junction(nodes, parent, g, cfg.clutter_descent_tolerance)
+        if found is None:
+            continue
+        junction, child = found
+        if height[junction] < cfg.clutter_ground_height:
+            continue  # along the ground from the trunk's foot (weeds): not a descent
+        take = [v for v in _subtree(children, child) if not removed[v]]
+        if on_trunk[take].any():
+            doubts.append(f"a skeleton part running down to the ground from "
+                          f"{height[junction]:.2f} m holds the trunk: kept")
+            continue
+        removed[take] = True
+        junctions.append(junction)
+    order = _breadth_first(children, root)
+    for centre, axis in _post_lines(nodes, parent, ground, removed, cfg):
+        # The rest of the post: from the root outward, the first node near the post's line
+        # whose subtree stays on it over a post's length; a branch crossing the line goes
+        # on past it (its subtree leaves the line) and is kept.
+        near = _line_distance(nodes, centre, axis) <= cfg.clutter_line_radius
+        for v in (u for u in order if near[u] and not removed[u] and parent[u] >= 0):
+            side = [u for u in _subtree(children, v) if not removed[u]]
+            if near[side].mean() < 0.8 or \
+                    float(np.ptp(nodes[side] @ axis)) < cfg.clutter_min_member_length:
+                continue
+            if on_trunk[side].any():
+                continue
+            removed[side] = True
+            junctions.append(int(parent[v]))
+    if not removed.any():
+        return ClutterCut(skeleton, (), 0, 0.0, tuple(doubts))
+    keep = np.flatnonzero(~removed)
+    new_index = np.full(skeleton.size, -1, dtype=np.int64)
+    new_index[keep] = np.arange(len(keep))
+    new_parent = np.where(parent[keep] >= 0, new_index[np.maximum(parent[keep], 0)], -1)
+    bridged = None if skeleton.bridged is None else np.asarray(skeleton.bridged)[keep]
+    cut = replace(skeleton, nodes=nodes[keep], parent=new_parent, bridged=bridged)
+    removed_length = _edge_length(nodes, parent, list(np.flatnonzero(removed)))
+    return ClutterCut(cut, tuple(sorted({int(new_index[j]) for j in junctions})),
+                      int(removed.sum()), removed_length, tuple(doubts))
