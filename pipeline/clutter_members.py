@@ -14,9 +14,11 @@ away before the skeleton is analysed, so that no primary follows it:
   path is removed with its whole subtree;
 - where a removed run stands on a straight vertical member (a post: from a ground node up
   its path, straight to `clutter_line_radius` / 2 over `clutter_min_member_length`), every
-  other chain that enters the post's line and stays on it (80 % of its subtree within
-  `clutter_line_radius`) is removed too: the post above the point where a branch touched
-  it. A branch crossing the line goes on past it and is kept.
+  other chain that enters the post's line and stays on it (`clutter_line_fraction` of its
+  subtree within `clutter_line_radius`) is removed too: the post above the point where a
+  branch touched it. A branch crossing the line goes on past it and is kept;
+- wood the skeleton reached through the clutter (a branch's far part grown from the post
+  it touches) is put back, hung from the nearest kept node (`_rescue_wood`).
 
 A run is cut only from a junction above ground level (along the ground from the trunk's
 foot is weeds, not a descent) and never when it would take trunk nodes (the trunk as the
@@ -148,6 +150,56 @@ def _post_lines(nodes: np.ndarray, parent: np.ndarray, ground: np.ndarray,
     return lines
 
 
+def _rescue_wood(nodes: np.ndarray, parent: np.ndarray, children: list[list[int]],
+                 order: list[int], removed: np.ndarray, descent: np.ndarray,
+                 lines: list[tuple[np.ndarray, np.ndarray]], junctions: list[int],
+                 cfg: AnalysisConfig) -> np.ndarray:
+    """Wood the skeleton reached through the clutter: a branch touching a post goes on
+    beyond it, and space colonization may have grown that far part from the post. A
+    removed chain that grew out of clutter (its parent on a path down to a ground node, or
+    near a post's line and running along it), is not clutter itself, is at least
+    `clutter_rescue_min_length` long and leaves the post (reaches twice
+    `clutter_line_radius` from its line: chains across a post's faces never do) is put
+    back, hung from the nearest kept node if one is within `clutter_reattach_distance`
+    (that node becomes a junction: the branch's course there is unsure). A chain hanging
+    from the kept tree (the path to the post, a wire) stays removed. `parent` and
+    `removed` are changed in place; the new parents are returned."""
+    clutter = removed & descent
+    edge = nodes - nodes[np.maximum(parent, 0)]
+    edge_len = np.maximum(np.linalg.norm(edge, axis=1), 1e-12)
+    post_distance = np.full(len(nodes), np.inf)
+    for centre, axis in lines:
+        line_distance = _line_distance(nodes, centre, axis)
+        post_distance = np.minimum(post_distance, line_distance)
+        near = line_distance <= cfg.clutter_line_radius
+        # On the post: near its line and running along it (a branch touching the post is
+        # as near, but crosses the line at its own angle).
+        along = np.abs(edge @ axis) / edge_len >= np.cos(cfg.clutter_post_max_tilt_rad)
+        clutter |= removed & along & near
+    for v in order:
+        p = int(parent[v])
+        if not removed[v] or clutter[v] or p < 0 or not clutter[p]:
+            continue
+        part, stack = [], [v]
+        while stack:  # the connected non-clutter part grown from v
+            u = stack.pop()
+            part.append(u)
+            stack.extend(k for k in children[u] if removed[k] and not clutter[k])
+        if _edge_length(nodes, parent, part[1:]) < cfg.clutter_rescue_min_length:
+            continue
+        if float(post_distance[part].max()) < 2.0 * cfg.clutter_line_radius:
+            continue  # it stays on the post (a chain across its faces)
+        kept = np.flatnonzero(~removed)
+        d = np.linalg.norm(nodes[kept] - nodes[v], axis=1)
+        if len(kept) == 0 or float(d.min()) > cfg.clutter_reattach_distance:
+            continue
+        anchor = int(kept[int(np.argmin(d))])
+        parent[v] = anchor
+        removed[part] = False
+        junctions.append(anchor)
+    return parent
+
+
 def _breadth_first(children: list[list[int]], root: int) -> list[int]:
     order, i = [root], 0
     while i < len(order):
@@ -194,20 +246,29 @@ def cut_ground_members(skeleton: Skeleton, cfg: AnalysisConfig) -> ClutterCut:
         removed[take] = True
         junctions.append(junction)
     order = _breadth_first(children, root)
-    for centre, axis in _post_lines(nodes, parent, ground, removed, cfg):
+    lines = _post_lines(nodes, parent, ground, removed, cfg)
+    for centre, axis in lines:
         # The rest of the post: from the root outward, the first node near the post's line
         # whose subtree stays on it over a post's length; a branch crossing the line goes
         # on past it (its subtree leaves the line) and is kept.
         near = _line_distance(nodes, centre, axis) <= cfg.clutter_line_radius
         for v in (u for u in order if near[u] and not removed[u] and parent[u] >= 0):
             side = [u for u in _subtree(children, v) if not removed[u]]
-            if near[side].mean() < 0.8 or \
+            if near[side].mean() < cfg.clutter_line_fraction or \
                     float(np.ptp(nodes[side] @ axis)) < cfg.clutter_min_member_length:
                 continue
             if on_trunk[side].any():
                 continue
             removed[side] = True
             junctions.append(int(parent[v]))
+    descent = np.zeros(skeleton.size, dtype=bool)  # the paths from each junction down
+    for g in (int(v) for v in ground if removed[v]):
+        v = g
+        while v >= 0 and removed[v] and not descent[v]:
+            descent[v] = True
+            v = int(parent[v])
+    parent = _rescue_wood(nodes, parent.copy(), children, order, removed, descent,
+                          lines, junctions, cfg)
     if not removed.any():
         return ClutterCut(skeleton, (), 0, 0.0, tuple(doubts))
     keep = np.flatnonzero(~removed)
@@ -217,5 +278,6 @@ def cut_ground_members(skeleton: Skeleton, cfg: AnalysisConfig) -> ClutterCut:
     bridged = None if skeleton.bridged is None else np.asarray(skeleton.bridged)[keep]
     cut = replace(skeleton, nodes=nodes[keep], parent=new_parent, bridged=bridged)
     removed_length = _edge_length(nodes, parent, list(np.flatnonzero(removed)))
-    return ClutterCut(cut, tuple(sorted({int(new_index[j]) for j in junctions})),
+    return ClutterCut(cut, tuple(sorted({int(new_index[j]) for j in junctions
+                                         if new_index[j] >= 0})),
                       int(removed.sum()), removed_length, tuple(doubts))

@@ -178,12 +178,27 @@ class AnalysisConfig:
         "the skeleton on its faces) over a post's length is removed too, m",
         min=0.0
     )
+    clutter_line_fraction: float = opt(
+        0.7, "a chain on a post's line is removed when this fraction of its subtree lies "
+        "within clutter_line_radius of the line (a branch crossing it goes on past it)",
+        min=0.0, max=1.0
+    )
     clutter_post_max_tilt_rad: float = opt(
         math.radians(20.0), "a post stands within this of vertical, rad", min=0.0,
         max=math.pi / 2
     )
     clutter_min_member_length: float = opt(
         0.30, "a post's straight foot is at least this long, m",
+        min=0.0
+    )
+    clutter_rescue_min_length: float = opt(
+        0.15, "a removed chain grown out of the clutter (a branch's far part reached through "
+        "the post it touches) at least this long and not clutter itself is put back, m",
+        min=0.0
+    )
+    clutter_reattach_distance: float = opt(
+        0.15, "a chain put back hangs from the nearest kept node if one is this close "
+        "(about the occlusion bridge), else it stays removed, m",
         min=0.0
     )
 
