@@ -337,6 +337,20 @@ def _flag_checks(tree: TreeResult) -> list[str]:
     return out
 
 
+def _registration_figure(rec: Reconstruction) -> str:
+    """The registration's accuracy as far as it is known: a leave-one-out error needs a
+    fourth ball; three balls give only the triangle misfit, which is no accuracy."""
+    regs = list(rec.registrations.values())
+    loo = [r.leave_one_out_max for r in regs if np.isfinite(r.leave_one_out_max)]
+    if loo:
+        return f" (leave-one-out error {max(loo) * 1000:.2f} mm)"
+    misfit = [r.triangle_misfit for r in regs if np.isfinite(r.triangle_misfit)]
+    if misfit:
+        return (f" (triangle misfit {max(misfit) * 1000:.2f} mm; accuracy not measured "
+                "with 3 balls)")
+    return ""
+
+
 def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, label: str,
              out: Path, tree_id: int | None, notes: list[str],
              checks: list[str]) -> ProcessOutcome:
@@ -370,8 +384,7 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
     summary += f"; {unreached:.1%} of the cloud unreached"
     if rec is not None:
         summary += f"; registration: {method}"
-        if worst is not None:
-            summary += f" (max ball residual {worst * 1000:.2f} mm)"
+        summary += _registration_figure(rec)
     lean = _trunk_lean_deg(tree)
     flat = _flatness(tree)
     likeness = tree.likeness
