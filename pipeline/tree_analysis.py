@@ -86,6 +86,7 @@ def analyse_tree(
     if skeleton.unreached_points:
         notes.append(f"{skeleton.unreached_points} points not connected to the tree were left "
                      "out (neighbouring branches, clutter)")
+    grown = skeleton
     clutter = cut_ground_members(skeleton, analysis_cfg)
     skeleton = clutter.skeleton
     if clutter.removed_nodes:
@@ -113,7 +114,7 @@ def analyse_tree(
     fit = fit_points(skeleton, points, search_radius)
     structure = flag_pruning_points(structure, skeleton, points, fit, search_radius,
                                     crop_box, analysis_cfg, clutter.junctions)
-    likeness = tree_likeness(skeleton, points, fit, likeness_cfg, seed, dimension)
+    likeness = tree_likeness(skeleton, points, fit, likeness_cfg, seed, dimension, grown)
     tick("analysis")
     model = cone_mesh(skeleton, radii, mesh_cfg)
     pruned, pruned_radii = prune_with_radii(skeleton, structure, radii)

@@ -230,8 +230,12 @@ def _volume_words(dimension: float, cfg: TreeLikenessConfig) -> str:
 
 def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
                   config: TreeLikenessConfig | None = None, seed: int = 0,
-                  dimension: float | None = None) -> TreeLikeness:
-    """The cues and the decision; `dimension` if already measured (cloud_dimension)."""
+                  dimension: float | None = None,
+                  grown: Skeleton | None = None) -> TreeLikeness:
+    """The cues and the decision; `dimension` if already measured (cloud_dimension).
+    `grown`: the skeleton as grown, before members running down to the ground were cut
+    (pipeline/clutter_members.py); the stem cue counts its crossings, since that cut
+    removes a bush's low twigs as if they were weeds and would leave one stem."""
     cfg = config or TreeLikenessConfig()
     if dimension is None:
         dimension = local_dimension(points, cfg.dimension_neighbours, cfg.dimension_min_scale,
@@ -244,7 +248,7 @@ def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
     per_metre = forks / length if length > 0 else 0.0
     taper = _taper_correlation(skeleton, fit)
     trunk = float(skeleton.parameters.get("trunk_radius", float("nan")))
-    crossings = stem_crossings(skeleton, cfg.stem_height)
+    crossings = stem_crossings(grown if grown is not None else skeleton, cfg.stem_height)
     failed = []
     if not np.isfinite(trunk):
         failed.append("no trunk: the lowest section of the cloud is not a ring")
