@@ -24,7 +24,9 @@ from typing import Any
 import numpy as np
 
 from calibration.errors import CalibrationError
-from config_field import opt
+from calibration.platform_fit_config import (
+    PlatformFitConfig,  # re-exported: the light config module
+)
 from pipeline.ball_registration import (
     BallMatchConfig,
     centre_errors,
@@ -34,32 +36,6 @@ from pipeline.ball_registration import (
 
 REFERENCE_ANGLE_DEG = 0.0
 CAMERA_UP = np.array([0.0, -1.0, 0.0])  # camera frame: y points down
-
-
-@dataclass(frozen=True)
-class PlatformFitConfig:
-    centre_error: float = opt(
-        0.001, "ball-centre error assumed when matching the views' balls, metres (the "
-        "correspondence test of pipeline.ball_registration)",
-        min=0.00001, max=0.02
-    )
-    match_distance: float = opt(
-        0.03, "a ball is paired with a view-0 ball predicted within this, metres",
-        min=0.001, max=0.5
-    )
-    max_angle_error_deg: float = opt(
-        5.0, "largest difference between a view's true and commanded angle, degrees (wider "
-        "gets a mismatch through)",
-        min=0.1, max=45.0
-    )
-    min_full_views: int = opt(3, "views (view 0 included) that must show 3 matched balls", min=3)
-    min_angle_span_deg: float = opt(
-        30.0, "the largest turn among the full views must reach this, degrees", min=1.0, max=180.0
-    )
-    max_residual: float = opt(
-        0.005, "largest ball-centre residual of an accepted calibration, metres", min=0.0001
-    )
-    iterations: int = opt(30, "Levenberg-Marquardt iterations at most", min=1)
 
 
 @dataclass(frozen=True)

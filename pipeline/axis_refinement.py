@@ -25,91 +25,12 @@ import numpy as np
 from scipy import ndimage
 from scipy.optimize import least_squares
 
-from config_field import opt
+from pipeline.axis_refinement_config import (
+    AxisRefinementConfig,  # re-exported: the light config module
+)
 from pipeline.ball_registration import transform_points
 
 MAX_DROPS = 3  # cylinders dropped one by one at most (each costs a refit: ~20-50 ms)
-
-
-@dataclass(frozen=True)
-class AxisRefinementConfig:
-    enabled: bool = opt(
-        True, "refine the platform fallback (angle about the calibrated axis and the axis "
-        "offset)"
-    )
-    max_angle_deg: float = opt(2.0, "largest angle correction accepted, degrees", min=0.1, max=10.0)
-    max_shift: float = opt(
-        0.02, "largest horizontal shift accepted (about twice the axis offset), metres",
-        min=0.0, max=0.2
-    )
-    band_low: float = opt(
-        0.06, "vertical cylinders are fitted between this height and band_high, metres above "
-        "the station origin (the ground)",
-        min=-1.0, max=3.0
-    )
-    band_high: float = opt(
-        0.30, "top of that band, metres (below the balls and, on most trees, the first fork)",
-        min=-1.0, max=3.0
-    )
-    cell: float = opt(
-        0.02, "grid cell that groups the band's points into cylinders, metres", min=0.002, max=0.2
-    )
-    max_cylinder_width: float = opt(
-        0.6, "wider groups are not a cylinder (a wall, a bush), metres", min=0.01, max=5.0
-    )
-    min_cylinder_points: int = opt(40, "points each view needs on a cylinder", min=5)
-    points_per_cylinder: int = opt(400, "random subset per cylinder and view (seeded)", min=10)
-    fit_scale: float = opt(
-        0.002, "scale of the robust (Cauchy) loss of radial residuals, metres",
-        min=0.0001, max=0.05
-    )
-    max_fit_rms: float = opt(
-        0.004, "a cylinder whose robust RMS residual exceeds this is dropped, metres",
-        min=0.0001, max=0.05
-    )
-    max_off_axis_fit_rms: float = opt(
-        0.002, "the same limit for cylinders farther than min_lever from the axis (a square "
-        "post fits 2.6-3.5 mm there and turns the angle), metres",
-        min=0.0001, max=0.05
-    )
-    max_cylinders: int = opt(12, "cylinders in the joint fit at most (best sampled)", min=1)
-    single_object_angle: bool = opt(
-        True, "estimate the angle from one cylinder away from the axis when it lies at least "
-        "min_lever in front of or behind the axis (the turn moves it across the view, where "
-        "its fit has no depth bias); reported as weak"
-    )
-    min_lever: float = opt(
-        0.25, "the angle is estimated only when two cylinders or balls are this far from the "
-        "axis, metres",
-        min=0.0, max=3.0
-    )
-    anchor_weight: float = opt(
-        30.0, "weight of a paired ball centre against one cylinder point", min=0.0
-    )
-    max_depth_bias: float = opt(
-        0.003, "a larger estimated depth bias is not believed (a post or weed took the "
-        "freedom): refit without it, metres",
-        min=0.0, max=0.05
-    )
-    systematic_error: float = opt(
-        0.001, "error the refinement leaves beyond its statistics (the trunk's own depth "
-        "error: 1 mm RMS along the view on the benchmark's standard set), metres; enters "
-        "estimated_error",
-        min=0.0, max=0.05
-    )
-    shift_from_axis: bool = opt(
-        True, "after the joint fit, refit the shift on the cylinders near the axis alone "
-        "(the trunk), the angle held"
-    )
-    depth_bias: bool = opt(
-        True, "estimate one common depth bias of the halves of the cylinders away from the "
-        "axis (their radius fits small: lost grazing edges)"
-    )
-    anchor_gate: float = opt(
-        0.04, "a ball pairs with the other view's ball predicted within this by the nominal "
-        "rotation, metres",
-        min=0.001, max=0.5
-    )
 
 
 @dataclass(frozen=True)

@@ -5,33 +5,12 @@ alpha-shape surface of a cloud. Arrays in, arrays out; no files.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from config_field import opt
+from pipeline.cylinder_mesh_config import MeshConfig  # re-exported: the light config module
 from pipeline.skeleton_analysis import TreeStructure
 from pipeline.space_colonization import Skeleton, validate_cloud
 from pipeline.voxel_thinning import thin_to_voxels
-
-
-@dataclass(frozen=True)
-class MeshConfig:
-    sides: int = opt(12, "vertices around each cone end", min=3, max=64)
-    alpha: float = opt(
-        0.03, "alpha-shape radius, m (about the thinnest branch's diameter and several point "
-        "spacings)",
-        min=0.001, max=1.0
-    )
-    alpha_voxel: float = opt(
-        0.015, "voxel size the cloud is thinned to before the alpha shape, m", min=0.0, max=0.1
-    )
-    alpha_max_points: int = opt(
-        20_000, "at most this many points go into the alpha shape (evenly strided)", min=4
-    )
-    alpha_shape: bool = opt(
-        True, "also build the alpha-shape surface of the cleaned cloud (surface.ply)"
-    )
 
 
 def _frames(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -16,12 +16,10 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from config_field import opt
-from pipeline.axis_refinement import AxisRefinement, AxisRefinementConfig, refine_about_axis
+from pipeline.axis_refinement import AxisRefinement, refine_about_axis
 from pipeline.ball_registration import (
     MIN_BALLS,
     BallMatch,
-    BallMatchConfig,
     ball_residuals,
     centre_errors,
     leave_one_out_errors,
@@ -41,39 +39,12 @@ from pipeline.fine_registration import (
     overlap_surfaces,
 )
 from pipeline.local_surface import as_points
-from pipeline.sphere_detection import BallFit, SphereDetectionConfig, detect_balls
+from pipeline.registration_config import RegistrationConfig  # re-exported: the light config module
+from pipeline.sphere_detection import BallFit, detect_balls
 
 DEFAULT_CAMERA = (0.0, -2.0, 0.9)  # view-0 camera centre of the default rig, station frame
 OVERLAP_NN_GATE = 0.01  # m: nearest neighbours closer than this are the views' overlap
 BALL_EXCLUSION = 0.02  # m beyond the radius: ball surfaces left out of the overlap figure
-
-
-@dataclass(frozen=True)
-class RegistrationConfig:
-    spheres: SphereDetectionConfig = field(default_factory=SphereDetectionConfig)
-    use_balls: bool = opt(
-        True, "register by the target balls; false forces the platform fallback (to measure "
-        "it)"
-    )
-    matching: BallMatchConfig = field(default_factory=BallMatchConfig)
-    max_ball_residual: float = opt(
-        0.005, "largest ball-centre residual of an accepted ball transform, metres", min=0.0001
-    )
-    max_angle_from_nominal_deg: float = opt(
-        3.0, "a ball correspondence agrees with the platform only if its rotation is within "
-        "this of the nominal one, degrees",
-        min=0.0, max=180.0
-    )
-    max_offset_from_nominal: float = opt(
-        0.05, "... and it moves no ball farther than this from where the nominal rotation "
-        "puts it, metres",
-        min=0.0
-    )
-    platform_axis_xy: tuple[float, ...] = opt(
-        (0.0, 0.0), "calibrated platform axis (x, y) in the station frame, metres", length=2
-    )
-    fine: FineRegistrationConfig = field(default_factory=FineRegistrationConfig)
-    fallback: AxisRefinementConfig = field(default_factory=AxisRefinementConfig)
 
 
 @dataclass(frozen=True)

@@ -12,16 +12,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from calibration.platform_fit import PlatformFitConfig
+from calibration.platform_fit_config import PlatformFitConfig
 from config_field import opt
 from pipeline.burst_fusion import FusionConfig
-from pipeline.cleaning import CleaningConfig
-from pipeline.cylinder_mesh import MeshConfig
-from pipeline.pipe_model import ModelConfig
-from pipeline.registration import RegistrationConfig
-from pipeline.skeleton_analysis import AnalysisConfig
-from pipeline.space_colonization import SkeletonConfig
-from pipeline.tree_likeness import TreeLikenessConfig
+from pipeline.cleaning_config import CleaningConfig
+from pipeline.cylinder_mesh_config import MeshConfig
+from pipeline.pipe_model_config import ModelConfig
+from pipeline.registration_config import RegistrationConfig
+from pipeline.skeleton_analysis_config import AnalysisConfig
+from pipeline.skeleton_config import SkeletonConfig
+from pipeline.tree_likeness_config import TreeLikenessConfig
 from station import config_schema
 from station.errors import ConfigError
 

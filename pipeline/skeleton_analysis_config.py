@@ -1,0 +1,183 @@
+"""Configuration of the skeleton analysis (trunk, primaries, laterals, pruning points):
+a light module (no scipy), so loading the station's configuration
+does not import the algorithm (`pipeline.skeleton_analysis`)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from config_field import opt
+
+
+@dataclass(frozen=True)
+class AnalysisConfig:
+    trunk_max_turn_rad: float = opt(
+        math.radians(30.0),
+        "the trunk goes on through a vertex while the least turn there stays within "
+        "this, rad (the paper gives no value)",
+        min=0.0, max=math.pi
+    )
+    trunk_max_length: float = opt(
+        0.8, "an open-center trunk is short (paper: 0.3-0.6 m): a least-turn trunk longer "
+        "than this has run up a steep primary and is cut back to the highest fork "
+        "below it where a primary-length branch leaves, m; 0: no cap (paper)",
+        min=0.0
+    )
+    trunk_spur_length: float = opt(
+        0.10, "the trunk does not follow a child whose subtree reaches less than this (a "
+        "noise spur or a stub), while a longer one exists, m",
+        min=0.0
+    )
+    junction_reach: float = opt(
+        0.20, "beyond the trunk top, a fork this close (path length) where two "
+        "primary-length branches part, in the trunk's direction, continues the trunk "
+        "there (space colonization pulls nodes sideways at crowded junctions), m; 0: "
+        "off (paper)",
+        min=0.0
+    )
+    top_fork_merge_length: float = opt(
+        0.08, "a fork this close below the trunk top (along a single-child chain) becomes "
+        "the top, so every primary parting there starts there, m; 0: paper",
+        min=0.0
+    )
+    min_primary_length: float = opt(
+        0.50, "candidate primaries shorter than this are rejected, m", min=0.0
+    )
+    pruning_fraction: float = opt(
+        2.0 / 3.0, "pruning point at this fraction of the primary's length from its start",
+        min=0.0, max=1.0
+    )
+    form: str = opt(
+        "open-center",
+        "tree form: open-center (a short trunk, every branch parting at its top is a "
+        "primary) or central-leader (the trunk goes on as the leader, the scaffold "
+        "branches parting from it are the primaries, no cut on the leader)",
+        choices=["open-center", "central-leader"]
+    )
+    primary_selection: str = opt(
+        "continuation", "path chosen from a candidate start: at each fork the least change of "
+        "direction weighed with length (continuation), the longest path (paper), or "
+        "the whole path scored by length and summed fork turns (scored)",
+        choices=["continuation", "longest", "scored"]
+    )
+    continuation_turn_weight: float = opt(
+        2.0, "continuation selection: a child's score is the length it leads on (relative "
+        "to the longest child) minus this times its turn (in units of pi)",
+        min=0.0
+    )
+    fork_ambiguity_margin: float = opt(
+        0.10, "a fork on a primary where another continuation scores within this of the one "
+        "taken is ambiguous (flag fork_ambiguous)",
+        min=0.0, max=1.0
+    )
+    fork_ambiguity_min_length: float = opt(
+        0.15, "only a continuation leading on at least this far can make a fork ambiguous "
+        "(spurs and short laterals do not), m",
+        min=0.0
+    )
+    length_weight: float = opt(
+        1.0, "scored selection: weight of the path length (relative to the longest)", min=0.0
+    )
+    turn_weight: float = opt(
+        0.5, "scored selection: weight of the summed turn at forks along the path (in units "
+        "of pi)",
+        min=0.0
+    )
+    turn_window: int = opt(
+        2, "edges on each side of a vertex used to measure a turn (noise of short edges "
+        "averages out)",
+        min=1, max=10
+    )
+    flag_box_margin: float = opt(
+        0.03, "a primary whose tip is this close to a pass-through box face is flagged "
+        "far_end_unseen, m",
+        min=0.0
+    )
+    flag_box_points_margin: float = opt(
+        0.01, "a primary whose tip node's own cloud points come this close to a pass-through "
+        "box face is flagged far_end_unseen, m",
+        min=0.0
+    )
+    flag_tip_reach: float = opt(
+        0.30, "unreached points this close beyond a primary's tip count toward "
+        "far_end_unseen, m",
+        min=0.0
+    )
+    flag_tip_unreached_points: int = opt(
+        10, "this many unreached points beyond a primary's tip flag it far_end_unseen", min=1
+    )
+    flag_min_taper_ratio: float = opt(
+        0.75, "a primary whose measured tip radius is at least this fraction of its start "
+        "radius does not taper: far_end_unseen",
+        min=0.0
+    )
+    flag_thick_tip_radius: float = opt(
+        0.0065, "a primary whose measured radius over its last fifth is at least this, m, "
+        "while tapering less than to flag_thick_tip_ratio, ends thick: it goes on "
+        "unseen (far_end_unseen)",
+        min=0.0
+    )
+    flag_thick_tip_ratio: float = opt(
+        0.45, "see flag_thick_tip_radius: the tip / start radius ratio from which a thick "
+        "tip counts",
+        min=0.0
+    )
+    flag_shared_base_width: float = opt(
+        2.0, "shared_base: a primary counts as running beside another while within this "
+        "many trunk radii of it",
+        min=0.0
+    )
+    flag_shared_base_length: float = opt(
+        0.15, "shared_base: a primary running beside another for more than this from their "
+        "start is flagged (its start, and the cut by a third of this, unsure), m",
+        min=0.0
+    )
+    tangent_half_window: float = opt(
+        0.04, "pruning direction: chord of the polyline this far either side, m", min=0.0
+    )
+    clutter_ground_height: float = opt(
+        0.20, "a skeleton part reaching within this of the root's height, away from the "
+        "trunk's foot, runs down to the ground: not wood (a post, weeds), cut away before "
+        "analysis (pipeline/clutter_members.py), m; 0: off",
+        min=0.0
+    )
+    clutter_ground_offset: float = opt(
+        0.25, "ground nodes count only this far from the root horizontally (the trunk's "
+        "own foot and a leaning trunk's base are not clutter), m",
+        min=0.0
+    )
+    clutter_descent_tolerance: float = opt(
+        0.05, "walking up from a ground node toward the root, the path may dip this much "
+        "(noise, a level wire) before the walk ends at the run's junction, m",
+        min=0.0
+    )
+    clutter_line_radius: float = opt(
+        0.08, "a removed run standing on a vertical member straight to within half of this "
+        "is a post; a chain on its line (within this: a post's half width, 4-6 cm, plus "
+        "the skeleton on its faces) over a post's length is removed too, m",
+        min=0.0
+    )
+    clutter_line_fraction: float = opt(
+        0.7, "a chain on a post's line is removed when this fraction of its subtree lies "
+        "within clutter_line_radius of the line (a branch crossing it goes on past it)",
+        min=0.0, max=1.0
+    )
+    clutter_post_max_tilt_rad: float = opt(
+        math.radians(20.0), "a post stands within this of vertical, rad", min=0.0,
+        max=math.pi / 2
+    )
+    clutter_min_member_length: float = opt(
+        0.30, "a post's straight foot is at least this long, m",
+        min=0.0
+    )
+    clutter_rescue_min_length: float = opt(
+        0.15, "a removed chain grown out of the clutter (a branch's far part reached through "
+        "the post it touches) at least this long and not clutter itself is put back, m",
+        min=0.0
+    )
+    clutter_reattach_distance: float = opt(
+        0.15, "a chain put back hangs from the nearest kept node if one is this close "
+        "(about the occlusion bridge), else it stays removed, m",
+        min=0.0
+    )
