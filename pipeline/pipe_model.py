@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from pipeline.pipe_model_config import ModelConfig  # re-exported: the light config module
 from pipeline.skeleton_errors import RootRadiusError
@@ -58,6 +57,8 @@ def estimate_root_radius(points: np.ndarray, root: np.ndarray,
 
     def residual(p: np.ndarray) -> np.ndarray:
         return np.linalg.norm(xy - p[:2], axis=1) - p[2]
+
+    from scipy.optimize import least_squares  # ~50 ms to import: only when a root is fitted
 
     fit = least_squares(residual, np.array([*centre, radius]), loss="soft_l1",
                         f_scale=0.003, max_nfev=200)

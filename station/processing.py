@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,19 +27,19 @@ from fileio.atomic_io import (
 from geometry.errors import GeometryError
 from pipeline.cleaning import clean_view, voxel_thin
 from pipeline.errors import PipelineError
-from pipeline.reconstruction import Reconstruction, ViewInput, reconstruct
 from pipeline.skeleton_errors import CloudTooSmallError, NoTrunkError
 from pipeline.tree_analysis import TreeResult, analyse_tree
 from pipeline.tree_likeness import NotATreeError
 from pipeline.voxel_thinning import thin_to_voxels
 from station import __version__
-from station.calibration_usage import resolve_camera_params, resolve_view0_pose
 from station.cloud_reader import read_cloud_data
 from station.config import StationConfig, capture_part, keep_session_capture, load_config
 from station.errors import StationError
 from station.process_outcome import ProcessOutcome
 from station.result_writer import tree_record, write_reconstruction, write_tree
-from station.session_loader import load_session
+
+if TYPE_CHECKING:
+    from pipeline.reconstruction import Reconstruction
 
 RESULT_NAME = "result.json"
 Progress = Callable[[str], None]
@@ -69,6 +69,12 @@ def process_session(
     """Reprocess a captured session: its saved capture configuration (rig, targets...)
     is the base, the processing stages take today's defaults, then the TOML file and the
     overrides (researchers change parameters this way)."""
+    # Imported here, not at the top: registration (scipy.optimize) and the calibration
+    # lookup (cv2) serve sessions only; `process --cloud` starts faster without them.
+    from pipeline.reconstruction import ViewInput, reconstruct
+    from station.calibration_usage import resolve_camera_params, resolve_view0_pose
+    from station.session_loader import load_session
+
     t0 = time.perf_counter()
     progress("load session")
     session = load_session(session_dir, verify_checksums=True)

@@ -5,15 +5,17 @@ from __future__ import annotations
 import csv
 import io
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from fileio.atomic_io import write_json_atomic, write_text_atomic
-from pipeline.reconstruction import Reconstruction
 from pipeline.space_colonization import Skeleton
 from pipeline.tree_analysis import TreeResult
 from station.ply_io import write_cloud_ply, write_mesh_ply
+
+if TYPE_CHECKING:  # registration (scipy.optimize) is imported only where sessions are processed
+    from pipeline.reconstruction import Reconstruction
 
 SCHEMA_VERSION = 1
 MODEL_COLOR = (150, 110, 70)
