@@ -54,6 +54,12 @@ def test_platform_fault_at_phase(phase: str, fault: str, tmp_path: Path,
         assert result.exit_code == exit_codes.SCAN_INCOMPLETE
         assert f"station process {session}" in errors[0]
         assert summarise(session).status == "complete"
+    elif (phase, fault) == ("connect", "DISCONNECT"):
+        # A board unplugged while its port opens is a missing device (3); unplugged
+        # during the handshake that follows, a failed scan (4): the race is the board's.
+        assert result.exit_code in (exit_codes.DEVICE, exit_codes.SCAN_INCOMPLETE)
+        assert f"station scan --resume {session} --sim" in errors[0]
+        assert summarise(session).status == "incomplete"
     else:
         assert result.exit_code == exit_codes.SCAN_INCOMPLETE
         assert f"station scan --resume {session} --sim" in errors[0]
