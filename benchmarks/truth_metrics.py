@@ -109,19 +109,7 @@ def score_tree(truth: dict[str, Any], skeleton: dict[str, Any],
 
     true_primaries = [x for x in branches if x["kind"] == "primary"]
     found = [br for br in pruning["branches"] if br["kind"] == "primary"]
-    # A found primary matches the true primary that most of its polyline follows.
-    matches: dict[int, int] = {}
-    for br in found:
-        pts = resample(np.asarray(br["polyline"], float), 0.01)
-        best, best_share = -1, 0.0
-        for j, tp in enumerate(true_primaries):
-            ta, tb = _segments([np.asarray(tp["polyline"], float)])
-            d, _ = point_to_segments(pts, ta, tb)
-            share = float((d < match_tol).mean())
-            if share > best_share:
-                best, best_share = j, share
-        if best >= 0 and best_share >= 0.6 and best not in matches.values():
-            matches[br["id"]] = best
+    matches = _primary_matches(true_primaries, pruning, match_tol)
     on_primary, along = 0, []
     for pp in pruning["points"]:
         pos = np.asarray(pp["position"], float)
