@@ -52,6 +52,19 @@ def startup_lines(port: str) -> list[str]:
                 if (m := _STARTUP_RE.match(line)) is not None]
 
 
+def _move_through_driver(port: str, make: MakePlatform,
+                         target_deg: float) -> tuple[float, list[str]]:
+    """Connect, move to `target_deg` and back: (the position after the move in deg, the
+    driver's notes on what it found on the board)."""
+    platform = make(port)
+    platform.connect()
+    platform.move_to(math.radians(target_deg))
+    position = math.degrees(platform.position())
+    platform.move_to(0.0)
+    platform.close()
+    return position, list(platform.notes)
+
+
 def with_stored_work_offset(port: str, make: MakePlatform, offset_deg: float,
                             target_deg: float) -> tuple[float, list[str]]:
     """G10 L2 P1 X<offset> on the board (one "zero X" in a sender), then a move through
@@ -60,13 +73,7 @@ def with_stored_work_offset(port: str, make: MakePlatform, offset_deg: float,
     try:
         with board_session(port) as board:
             board.command(f"G10 L2 P1 X{offset_deg:.3f}", 2.0)
-        platform = make(port)
-        platform.connect()
-        platform.move_to(math.radians(target_deg))
-        position = math.degrees(platform.position())
-        platform.move_to(0.0)
-        platform.close()
-        return position, list(platform.notes)
+        return _move_through_driver(port, make, target_deg)
     finally:
         with board_session(port) as board:
             board.command("G10 L2 P1 " + " ".join(
@@ -82,13 +89,7 @@ def with_inch_startup_block(port: str, make: MakePlatform,
     try:
         with board_session(port) as board:
             board.command("$N0=G20", 2.0)
-        platform = make(port)
-        platform.connect()
-        platform.move_to(math.radians(target_deg))
-        position = math.degrees(platform.position())
-        platform.move_to(0.0)
-        platform.close()
-        return position, list(platform.notes)
+        return _move_through_driver(port, make, target_deg)
     finally:
         with board_session(port) as board:
             board.command(f"$N0={original[0] if original else ''}", 2.0)

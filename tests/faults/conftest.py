@@ -67,3 +67,16 @@ def sessions_table(root: Path, tmp: Path) -> dict[str, str]:
 def status_in_table(root: Path, session: Path, tmp: Path) -> str:
     row = sessions_table(root, tmp)[str(session)]
     return [c.strip() for c in row.strip("│ ").split("│")][2]
+
+
+def scanned_session(root: Path, tree: int) -> Path:
+    """A complete simulated session of `tree` under `root`, scanned in-process (fast)."""
+    from typer.testing import CliRunner
+
+    from station.cli.app import app
+
+    result = CliRunner().invoke(app, ["scan", "--tree", str(tree), "--sim", "--no-process",
+                                      "--sessions", str(root), *FAST])
+    assert result.exit_code == 0, result.stderr
+    [session] = [p.parent for p in root.glob(f"tree-{tree:04d}/*/manifest.json")]
+    return session

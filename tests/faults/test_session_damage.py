@@ -18,7 +18,7 @@ from typer.testing import CliRunner
 
 from station.cli import exit_codes
 from station.cli.app import app
-from tests.faults.conftest import FAST
+from tests.faults.conftest import scanned_session
 
 runner = CliRunner()
 Damage = Callable[[Path], str]  # damages a session, returns what the message must name
@@ -26,12 +26,7 @@ Damage = Callable[[Path], str]  # damages a session, returns what the message mu
 
 @pytest.fixture(scope="module")
 def good_session(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("good")
-    result = runner.invoke(app, ["scan", "--tree", "7", "--sim", "--no-process",
-                                 "--sessions", str(root), *FAST])
-    assert result.exit_code == 0, result.stderr
-    [session] = [p.parent for p in root.glob("tree-0007/*/manifest.json")]
-    return session
+    return scanned_session(tmp_path_factory.mktemp("good"), 7)
 
 
 def _edit(fn: Callable[[dict[str, Any]], None]) -> Damage:

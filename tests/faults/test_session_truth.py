@@ -16,19 +16,14 @@ from station.cli.app import app
 from station.session_index import summarise
 from station.session_loader import load_session
 from station.session_writer import SessionWriter
-from tests.faults.conftest import FAST
+from tests.faults.conftest import FAST, scanned_session
 
 runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
 def complete_session(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("complete")
-    result = runner.invoke(app, ["scan", "--tree", "6", "--sim", "--no-process",
-                                 "--sessions", str(root), *FAST])
-    assert result.exit_code == 0, result.stderr
-    [session] = [p.parent for p in root.glob("tree-0006/*/manifest.json")]
-    return session
+    return scanned_session(tmp_path_factory.mktemp("complete"), 6)
 
 
 def _copy(session: Path, tmp: Path) -> Path:
