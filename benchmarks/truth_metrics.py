@@ -113,22 +113,10 @@ def score_tree(truth: dict[str, Any], skeleton: dict[str, Any],
     on_primary, along = 0, []
     for pp in pruning["points"]:
         pos = np.asarray(pp["position"], float)
-        ok = False
-        for tp in true_primaries:
-            poly = np.asarray(tp["polyline"], float)
-            s, d = arc_length_of(pos, poly)
-            seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
-            k = np.searchsorted(np.concatenate([[0.0], np.cumsum(seg)]), s) - 1
-            radius = float(np.asarray(tp["radii"])[int(np.clip(k, 0, len(seg) - 1))])
-            if d <= radius + 0.01:
-                ok = True
-        on_primary += ok
+        on_primary += _on_true_primary(pos, true_primaries)
         j = matches.get(pp["branch_id"])
         if j is not None:
-            poly = np.asarray(true_primaries[j]["polyline"], float)
-            s, _ = arc_length_of(pos, poly)
-            length = float(np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
-            along.append(abs(s - 2.0 / 3.0 * length))
+            along.append(_along_error(pos, true_primaries[j]))
     return TreeScore(
         skeleton_mean_distance=float(node_d.mean()),
         axis_coverage=float((cover_d <= coverage_tol).mean()),
@@ -237,21 +225,9 @@ def cut_records(truth: dict[str, Any], pruning: dict[str, Any],
     out = []
     for pp in pruning["points"]:
         pos = np.asarray(pp["position"], float)
-        on = False
-        for tp in true_primaries:
-            poly = np.asarray(tp["polyline"], float)
-            s, d = arc_length_of(pos, poly)
-            seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
-            k = np.searchsorted(np.concatenate([[0.0], np.cumsum(seg)]), s) - 1
-            radius = float(np.asarray(tp["radii"])[int(np.clip(k, 0, len(seg) - 1))])
-            on |= d <= radius + 0.01
-        along = None
+        on = _on_true_primary(pos, true_primaries)
         j = matches.get(pp["branch_id"])
-        if j is not None:
-            poly = np.asarray(true_primaries[j]["polyline"], float)
-            s, _ = arc_length_of(pos, poly)
-            length = float(np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
-            along = abs(s - 2.0 / 3.0 * length)
+        along = _along_error(pos, true_primaries[j]) if j is not None else None
         dist = float(np.linalg.norm(cuts - pos, axis=1).min()) if len(cuts) else float("inf")
         out.append(CutRecord(bool(on), along, dist, bool(pp.get("flags"))))
     return out
@@ -267,6 +243,27 @@ def primary_recall_over_rule(truth: dict[str, Any], pruning: dict[str, Any],
                               axis=1).sum() >= min_length}
     found = set(_primary_matches(true_primaries, pruning, 0.04).values())
     return len(long), len(long & found)
+
+
+def _on_true_primary(pos: np.ndarray, true_primaries: list[dict[str, Any]]) -> bool:
+    """Whether a cut lies in the wood of a true primary (within its radius + 1 cm)."""
+    for tp in true_primaries:
+        poly = np.asarray(tp["polyline"], float)
+        s, d = arc_length_of(pos, poly)
+        seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+        k = np.searchsorted(np.concatenate([[0.0], np.cumsum(seg)]), s) - 1
+        radius = float(np.asarray(tp["radii"])[int(np.clip(k, 0, len(seg) - 1))])
+        if d <= radius + 0.01:
+            return True
+    return False
+
+
+def _along_error(pos: np.ndarray, true_primary: dict[str, Any]) -> float:
+    """Distance along the true primary from the cut to the true cut at 2/3 of it, m."""
+    poly = np.asarray(true_primary["polyline"], float)
+    s, _ = arc_length_of(pos, poly)
+    length = float(np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
+    return abs(s - 2.0 / 3.0 * length)
 
 
 def _primary_matches(true_primaries: list[dict[str, Any]], pruning: dict[str, Any],
