@@ -34,14 +34,64 @@ def _kasa(xy: np.ndarray) -> tuple[np.ndarray, float]:
     return sol[:2], float(np.sqrt(max(sol[2] + sol[:2] @ sol[:2], 0.0)))
 
 
+SOFT_L1_SCALE = 0.003  # m: residuals beyond a few mm count less (soft-L1 loss)
+MAX_ITERATIONS = 200
+
+
+def _circle_residual(xy: np.ndarray, p: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(xy - p[:2], axis=1) - p[2]
+
+
+def _soft_l1_circle(xy: np.ndarray, start: np.ndarray, f_scale: float) -> np.ndarray | None:
+    """(cx, cy, r) minimising sum sqrt(1 + (d_i / f)^2) - 1, d_i a point's geometric
+    distance to the circle: the soft-L1 problem of scipy.optimize.least_squares, solved
+    by Levenberg-Marquardt on the reweighted normal equations (weights
+    1 / sqrt(1 + (d / f)^2), the loss's derivative: the same stationary points), the
+    damping raised when a step would raise the cost, so the fit stays near its start
+    like a trust region does. Three unknowns: plain numpy is enough, and saves importing
+    scipy.optimize (50-80 ms) on every run. None when it does not converge."""
+    p = start.astype(float).copy()
+
+    def cost(q: np.ndarray) -> float:
+        return float(np.sum(np.sqrt(1.0 + (_circle_residual(xy, q) / f_scale) ** 2) - 1.0))
+
+    current, damping = cost(p), 1e-3
+    for _ in range(MAX_ITERATIONS):
+        rel = xy - p[:2]
+        dist = np.maximum(np.linalg.norm(rel, axis=1), 1e-12)
+        res = dist - p[2]
+        w = 1.0 / np.sqrt(1.0 + (res / f_scale) ** 2)
+        jac = np.column_stack([-rel / dist[:, None], -np.ones(len(xy))])
+        normal = (jac * w[:, None]).T @ jac
+        grad = (jac * w[:, None]).T @ res
+        while True:
+            try:
+                step = np.linalg.solve(normal + damping * np.diag(np.diag(normal)), -grad)
+            except np.linalg.LinAlgError:
+                return None
+            trial_cost = cost(p + step)
+            if trial_cost <= current:
+                break
+            damping *= 10.0
+            if damping > 1e12:  # no step lowers the cost: at the minimum to rounding
+                return p
+        p, damping = p + step, max(damping / 10.0, 1e-9)
+        converged = current - trial_cost <= 1e-12 * max(current, 1e-300)
+        current = trial_cost
+        if converged or np.linalg.norm(step) <= 1e-12 * (1e-3 + np.linalg.norm(p)):
+            return p
+    return None
+
+
 def estimate_root_radius(points: np.ndarray, root: np.ndarray,
                          config: ModelConfig | None = None) -> tuple[float, RootRadiusFit]:
     """Root radius from the cloud slice [root_z + offset, + height] near the root.
 
-    The algebraic (Kasa) fit starts a geometric fit with a soft-L1 loss, which keeps
-    stray points (a low branch, leftover noise) from pulling the circle. Two opposite
-    views see most of the circumference, which the fit needs: coverage below a third of
-    the circle, too few points or a failed fit raise RootRadiusError.
+    The algebraic (Kasa) fit starts a geometric fit with a soft-L1 loss
+    (`_soft_l1_circle`), which keeps stray points (a low branch, leftover noise) from
+    pulling the circle. Two opposite views see most of the circumference, which the fit
+    needs: coverage below a third of the circle, too few points or a failed fit raise
+    RootRadiusError.
     """
     cfg = config or ModelConfig()
     pts = validate_cloud(points)
@@ -55,22 +105,18 @@ def estimate_root_radius(points: np.ndarray, root: np.ndarray,
                               f"{cfg.min_slice_points} are needed for the root radius")
     centre, radius = _kasa(xy)
 
-    def residual(p: np.ndarray) -> np.ndarray:
-        return np.linalg.norm(xy - p[:2], axis=1) - p[2]
-
-    from scipy.optimize import least_squares  # ~50 ms to import: only when a root is fitted
-
-    fit = least_squares(residual, np.array([*centre, radius]), loss="soft_l1",
-                        f_scale=0.003, max_nfev=200)
-    cx, cy, r = (float(v) for v in fit.x)
-    if not fit.success or not np.isfinite(r) or r <= 0 or r > cfg.slice_max_distance:
+    fitted = _soft_l1_circle(xy, np.array([*centre, radius]), SOFT_L1_SCALE)
+    if fitted is None:
+        raise RootRadiusError("the circle fit to the trunk slice failed")
+    cx, cy, r = (float(v) for v in fitted)
+    if not np.isfinite(r) or r <= 0 or r > cfg.slice_max_distance:
         raise RootRadiusError("the circle fit to the trunk slice failed")
     angles = np.arctan2(xy[:, 1] - cy, xy[:, 0] - cx)
     coverage = len(np.unique(np.floor((angles + np.pi) / (2 * np.pi) * 36))) / 36.0
     if coverage < 1.0 / 3.0:
         raise RootRadiusError(f"the trunk slice covers {coverage:.0%} of the circle; "
                               "too little for a root radius")
-    rms = float(np.sqrt(np.mean(residual(fit.x) ** 2)))
+    rms = float(np.sqrt(np.mean(_circle_residual(xy, fitted) ** 2)))
     return r, RootRadiusFit(r, (cx, cy), rms, len(xy), coverage)
 
 

@@ -46,6 +46,31 @@ def test_stray_points_do_not_pull_the_circle() -> None:
     assert abs(r - 0.04) < 0.003
 
 
+@pytest.mark.parametrize("seed", range(8))
+def test_the_soft_l1_circle_fit_finds_what_scipy_least_squares_finds(seed: int) -> None:
+    # The fit replaced scipy.optimize.least_squares(loss="soft_l1", f_scale=0.003) to
+    # save its import: the same minimum on noisy partial rings with strays.
+    from scipy.optimize import least_squares
+
+    from pipeline.pipe_model import SOFT_L1_SCALE, _kasa, _soft_l1_circle
+
+    rng = np.random.default_rng(seed)
+    xy = ring(rng.uniform(0.015, 0.15), rng.uniform(130.0, 360.0), n=int(rng.integers(30, 400)),
+              seed=seed)[:, :2]
+    xy[:len(xy) // 8] += rng.uniform(-0.04, 0.04, (len(xy) // 8, 2))
+    centre, radius = _kasa(xy)
+    start = np.array([*centre, radius])
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(xy - p[:2], axis=1) - p[2]
+
+    reference = least_squares(residual, start, loss="soft_l1", f_scale=SOFT_L1_SCALE,
+                              max_nfev=200).x
+    fitted = _soft_l1_circle(xy, start, SOFT_L1_SCALE)
+    assert fitted is not None
+    np.testing.assert_allclose(fitted, reference, atol=1e-6)
+
+
 def test_root_radius_errors() -> None:
     with pytest.raises(RootRadiusError):
         estimate_root_radius(ring(0.04, 360.0, n=10), np.zeros(3))
