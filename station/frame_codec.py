@@ -71,7 +71,7 @@ def _declared_size(data: bytes) -> tuple[int, int] | None:
     return None
 
 
-def _decode(data: bytes, what: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
+def _check_header(data: bytes, what: str, shape: tuple[int, ...]) -> None:
     declared = _declared_size(data)
     if declared is None:
         raise FrameDecodeError(f"{what} file is not a PNG/JPEG image with a readable header")
@@ -80,6 +80,10 @@ def _decode(data: bytes, what: str, shape: tuple[int, ...], dtype: type) -> np.n
             f"{what} image header declares {declared[1]}x{declared[0]}, expected "
             f"{shape[1]}x{shape[0]}"
         )
+
+
+def _decode(data: bytes, what: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
+    _check_header(data, what, shape)
     try:
         image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     except cv2.error:
@@ -98,6 +102,12 @@ def decode_depth(data: bytes) -> np.ndarray:
 
 def decode_ir(data: bytes) -> np.ndarray:
     return _decode(data, "IR", (IR_HEIGHT, IR_WIDTH), np.uint16).astype(np.float32)
+
+
+def check_ir(data: bytes) -> None:
+    """The IR file's header (size) without decoding it: processing does not use IR, and
+    its checksum already proves the bytes are the ones the station wrote."""
+    _check_header(data, "IR", (IR_HEIGHT, IR_WIDTH))
 
 
 def decode_color(data: bytes) -> np.ndarray:

@@ -74,7 +74,7 @@ def calibrate_platform_from_session(
     if not labels:
         raise CalibrationError(f"session {session_dir} has no accepted view")
     for n, label in enumerate(labels):
-        vf = session.read_view(label)
+        vf = session.read_view(label, ir=False)
         depth = np.where(np.isfinite(vf.depth_mm), vf.depth_mm, 0.0).astype(np.float32)
         try:
             cloud = build_view_cloud(depth, vf.color_bgr, params, cfg.fusion, np.eye(4),

@@ -87,7 +87,7 @@ def process_session(
     incomplete = _incompleteness(session.manifest, labels)
     views = []
     for label in labels:
-        vf = session.read_view(label)
+        vf = session.read_view(label, ir=False)
         views.append(ViewInput(label, math.radians(vf.angle_deg), vf.depth_mm, vf.color_bgr))
     params = session.camera_params()
     timings = {"load": time.perf_counter() - t0}

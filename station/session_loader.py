@@ -26,7 +26,7 @@ class ViewFrames:
     angle_deg: float
     depth_mm: np.ndarray  # (F, 424, 512) float32, 0 = no data
     color_bgr: np.ndarray  # (1080, 1920, 3) uint8, the burst's middle frame
-    ir: np.ndarray  # (F, 424, 512) float32
+    ir: np.ndarray | None  # (F, 424, 512) float32; None when read without IR
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,10 @@ class Session:
             )
         return camera
 
-    def read_view(self, label: str) -> ViewFrames:
+    def read_view(self, label: str, ir: bool = True) -> ViewFrames:
+        """The view's frames decoded. ir=False (processing, which never uses IR) reads
+        and checks the IR files (checksum, header) without decoding them: 20 PNG
+        decodes fewer for a 10-frame two-view session."""
         view = self.manifest["views"].get(label)
         if view is None:
             raise SessionError(f"session {self.directory} has no view {label}")
@@ -75,21 +78,32 @@ class Session:
             raise SessionCorruptError(
                 f"{self.directory / MANIFEST_NAME}: view {label} lists no frames"
             )
-        depth, ir = [], []
+        depth, irs = [], []
         for frame in view["frames"]:
             depth.append(self._decode(frame["depth"], frame_codec.decode_depth))
-            ir.append(self._decode(frame["ir"], frame_codec.decode_ir))
+            if ir:
+                irs.append(self._decode(frame["ir"], frame_codec.decode_ir))
+            else:
+                self._check(frame["ir"], frame_codec.check_ir)
         middle = view["frames"][len(view["frames"]) // 2]
         color = self._decode(middle["color"], frame_codec.decode_color)
         return ViewFrames(
             label=label, angle_deg=float(view["angle_deg"]), depth_mm=np.stack(depth),
-            color_bgr=color, ir=np.stack(ir),
+            color_bgr=color, ir=np.stack(irs) if ir else None,
         )
 
     def _decode(self, entry: dict[str, Any],
                 decode: Callable[[bytes], np.ndarray]) -> np.ndarray:
         try:
             return decode(self._read(entry))
+        except frame_codec.FrameDecodeError as exc:
+            raise SessionCorruptError(
+                f"frame file {self.directory / entry['file']} is damaged: {exc}"
+            ) from None
+
+    def _check(self, entry: dict[str, Any], check: Callable[[bytes], None]) -> None:
+        try:
+            check(self._read(entry))
         except frame_codec.FrameDecodeError as exc:
             raise SessionCorruptError(
                 f"frame file {self.directory / entry['file']} is damaged: {exc}"

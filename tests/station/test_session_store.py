@@ -57,6 +57,36 @@ def test_frames_round_trip_losslessly_enough(tmp_path: Path) -> None:
     assert np.abs(view.color_bgr.astype(int) - burst.frames[1].color_bgr).mean() < 3
 
 
+def test_a_view_read_without_ir_is_the_same_and_still_checks_the_ir_files(
+        tmp_path: Path) -> None:
+    import hashlib
+
+    from station import frame_codec
+
+    writer = _writer(tmp_path)
+    record = _store_view(writer, 0.0)
+    writer.close()
+    session = load_session(writer.directory)
+    full, light = session.read_view("000"), session.read_view("000", ir=False)
+    assert light.ir is None and full.ir is not None and full.ir.shape == (3, 424, 512)
+    assert np.array_equal(light.depth_mm, full.depth_mm)
+    assert np.array_equal(light.color_bgr, full.color_bgr)
+    # An IR file of the wrong size is refused even with a matching checksum.
+    entry = record["frames"][1]["ir"]
+    victim = writer.directory / entry["file"]
+    small = frame_codec.encode_ir(np.zeros((10, 12), np.float32))
+    victim.write_bytes(small)
+    manifest_path = writer.directory / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    manifest["views"]["000"]["frames"][1]["ir"]["sha256"] = hashlib.sha256(small).hexdigest()
+    manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(SessionCorruptError, match="a1_f01_ir.png is damaged: IR image header"):
+        load_session(writer.directory).read_view("000", ir=False)
+    victim.write_bytes(small[:-1] + b"x")  # and a changed one by its checksum
+    with pytest.raises(SessionCorruptError, match="checksum mismatch"):
+        load_session(writer.directory, verify_checksums=False).read_view("000", ir=False)
+
+
 def test_sessions_are_never_overwritten(tmp_path: Path) -> None:
     a = new_session_dir(tmp_path, 5)
     b = new_session_dir(tmp_path, 5)
