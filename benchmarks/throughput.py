@@ -40,15 +40,12 @@ def run(root: Path, jobs: int, scheduler: str | None) -> float:
 
 def steady_state(root: Path, jobs: int) -> float:
     """Seconds for the batch on a started, warmed LocalCluster of `jobs` workers."""
-    from distributed import Client, LocalCluster
-
     from station.batch_runs import TaskSpec, Variant, run_task
+    from station.local_cluster import local_client
     from station.session_index import find_session_dirs
 
     specs = [TaskSpec(str(s), Variant(), None, (), True) for s in find_session_dirs(root)]
-    with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=50) as cluster, \
-            Client(cluster) as client:
+    with local_client(jobs) as client:  # the cluster --jobs N starts
         client.run(lambda: __import__("station.processing"))
         t = time.perf_counter()
         client.gather(client.map(run_task, specs, pure=False))

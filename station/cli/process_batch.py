@@ -29,9 +29,10 @@ CONNECT_TIMEOUT_S = 10
 @contextmanager
 def _client(scheduler: str | None, jobs: int) -> Iterator[Any]:
     """A distributed.Client on the given scheduler or on a LocalCluster of `jobs` worker
-    processes (one thread each: the pipeline is numpy-bound and holds the GIL often)."""
+    processes (station/local_cluster.py: one thread each, glibc's malloc as in a plain
+    process)."""
     import dask
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     from station.errors import StationError
 
@@ -47,9 +48,9 @@ def _client(scheduler: str | None, jobs: int) -> Iterator[Any]:
         finally:
             client.close()
         return
-    with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=50) as cluster, \
-            Client(cluster) as client:
+    from station.local_cluster import local_client
+
+    with local_client(jobs) as client:
         yield client
 
 

@@ -168,3 +168,20 @@ def test_batch_options_that_do_not_fit_are_refused(root: Path, tmp_path: Path) -
         assert result.exit_code == exit_codes.BAD_INPUT, args
         assert "Traceback" not in result.stderr
     assert not (tmp_path / "o").exists()
+
+
+def _worker_environ() -> dict[str, str | None]:
+    import os
+
+    return {k: os.environ.get(k) for k in ("MALLOC_TRIM_THRESHOLD_", "OMP_NUM_THREADS")}
+
+
+def test_local_cluster_workers_keep_glibc_malloc_and_one_blas_thread() -> None:
+    # Dask's default MALLOC_TRIM_THRESHOLD_ costs a session 30-50 % more CPU
+    # (station/local_cluster.py); its one-thread BLAS/OpenMP setting stays.
+    from station.local_cluster import local_client
+
+    with local_client(2) as client:
+        environs = list(client.run(_worker_environ).values())
+    assert len(environs) == 2
+    assert all(e == {"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": "1"} for e in environs)
