@@ -127,6 +127,10 @@ def _row_dtype(element: PlyElement, order: str) -> np.dtype:
 def _colors_of(names: list[str], columns: dict[str, np.ndarray]) -> np.ndarray | None:
     for triple in _COLOR_NAMES:
         if set(triple) <= set(names):
+            if all(columns[n].dtype == np.uint8 for n in triple):
+                c8 = np.stack([columns[n] for n in triple], axis=1)
+                if c8.size and c8.max() > 1:  # the usual case: no float round trip
+                    return c8
             c = np.stack([columns[n].astype(np.float64) for n in triple], axis=1)
             finite = c[np.isfinite(c)]
             if finite.size and finite.max() <= 1.0:  # float colours in 0-1

@@ -26,6 +26,16 @@ def test_binary_ply_round_trip_and_thinning(tmp_path: Path) -> None:
     assert np.allclose(thinned.points, POINTS[::5], atol=1e-6)
 
 
+def test_byte_colours_of_at_most_one_are_still_taken_for_0_1_colours(tmp_path: Path) -> None:
+    # uint8 colours are returned as they are (no float round trip), except the old rule:
+    # colours that all lie in 0-1 are scaled to 0-255, whatever their type.
+    path = tmp_path / "c.ply"
+    path.write_bytes(cloud_ply_bytes(POINTS, (COLORS > 127).astype(np.uint8)))
+    data = read_cloud_data(path)
+    assert data.colors is not None and data.colors.dtype == np.uint8
+    assert np.array_equal(data.colors, (COLORS > 127).astype(np.uint8) * 255)
+
+
 def test_mesh_ply_vertices_are_read(tmp_path: Path) -> None:
     path = tmp_path / "m.ply"
     path.write_bytes(mesh_ply_bytes(POINTS, np.zeros((3, 3), int), (1, 2, 3)))
