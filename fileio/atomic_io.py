@@ -1,5 +1,12 @@
 """Atomic file writes: temporary file in the same directory, fsync, rename, fsync dir.
 
+The directory's fsync (which makes the rename durable) is done once for many files
+where that is enough: a file written into a temporary (staging) directory is not
+visible under its final name until that directory is renamed into place, and its
+writer syncs the directory once before the rename; a batch of frames syncs its
+directory once before the manifest that names them is saved (`sync_dir=False`, then
+`fsync_dir`). A file's own fsync is never skipped.
+
 A reader never sees a half-written file under the final name: a process killed
 mid-write leaves at most a hidden `.NAME.tmp-<pid>-*` file, which no loader looks at and
 which the next run that owns the directory removes (`remove_stale_temporaries`).
@@ -24,12 +31,16 @@ TMP_MARKER = ".tmp-"
 _TMP_PID = re.compile(r"\.tmp-(\d+)-[0-9a-f]+$")
 
 
-def _fsync_dir(directory: Path) -> None:
-    fd = os.open(directory, os.O_RDONLY)
+def fsync_dir(directory: Path) -> None:
+    """Make the renames into `directory` durable (StorageError if the OS refuses)."""
     try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+        fd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    except OSError as exc:
+        raise storage_error(directory, exc) from None
 
 
 def storage_error(path: Path, exc: OSError) -> StorageError:
@@ -54,13 +65,17 @@ def _write_file(tmp: Path, data: bytes) -> None:
         os.fsync(fh.fileno())
 
 
-def write_bytes_atomic(path: Path, data: bytes) -> None:
+def write_bytes_atomic(path: Path, data: bytes, sync_dir: bool = True) -> None:
+    """sync_dir=False: the caller syncs the directory once after a batch (module doc);
+    inside a temporary directory it is never synced here (its writer syncs it before
+    renaming it into place)."""
     path = Path(path)
     tmp = temporary_name(path)
     try:
         _write_file(tmp, data)
         os.replace(tmp, path)
-        _fsync_dir(path.parent)
+        if sync_dir and not is_temporary(path.parent):
+            fsync_dir(path.parent)
     except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp.unlink()

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from fileio.atomic_io import (
+    fsync_dir,
     remove_stale_temporaries,
     storage_error,
     temporary_name,
@@ -457,11 +458,13 @@ def _staging_dir(out: Path) -> Path:
 
 def _replace_dir(staging: Path, out: Path) -> None:
     """Swap the finished results in: old results move aside, then go."""
+    fsync_dir(staging)  # its files' renames (write_bytes_atomic left them to this)
     old = None
     if out.exists():
         old = temporary_name(out)
         out.rename(old)
     staging.rename(out)
+    fsync_dir(out.parent)
     if old is not None:
         with contextlib.suppress(OSError):
             shutil.rmtree(old)

@@ -22,7 +22,12 @@ from typing import Any
 
 from drivers.kinect.frames import Burst
 from drivers.protocols import DeviceIdentity
-from fileio.atomic_io import remove_stale_temporaries, write_bytes_atomic, write_json_atomic
+from fileio.atomic_io import (
+    fsync_dir,
+    remove_stale_temporaries,
+    write_bytes_atomic,
+    write_json_atomic,
+)
 from station import __version__, frame_codec
 from station.burst_checks import CheckResult
 from station.errors import SessionError, StorageError
@@ -269,7 +274,7 @@ class SessionWriter:
             encode, ext = _ENCODERS[kind]
             data = encode(getattr(frame, _FIELDS[kind]))
             name = f"a{attempt}_f{i:02d}_{kind}.{ext}"
-            write_bytes_atomic(view_dir / name, data)
+            write_bytes_atomic(view_dir / name, data, sync_dir=False)  # synced once below
             return i, kind, {"file": f"views/{label}/{name}",
                              "sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
 
@@ -278,6 +283,7 @@ class SessionWriter:
         try:
             with ThreadPoolExecutor(max_workers=_WRITER_THREADS) as pool:
                 stored = list(pool.map(lambda job: store(*job), jobs))
+            fsync_dir(view_dir)  # every frame's rename durable before the manifest names it
         except BaseException:
             self._remove_unnamed_frames()  # this attempt's files: no record names them
             raise
