@@ -16,7 +16,9 @@ interpreter given as --peer-python: it pins its own numpy and numba, so give it 
 its own) its TreeQSM runs on the same clouds and the ratio is printed (optional, never a
 dependency; its first run includes numba's compilation).
 Targets (issue 11): <= 0.8 s at ~10 k points; 200 k <= 1.2x the 10 k time with peak
-memory <= 250 MB; 5 M points <= 5 s and <= 800 MB (add 5000000 to --sizes).
+memory <= 250 MB; 5 M points <= 5 s and <= 800 MB (add 5000000 to --sizes). Then
+`station process SESSION` on the tree's session, whole process (target <= 1.5 s), and
+whether the project's bytecode caches were there (benchmarks/bytecode.py).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.bytecode import bytecode_note
 from benchmarks.densify import densify
 from benchmarks.sim_sessions import scan_tree
 from benchmarks.truth_metrics import point_to_segments, score_tree
@@ -43,6 +46,7 @@ TARGET_SMALL_S = 0.8
 TARGET_GROWTH = 1.2
 TARGET_MB = {200_000: 250.0, 5_000_000: 800.0}
 TARGET_5M_S = 5.0
+TARGET_SESSION_S = 1.5
 
 
 def run_measured(cmd: list[str]) -> tuple[float, float, int, float]:
@@ -66,7 +70,8 @@ def run_measured(cmd: list[str]) -> tuple[float, float, int, float]:
     return wall, peak, rc, cpu
 
 
-def base_cloud(tree: int, work: Path) -> tuple[np.ndarray, np.ndarray | None, dict[str, Any]]:
+def base_cloud(tree: int, work: Path
+               ) -> tuple[np.ndarray, np.ndarray | None, dict[str, Any], Path]:
     from station.cloud_reader import read_cloud
     from station.processing import process_session
 
@@ -77,7 +82,7 @@ def base_cloud(tree: int, work: Path) -> tuple[np.ndarray, np.ndarray | None, di
         process_session(session)
     truth = json.loads((session / "ground_truth.json").read_text())
     points, colors = read_cloud(session / "results" / "merged.ply")
-    return points, colors, truth
+    return points, colors, truth, session
 
 
 def quality(out: Path, base: np.ndarray, truth: dict[str, Any]) -> dict[str, float]:
@@ -140,7 +145,7 @@ def main() -> None:
     args = parser.parse_args()
     work: Path = args.work
     work.mkdir(parents=True, exist_ok=True)
-    points, colors, truth = base_cloud(args.tree, work)
+    points, colors, truth, session = base_cloud(args.tree, work)
     peer = peer_python(args.peer_python)
     from station.ply_io import write_cloud_ply
 
@@ -173,6 +178,24 @@ def main() -> None:
         rows.append(row)
         print(json.dumps(row), file=sys.stderr)
     print_table(rows)
+    print_session(session, work, args.repeat, args.overrides)
+    print(bytecode_note())
+
+
+def print_session(session: Path, work: Path, repeat: int, overrides: list[str]) -> None:
+    """`station process SESSION` on the tree's own two-view session, whole process."""
+    cmd = [STATION, "process", str(session), "--out", str(work / "out_session")]
+    for o in overrides:
+        cmd += ["--set", o]
+    runs = [run_measured(cmd) for _ in range(repeat)]
+    if any(r[2] not in (0, 5) for r in runs):
+        print(f"station process SESSION failed (exit {runs[0][2]})", file=sys.stderr)
+        return
+    wall = statistics.median(r[0] for r in runs)
+    print(f"station process SESSION (the tree's two-view session), whole process, median of "
+          f"{repeat}: {wall:.2f} s (CPU {statistics.median(r[3] for r in runs):.2f} s), "
+          f"peak {max(r[1] for r in runs):.0f} MB; target <= {TARGET_SESSION_S} s: "
+          f"{'met' if wall <= TARGET_SESSION_S else 'MISSED'}")
 
 
 def print_table(rows: list[dict[str, Any]]) -> None:

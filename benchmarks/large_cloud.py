@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.bytecode import bytecode_note
 from station.cloud_reader import read_cloud
 from station.ply_io import cloud_ply_bytes
 
@@ -65,6 +66,7 @@ def main() -> None:
             print(f"CPU time (whole process, user + system): "
                   f"{float(user.group(1)) + float(system.group(1)):.1f} s")
             print(f"peak memory (whole process, max RSS): {int(rss.group(1)) / 1024:.0f} MB")
+            print(bytecode_note())
 
 
 if __name__ == "__main__":

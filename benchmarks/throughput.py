@@ -22,6 +22,7 @@ import sys
 import time
 from pathlib import Path
 
+from benchmarks.bytecode import bytecode_note
 from benchmarks.sim_sessions import sessions_for
 
 STATION = str(Path(sys.executable).with_name("station"))
@@ -63,7 +64,7 @@ def main() -> None:
     sessions_for(list(range(1, args.sessions + 1)), root, frames=3)
     workers = [int(j) for j in args.workers.split(",")]
     rates: dict[str, dict[int, float]] = {"whole process": {}, "steady state": {}}
-    print(f"{args.sessions} sessions on {os.cpu_count()} cores")
+    print(f"{args.sessions} sessions on {os.cpu_count()} cores; {bytecode_note()}")
     for jobs in workers:
         load = os.getloadavg()[0]
         seconds = run(root, jobs, args.scheduler)
