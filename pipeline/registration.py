@@ -11,12 +11,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from pipeline.axis_refinement import AxisRefinement, refine_about_axis
 from pipeline.ball_registration import (
     MIN_BALLS,
     BallMatch,
@@ -41,6 +40,9 @@ from pipeline.fine_registration import (
 from pipeline.local_surface import as_points
 from pipeline.registration_config import RegistrationConfig  # re-exported: the light config module
 from pipeline.sphere_detection import BallFit, detect_balls
+
+if TYPE_CHECKING:
+    from pipeline.axis_refinement import AxisRefinement
 
 DEFAULT_CAMERA = (0.0, -2.0, 0.9)  # view-0 camera centre of the default rig, station frame
 OVERLAP_NN_GATE = 0.01  # m: nearest neighbours closer than this are the views' overlap
@@ -249,6 +251,9 @@ def register_two_views(
                                                            np.max(e180, initial=0.0)))
         anchors = (_predicted_pairs(c0, c180, nominal, config.fallback.anchor_gate, gap)
                    if config.use_balls else (np.zeros((0, 3)), np.zeros((0, 3))))
+        # Imported here: scipy.optimize and scipy.ndimage (~0.1 s) serve the fallback only.
+        from pipeline.axis_refinement import refine_about_axis
+
         refinement = refine_about_axis(o180, o0, nominal, axis, config.fallback, seed,
                                        anchors, camera_xy=(float(cam[0]), float(cam[1])))
         notes.append(("fallback refined: " if refinement.used else "fallback not refined: ")
