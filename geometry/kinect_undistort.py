@@ -13,6 +13,9 @@ import numpy as np
 from geometry.errors import GeometryError
 from geometry.kinect_params import IR_HEIGHT, IR_WIDTH, IrParams
 
+MAX_NEWTON_STEPS = 8
+NEWTON_TOLERANCE_PX = 1e-9
+
 
 class KinectImageError(GeometryError):
     """An image given to the depth stage has the wrong shape or dtype."""
@@ -67,7 +70,7 @@ def raw_pixel_coordinates(ir: IrParams) -> tuple[np.ndarray, np.ndarray]:
     rows, cols = np.mgrid[0:IR_HEIGHT, 0:IR_WIDTH].astype(np.float64)
     x, y = cols.copy(), rows.copy()
     h = 1e-3
-    for _ in range(8):
+    for _ in range(MAX_NEWTON_STEPS):
         xd, yd = distort(x, y, ir)
         ex, ey = xd - cols, yd - rows
         # Numerical 2x2 Jacobian of distort at (x, y).
@@ -76,8 +79,13 @@ def raw_pixel_coordinates(ir: IrParams) -> tuple[np.ndarray, np.ndarray]:
         j11, j21 = (ax - xd) / h, (ay - yd) / h
         j12, j22 = (bx - xd) / h, (by - yd) / h
         det = j11 * j22 - j12 * j21
-        x -= (j22 * ex - j12 * ey) / det
-        y -= (-j21 * ex + j11 * ey) / det
+        step_x, step_y = (j22 * ex - j12 * ey) / det, (-j21 * ex + j11 * ey) / det
+        x -= step_x
+        y -= step_y
+        # Quadratic convergence: on the Kinect's model the 5th step is at rounding level
+        # already (1e-13 px); the rest would only repeat it.
+        if max(np.abs(step_x).max(), np.abs(step_y).max()) < NEWTON_TOLERANCE_PX:
+            break
     x.setflags(write=False)
     y.setflags(write=False)
     return x, y
