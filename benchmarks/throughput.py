@@ -29,18 +29,35 @@ STATION = str(Path(sys.executable).with_name("station"))
 TARGET_SPEEDUP = 1.8
 
 
-def run(root: Path, jobs: int, scheduler: str | None) -> float:
+def run(root: Path, jobs: int, scheduler: str | None) -> tuple[float, float]:
+    """(wall, CPU seconds of the process and its workers) of one `station process` run."""
+    import resource
+
     cmd = [STATION, "process", str(root), "--force"]
     cmd += ["--scheduler", scheduler] if scheduler else ["--jobs", str(jobs)]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     rc = subprocess.call(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if rc not in (0, 2):
         raise SystemExit(f"station process exited {rc}: {' '.join(cmd)}")
-    return time.perf_counter() - t
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
 
 
-def steady_state(root: Path, jobs: int) -> float:
-    """Seconds for the batch on a started, warmed LocalCluster of `jobs` workers."""
+def _cpu_seconds() -> float:
+    import resource
+
+    use = resource.getrusage(resource.RUSAGE_SELF)
+    return use.ru_utime + use.ru_stime
+
+
+def steady_state(root: Path, jobs: int) -> tuple[float, float, float]:
+    """(seconds for the batch, summed task seconds, worker CPU seconds) on a started,
+    warmed LocalCluster of `jobs` workers. Task seconds over jobs x elapsed is how busy
+    the workers were (the rest: waiting for the last task); CPU per session shows
+    whether a second worker slowed each session down (shared cores, memory)."""
     from station.batch_runs import TaskSpec, Variant, run_task
     from station.local_cluster import local_client
     from station.session_index import find_session_dirs
@@ -48,9 +65,12 @@ def steady_state(root: Path, jobs: int) -> float:
     specs = [TaskSpec(str(s), Variant(), None, (), True) for s in find_session_dirs(root)]
     with local_client(jobs) as client:  # the cluster --jobs N starts
         client.run(lambda: __import__("station.processing"))
+        cpu = sum(client.run(_cpu_seconds).values())
         t = time.perf_counter()
-        client.gather(client.map(run_task, specs, pure=False))
-        return time.perf_counter() - t
+        rows = client.gather(client.map(run_task, specs, pure=False))
+        elapsed = time.perf_counter() - t
+        cpu = sum(client.run(_cpu_seconds).values()) - cpu
+        return elapsed, sum(r["seconds"] for r in rows), cpu
 
 
 def main() -> None:
@@ -67,18 +87,21 @@ def main() -> None:
     print(f"{args.sessions} sessions on {os.cpu_count()} cores; {bytecode_note()}")
     for jobs in workers:
         load = os.getloadavg()[0]
-        seconds = run(root, jobs, args.scheduler)
+        seconds, cpu = run(root, jobs, args.scheduler)
         rates["whole process"][jobs] = args.sessions / seconds
         where = args.scheduler or f"--jobs {jobs}"
         print(f"  whole process, {where}: {seconds:.1f} s, "
-              f"{rates['whole process'][jobs]:.2f} sessions/s (load average before: {load:.1f})")
+              f"{rates['whole process'][jobs]:.2f} sessions/s (load average before: {load:.1f}); "
+              f"CPU {cpu:.1f} s with its workers")
         if args.scheduler:
             continue
         load = os.getloadavg()[0]
-        seconds = steady_state(root, jobs)
+        seconds, busy, cpu = steady_state(root, jobs)
         rates["steady state"][jobs] = args.sessions / seconds
         print(f"  steady state, {jobs} worker(s): {seconds:.1f} s, "
-              f"{rates['steady state'][jobs]:.2f} sessions/s (load average before: {load:.1f})")
+              f"{rates['steady state'][jobs]:.2f} sessions/s (load average before: {load:.1f}); "
+              f"workers busy {100 * busy / (jobs * seconds):.0f} %, "
+              f"worker CPU {cpu / args.sessions:.2f} s a session")
     for kind, r in rates.items():
         if 1 in r and 2 in r:
             speedup = r[2] / r[1]
