@@ -1,14 +1,14 @@
-"""The LocalCluster `station process ROOT --jobs N` starts, and the environment of its
-workers (the throughput benchmark starts the same one).
+"""The LocalCluster `station process ROOT --jobs N` starts (the throughput benchmark
+starts the same one, so it measures what the command runs).
 
 One worker process per job, one thread each (the pipeline is numpy-bound; processes, not
-threads, use the cores). Dask's nanny already pins OpenMP/OpenBLAS/MKL to one thread per
+threads, use the cores). Dask's nanny pins OpenMP/OpenBLAS/MKL to one thread in each
 worker (`distributed.nanny.pre-spawn-environ`), so two workers do not oversubscribe two
-cores. The same setting also sets glibc's MALLOC_TRIM_THRESHOLD_=65536, which switches
-off glibc's adaptive mmap threshold: every array above 128 kB (a 424x512 depth frame is
-870 kB) is then a fresh mmap, page-faulted in and unmapped again, and a session costs
-30-50 % more CPU than in a plain process (docs/processing-cluster.md). The workers here
-keep glibc's default; a worker holds one session at a time, so its memory stays bounded.
+cores; the pipeline uses no other thread pool (Open3D is off the processing path, and
+OpenCV only decodes frames, single-threaded). The same setting's
+MALLOC_TRIM_THRESHOLD_=65536 costs a plain process 40 % more CPU on a session (glibc's
+adaptive mmap threshold off), but was measured to cost nothing in a worker, whose tasks
+run on a thread of their own (docs/processing-cluster.md): it is left as Dask sets it.
 """
 
 from __future__ import annotations
@@ -17,24 +17,13 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-# Unset in the workers' environment (None removes a pre-spawn variable in Dask's config).
-WORKER_ENVIRON_UNSET = ("MALLOC_TRIM_THRESHOLD_",)
-
-
-def worker_config() -> dict[str, Any]:
-    """Dask configuration for the workers this module starts."""
-    return {f"distributed.nanny.pre-spawn-environ.{name}": None
-            for name in WORKER_ENVIRON_UNSET}
-
 
 @contextmanager
 def local_client(jobs: int) -> Iterator[Any]:
     """A distributed.Client on a started LocalCluster of `jobs` worker processes."""
-    import dask
     from distributed import Client, LocalCluster
 
-    with dask.config.set(worker_config()), \
-            LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                         dashboard_address=None, silence_logs=50) as cluster, \
+    with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=50) as cluster, \
             Client(cluster) as client:
         yield client

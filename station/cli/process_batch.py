@@ -29,8 +29,7 @@ CONNECT_TIMEOUT_S = 10
 @contextmanager
 def _client(scheduler: str | None, jobs: int) -> Iterator[Any]:
     """A distributed.Client on the given scheduler or on a LocalCluster of `jobs` worker
-    processes (station/local_cluster.py: one thread each, glibc's malloc as in a plain
-    process)."""
+    processes (station/local_cluster.py: one thread each, BLAS pinned to one thread)."""
     import dask
     from distributed import Client
 

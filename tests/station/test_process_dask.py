@@ -12,6 +12,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from typer.testing import CliRunner
@@ -170,18 +171,24 @@ def test_batch_options_that_do_not_fit_are_refused(root: Path, tmp_path: Path) -
     assert not (tmp_path / "o").exists()
 
 
-def _worker_environ() -> dict[str, str | None]:
+
+def _worker_threads() -> dict[str, Any]:
     import os
+    import threading
 
-    return {k: os.environ.get(k) for k in ("MALLOC_TRIM_THRESHOLD_", "OMP_NUM_THREADS")}
+    return {"OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"),
+            "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
+            "task_thread": threading.current_thread() is not threading.main_thread()}
 
 
-def test_local_cluster_workers_keep_glibc_malloc_and_one_blas_thread() -> None:
-    # Dask's default MALLOC_TRIM_THRESHOLD_ costs a session 30-50 % more CPU
-    # (station/local_cluster.py); its one-thread BLAS/OpenMP setting stays.
+def test_local_cluster_workers_run_one_blas_thread_each() -> None:
+    # Two workers on two cores must not each start a multithreaded BLAS/OpenMP pool
+    # (station/local_cluster.py); tasks run on a worker thread, not the main one.
     from station.local_cluster import local_client
 
     with local_client(2) as client:
-        environs = list(client.run(_worker_environ).values())
-    assert len(environs) == 2
-    assert all(e == {"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": "1"} for e in environs)
+        workers = list(client.run(_worker_threads).values())
+        task = client.submit(_worker_threads, pure=False).result()
+    assert len(workers) == 2
+    assert all(w["OMP_NUM_THREADS"] == "1" and w["OPENBLAS_NUM_THREADS"] == "1" for w in workers)
+    assert task["task_thread"]
