@@ -5,13 +5,14 @@
 Motion = time inside Platform.move_to/home plus the configured settle time. Overhead per
 view = capture (sensor pacing at 30 Hz + rendering) + checks + writing, from the
 manifest's per-view timings. Targets (issue 2): overhead <= 1.0 s per view for a
-10-frame burst; session < 40 MB.
+10-frame burst; session < 40 MB; issue 11 tightened the overhead to <= 0.5 s a view.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import tempfile
 import time
@@ -25,6 +26,7 @@ from station.session_loader import load_session
 from station.session_writer import SessionWriter
 
 OVERHEAD_TARGET_S = 1.0
+OVERHEAD_TARGET_ISSUE11_S = 0.5
 SIZE_TARGET_MB = 40.0
 
 
@@ -109,6 +111,9 @@ def main() -> None:
     size = statistics.median(r["size_mb"] for r in runs)
     print(f"target overhead per view <= {OVERHEAD_TARGET_S:.1f} s: "
           f"{'met' if overhead <= OVERHEAD_TARGET_S else 'NOT met'} ({overhead:.3f} s)")
+    print(f"target overhead per view <= {OVERHEAD_TARGET_ISSUE11_S:.1f} s (issue 11): "
+          f"{'met' if overhead <= OVERHEAD_TARGET_ISSUE11_S else 'NOT met'} ({overhead:.3f} s; "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     print(f"target session size < {SIZE_TARGET_MB:.0f} MB: "
           f"{'met' if size < SIZE_TARGET_MB else 'NOT met'} ({size:.1f} MB)")
     if not math.isfinite(overhead):
