@@ -250,9 +250,11 @@ def render_static_image(data: ReportData, size: tuple[int, int] = (1400, 800)) -
 
 def render_static_png(data: ReportData, size: tuple[int, int] = (1400, 800)) -> bytes:
     """The picture as PNG bytes (the same bytes for the same data)."""
-    # zlib level 6: a quarter of level 9's time for a file about 2 % larger.
+    # zlib level 2: about 60 % of level 6's time (57 against 90-100 ms on a loaded
+    # machine) for a file about 16 % larger (121 against 104 kB on tree 12); level 9 took
+    # four times level 6's.
     ok, buf = cv2.imencode(".png", render_static_image(data, size),
-                           [cv2.IMWRITE_PNG_COMPRESSION, 6])
+                           [cv2.IMWRITE_PNG_COMPRESSION, 2])
     if not ok:
         raise RuntimeError("OpenCV could not encode the report picture as PNG")
     return buf.tobytes()
