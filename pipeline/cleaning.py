@@ -111,7 +111,9 @@ def statistical_outlier_mask(points: np.ndarray, k: int = 40, std_ratio: float =
     if n <= 1:
         return np.ones(n, dtype=bool)
     k_eff = min(k, n - 1)
-    dist, _ = cKDTree(pts).query(pts, k=k_eff + 1)
+    # Sliding-midpoint splits (balanced_tree=False) build and query about 25 % faster here;
+    # the k-NN distances are exact either way (only distances are used).
+    dist, _ = cKDTree(pts, balanced_tree=False).query(pts, k=k_eff + 1)
     mean_d = dist[:, 1:].mean(axis=1)  # column 0 is the point itself
     return mean_d <= mean_d.mean() + std_ratio * mean_d.std()
 

@@ -74,7 +74,7 @@ def local_dimension(points: np.ndarray, neighbours: int = 16, min_scale: float =
         return 0.0
     rng = np.random.default_rng(seed)
     query = pts if len(pts) <= samples else pts[rng.choice(len(pts), samples, replace=False)]
-    tree = cKDTree(pts)
+    tree = cKDTree(pts, balanced_tree=False)  # faster; distances and counts are exact
     dist, _ = tree.query(query, k=k + 1)  # the point itself first
     r = np.maximum(dist[:, -1], min_scale)
     inner = np.asarray(tree.query_ball_point(query, r, return_length=True), dtype=float)
