@@ -3,7 +3,7 @@
 Python normally writes `__pycache__/*.pyc` on the first import and loads them after;
 with PYTHONDONTWRITEBYTECODE set (some sandboxes and CI images) and no cache written by
 an install step, every start compiles the project's ~100 modules from source again
-(about 0.1 s of a `station process` start on this machine). scripts/setup.sh writes
+(0.14-0.21 s of `compile` under cProfile on this machine, loaded). scripts/setup.sh writes
 the caches (`python -m compileall`), as a wheel install does; a whole-process figure
 says which case it measured.
 """
@@ -37,5 +37,5 @@ def bytecode_note() -> str:
     writes = "not written (PYTHONDONTWRITEBYTECODE is set)" if os.environ.get(
         "PYTHONDONTWRITEBYTECODE") else "written on first import"
     return (f"bytecode caches: missing for {', '.join(missing)}, {writes}: each start "
-            "compiles those modules (~0.1 s); `.venv/bin/python -m compileall -q "
+            "compiles those modules; `.venv/bin/python -m compileall -q "
             f"{' '.join(PACKAGES)}` writes them")

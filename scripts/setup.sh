@@ -39,6 +39,6 @@ else
   .venv/bin/python -m pip install -q -e .
 fi
 # Bytecode caches now, as a wheel install writes them: a start then loads instead of
-# compiling ~100 modules (~0.1 s), even where PYTHONDONTWRITEBYTECODE is set.
+# compiling ~100 modules, even where PYTHONDONTWRITEBYTECODE is set.
 .venv/bin/python -m compileall -q calibration config_field drivers fileio geometry pipeline station
 echo "setup: ready (.venv/bin/station)"
