@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from fileio.atomic_io import (
+    fsync_dir,
     remove_stale_temporaries,
     storage_error,
     temporary_name,
@@ -87,7 +88,7 @@ def process_session(
     incomplete = _incompleteness(session.manifest, labels)
     views = []
     for label in labels:
-        vf = session.read_view(label)
+        vf = session.read_view(label, ir=False)
         views.append(ViewInput(label, math.radians(vf.angle_deg), vf.depth_mm, vf.color_bgr))
     params = session.camera_params()
     timings = {"load": time.perf_counter() - t0}
@@ -457,11 +458,13 @@ def _staging_dir(out: Path) -> Path:
 
 def _replace_dir(staging: Path, out: Path) -> None:
     """Swap the finished results in: old results move aside, then go."""
+    fsync_dir(staging)  # its files' renames (write_bytes_atomic left them to this)
     old = None
     if out.exists():
         old = temporary_name(out)
         out.rename(old)
     staging.rename(out)
+    fsync_dir(out.parent)
     if old is not None:
         with contextlib.suppress(OSError):
             shutil.rmtree(old)
