@@ -59,6 +59,7 @@ def main() -> None:
     fb_by_confidence: dict[str, list[tuple[float, float, float]]] = {}
     fallbacks: list[str] = []
     by_placement: dict[str, list[tuple[float, float]]] = {}
+    by_path: dict[str, list[tuple[float, float]]] = {}
     stage_times: dict[str, list[float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         sessions = sessions_for(ids, args.sessions or Path(tmp), scene_set=args.scene_set)
@@ -91,6 +92,7 @@ def main() -> None:
                 maxes.append(worst)
                 placement = truth.get("categories", {}).get("placement", "standard")
                 by_placement.setdefault(placement, []).append((mean, worst))
+                by_path.setdefault(reg.path, []).append((mean, worst))
                 if reg.fallback_reason:
                     fallbacks.append(f"tree {tree_id} ({placement}): {reg.fallback_reason}")
                 ball = max(reg.ball_residuals) * 1000 if len(reg.ball_residuals) else float("nan")
@@ -120,6 +122,10 @@ def main() -> None:
         print(f"  ball placement {placement}: {len(errs)} views, error mean of means "
               f"{statistics.mean(e[0] for e in errs) * 100:.3f} cm, max "
               f"{max(e[1] for e in errs) * 100:.3f} cm")
+    for path, errs in sorted(by_path.items()):
+        print(f"  path {path}: {len(errs)} views, error mean of means "
+              f"{statistics.mean(e[0] for e in errs) * 100:.3f} cm, max "
+              f"{max(e[1] for e in errs) * 100:.3f} cm")
     print(f"  fell back to the platform in {len(fallbacks)} of {len(means)} views"
           + "".join(f"\n    {f}" for f in fallbacks))
     print(f"  registration error max {max(maxes) * 100:.3f} cm (target <= 0.5 cm; issue 8: "
@@ -146,6 +152,8 @@ def _accuracy(reg: RegistrationResult) -> str:
     """The registration's own accuracy figure, as the result names it."""
     if reg.leave_one_out_errors.size:
         return f"{len(reg.ball_pairs)} balls, LOO max {reg.leave_one_out_max * 1000:.2f} mm"
+    if reg.path == "two balls + axis":
+        return f"two balls + axis, estimated error {reg.estimated_error * 1000:.2f} mm"
     if len(reg.ball_pairs):
         return f"3 balls, triangle misfit {reg.triangle_misfit * 1000:.2f} mm"
     return f"fallback: {reg.fallback_reason}"

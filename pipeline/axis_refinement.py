@@ -12,9 +12,9 @@ fits small, which pulls its halves together); the cylinders away from the axis f
 angle, and the shift is then refitted on the trunk (near the axis) alone with the angle
 held. Cylinders that fit badly (square posts, weeds, clutter) are dropped one by one and
 the fit repeated; the angle is estimated only while enough stays away from the axis. A
-single ball paired by the nominal rotation enters the fit as a point term; two balls
-give all three numbers on their own (2-D Procrustes about the axis). The result says
-how sure it is (confidence, estimated error). Measured: docs/pipeline-registration.md.
+single ball paired by the nominal rotation enters the fit as a point term (two balls are
+the registration's own path: pipeline/two_ball_registration.py). The result says how
+sure it is (confidence, estimated error). Measured: docs/pipeline-registration.md.
 """
 
 from __future__ import annotations
@@ -29,6 +29,8 @@ from pipeline.axis_refinement_config import (
     AxisRefinementConfig,  # re-exported: the light config module
 )
 from pipeline.ball_registration import transform_points
+from pipeline.two_ball_registration import point_sigma
+from pipeline.two_ball_registration import turn_about_axis as _turn
 
 MAX_DROPS = 3  # cylinders dropped one by one at most (each costs a refit: ~20-50 ms)
 
@@ -46,16 +48,7 @@ class AxisRefinement:
     reason: str
     depth_bias: float = float("nan")  # estimated depth bias of off-axis halves (nan: none)
     estimated_error: float = float("nan")  # metres, typical tree-point error (nan: unknown)
-    confidence: str = "none"  # "balls", "refined", "weak angle", "shift only", "none"
-
-
-def _turn(delta: float, shift: np.ndarray, axis_xy: np.ndarray) -> np.ndarray:
-    """4x4: turn by delta about the vertical line through axis_xy, then shift (x, y)."""
-    c, s = np.cos(delta), np.sin(delta)
-    t = np.eye(4)
-    t[:2, :2] = [[c, -s], [s, c]]
-    t[:2, 3] = axis_xy - t[:2, :2] @ axis_xy + shift
-    return t
+    confidence: str = "none"  # "refined", "weak angle", "shift only", "none"
 
 
 def _groups(points: np.ndarray, cfg: AxisRefinementConfig) -> list[np.ndarray]:
@@ -214,18 +207,6 @@ class _JointFit:
         return r
 
 
-def _two_ball_fit(anchors: tuple[np.ndarray, np.ndarray], axis: np.ndarray) -> np.ndarray:
-    """(angle, shift x, shift y) taking the nominally placed source balls onto the target
-    balls in the horizontal plane (2-D Procrustes about the axis)."""
-    a = anchors[0][:, :2] - axis
-    b = anchors[1][:, :2] - axis
-    ca, cb = a.mean(axis=0), b.mean(axis=0)
-    h = (a - ca).T @ (b - cb)
-    delta = float(np.arctan2(h[0, 1] - h[1, 0], h[0, 0] + h[1, 1]))
-    c, s = np.cos(delta), np.sin(delta)
-    return np.array([delta, *(cb - np.array([[c, -s], [s, c]]) @ ca)])
-
-
 def _bias_directions(cylinders: list[_Cylinder], axis: np.ndarray,
                      camera_xy: tuple[float, float] | None, cfg: AxisRefinementConfig
                      ) -> np.ndarray | None:
@@ -366,16 +347,6 @@ def _motion_covariance(res: object, n_global: int, first_shift: int) -> np.ndarr
     return cov[:first_shift + 2, :first_shift + 2]
 
 
-def _point_sigma(cov: np.ndarray, with_angle: bool, lever: float) -> float:
-    """Statistical standard error of a tree point `lever` from the axis, metres."""
-    if not np.all(np.isfinite(cov)):
-        return float("inf")
-    k = 1 if with_angle else 0
-    shift_var = float(max(np.linalg.eigvalsh(cov[k:k + 2, k:k + 2]).max(), 0.0))
-    angle_var = float(max(cov[0, 0], 0.0)) if with_angle else 0.0
-    return float(np.sqrt(shift_var + angle_var * lever**2))
-
-
 def _robust_rms(r: np.ndarray, scale: float) -> float:
     """RMS of the residuals within 3 loss scales (the points the fit follows)."""
     near = np.abs(r) <= 3.0 * scale
@@ -390,7 +361,8 @@ def refine_about_axis(
 ) -> AxisRefinement:
     """Refine `nominal` (4x4, source into the target's frame: the commanded turn about the
     calibrated axis) by a turn about that axis and a horizontal shift. anchors: paired
-    ball centres (source frame, target frame)."""
+    ball centres (source frame, target frame), at most one is expected (two or more are
+    registered by `fit_two_balls` instead)."""
     axis = np.asarray(axis_xy, dtype=float)
     rng = np.random.default_rng(seed)
     src_a, dst_a = anchors if anchors is not None else (np.zeros((0, 3)), np.zeros((0, 3)))
@@ -398,58 +370,49 @@ def refine_about_axis(
     n_anchor = int(src_a.shape[0])
     cylinders = _cylinders(target, transform_points(nominal, source), cfg, rng)
     far_anchors = sum(float(np.linalg.norm(a[:2] - axis)) >= cfg.min_lever for a in dst_a)
-    if not cylinders and n_anchor < 2:
+    if not cylinders:
         return AxisRefinement(nominal, 0.0, (0.0, 0.0), 0, n_anchor, float("nan"), False,
                               False, "no cylinder (trunk, stand, post, branch) seen by "
                               "both views")
-    rms, bias, cov = float("nan"), float("nan"), np.zeros((3, 3))
-    if n_anchor >= 2:  # two balls settle all three numbers better than any cylinder
-        x0 = _two_ball_fit((src_a, dst_a), axis)
-        delta, shift, with_angle, cylinders = float(x0[0]), x0[1:3], True, []
-        weak = False
-    else:
+    fitted = _fit(cylinders, 0.0, np.zeros(2), axis, (src_a, dst_a), far_anchors, cfg,
+                  camera_xy)
+    if fitted is not None and fitted.n_bias and (
+            abs(fitted.bias) > cfg.max_depth_bias
+            or abs(fitted.delta) > np.radians(cfg.max_angle_deg)):
+        # An implausible bias: a cylinder that is no cylinder (a post, a weed) took the
+        # freedom; fit without it.
         fitted = _fit(cylinders, 0.0, np.zeros(2), axis, (src_a, dst_a), far_anchors, cfg,
-                      camera_xy)
-        if fitted is not None and fitted.n_bias and (
-                abs(fitted.bias) > cfg.max_depth_bias
-                or abs(fitted.delta) > np.radians(cfg.max_angle_deg)):
-            # An implausible bias: a cylinder that is no cylinder (a post, a weed) took
-            # the freedom; fit without it.
-            fitted = _fit(cylinders, 0.0, np.zeros(2), axis, (src_a, dst_a), far_anchors,
-                          cfg, None)
-        if fitted is None:
-            return AxisRefinement(nominal, 0.0, (0.0, 0.0), len(cylinders), n_anchor,
-                                  float("nan"), False, False, "the cylinder fit failed")
-        delta, shift, with_angle = fitted.delta, fitted.shift, fitted.with_angle
-        weak = fitted.weak
-        if with_angle and cfg.shift_from_axis:
-            shift = _shift_from_axis_cylinders(fitted.cylinders, delta, shift, axis, cfg)
-        cylinders, rms, cov = fitted.cylinders, fitted.rms, fitted.cov
-        bias = fitted.bias if fitted.n_bias else float("nan")
+                      None)
+    if fitted is None:
+        return AxisRefinement(nominal, 0.0, (0.0, 0.0), len(cylinders), n_anchor,
+                              float("nan"), False, False, "the cylinder fit failed")
+    delta, shift, with_angle = fitted.delta, fitted.shift, fitted.with_angle
+    weak = fitted.weak
+    if with_angle and cfg.shift_from_axis:
+        shift = _shift_from_axis_cylinders(fitted.cylinders, delta, shift, axis, cfg)
+    cylinders, rms, cov = fitted.cylinders, fitted.rms, fitted.cov
+    bias = fitted.bias if fitted.n_bias else float("nan")
     transform = _turn(delta, shift, axis) @ nominal
     shift_len = float(np.linalg.norm(shift))
     n_cyl = len(cylinders)
     common = (delta, (float(shift[0]), float(shift[1])), n_cyl, n_anchor, rms, with_angle)
-    if n_cyl == 0 and n_anchor < 2:
+    if n_cyl == 0:
         return AxisRefinement(nominal, *common, False,
                               "no cylinder fitted well in both views")
     if abs(delta) > np.radians(cfg.max_angle_deg) or shift_len > cfg.max_shift:
         return AxisRefinement(nominal, *common, False,
                               f"refinement left the accepted range ({np.degrees(delta):.2f} "
                               f"deg, {shift_len * 1000:.1f} mm)")
-    what = (f"{n_anchor} balls" if n_anchor >= 2 else
-            f"{n_cyl} cylinder(s)" + (f" and {n_anchor} ball" if n_anchor else ""))
+    what = f"{n_cyl} cylinder(s)" + (f" and {n_anchor} ball" if n_anchor else "")
     angle = (f"turned {np.degrees(delta):+.3f} deg about the axis"
              + (" (weak: from one cylinder away from the axis)" if weak else "")
              if with_angle else
              "angle not observable (fewer than two cylinders or balls away from the axis): "
              "shift only")
-    if n_anchor >= 2:
-        estimated, confidence = float("nan"), "balls"
-    elif with_angle:
+    if with_angle:
         moving = transform_points(nominal, source)[:, :2] - axis
         lever = float(np.sqrt(np.mean(np.sum(moving**2, axis=1)))) if len(moving) else 0.0
-        sigma = _point_sigma(cov, True, lever)
+        sigma = point_sigma(cov, lever)
         estimated = float(np.hypot(sigma, cfg.systematic_error))
         confidence = "weak angle" if weak else "refined"
     else:  # the angle error is what it was: not known

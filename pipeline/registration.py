@@ -2,9 +2,11 @@
 
 Steps: balls in each view -> every correspondence of 3 or more balls, judged against the
 measured ball-centre errors and the platform's nominal rotation -> Kabsch -> fine ICP,
-kept only if it improves agreement. Without a ball correspondence (fewer than three
-balls in a view, or none agreeing with the platform) the platform's nominal rotation is
-refined by a search about the calibrated axis; the result says why it fell back.
+kept only if it improves agreement. Without a correspondence of three (a ball hidden in
+one view), two balls paired by the platform and the calibrated axis give the turn and
+offset when they agree with each other. Otherwise the platform's nominal rotation is
+refined by a search about the calibrated axis; the result says which path was taken
+(`RegistrationResult.path`) and why it fell back.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from pipeline.fine_registration import (
 from pipeline.local_surface import as_points
 from pipeline.registration_config import RegistrationConfig  # re-exported: the light config module
 from pipeline.sphere_detection import BallFit, detect_balls
+from pipeline.two_ball_registration import NO_PAIRS, TwoBallFit, fit_two_balls, pair_by_platform
 
 DEFAULT_CAMERA = (0.0, -2.0, 0.9)  # view-0 camera centre of the default rig, station frame
 OVERLAP_NN_GATE = 0.01  # m: nearest neighbours closer than this are the views' overlap
@@ -50,7 +53,7 @@ BALL_EXCLUSION = 0.02  # m beyond the radius: ball surfaces left out of the over
 @dataclass(frozen=True)
 class RegistrationResult:
     transform: np.ndarray  # 4x4: view-180 points into the station frame
-    method: str  # "balls", "balls+fine", "platform", "platform+refined"
+    method: str  # "balls", "balls+fine", "balls2+axis", "platform", "platform+refined"
     balls_view0: tuple[BallFit, ...]
     balls_view180: tuple[BallFit, ...]  # centres in the view-180 input frame
     ball_pairs: tuple[tuple[int, int], ...]  # (index in view 0, index in view 180)
@@ -67,6 +70,27 @@ class RegistrationResult:
     overlap_nn_rmse: float = float("nan")  # metres, nearest neighbours within 1 cm
     overlap_nn_fraction: float = 0.0  # of the moving view's tree points within 1 cm
     refinement: AxisRefinement | None = None
+    two_balls: TwoBallFit | None = None  # the two-ball + axis fit, when one was tried
+
+    @property
+    def path(self) -> str:
+        """Which registration was used: "balls", "two balls + axis", "fallback refined"
+        or "fallback nominal"."""
+        if self.method.startswith("balls2"):
+            return "two balls + axis"
+        if self.method.startswith("balls"):
+            return "balls"
+        return "fallback refined" if self.method == "platform+refined" else "fallback nominal"
+
+    @property
+    def estimated_error(self) -> float:
+        """Statistical error of a tree point (metres) where the path gives one: two balls
+        + axis (from the centre errors) or a refined fallback; nan otherwise."""
+        if self.path == "two balls + axis" and self.two_balls is not None:
+            return self.two_balls.estimated_error
+        if self.path == "fallback refined" and self.refinement is not None:
+            return self.refinement.estimated_error
+        return float("nan")
 
     @property
     def triangle_misfit(self) -> float:
@@ -87,9 +111,11 @@ class RegistrationResult:
         def num(x: float) -> float | None:
             return float(x) if np.isfinite(x) else None
 
-        ref = self.refinement
+        ref, two = self.refinement, self.two_balls
         return {
             "method": self.method,
+            "path": self.path,
+            "estimated_error_m": num(self.estimated_error),
             "transform": self.transform.tolist(),
             "fallback_reason": self.fallback_reason or None,
             "ball_residuals_m": [float(r) for r in self.ball_residuals],
@@ -100,6 +126,8 @@ class RegistrationResult:
             "accuracy": ("leave_one_out_max_m" if self.leave_one_out_errors.size else
                          "not measured: 3 balls give only the triangle misfit"
                          if len(self.ball_pairs) == MIN_BALLS else
+                         "estimated_error_m: from the two balls' centre errors"
+                         if self.path == "two balls + axis" else
                          "not measured: no balls; see overlap_nn_rmse_m"),
             "ball_centres_view0": [b.centre.tolist() for b in self.balls_view0],
             "ball_centres_view180": [b.centre.tolist() for b in self.balls_view180],
@@ -120,6 +148,14 @@ class RegistrationResult:
                 "depth_bias_m": num(ref.depth_bias),
                 "estimated_error_m": num(ref.estimated_error),
                 "confidence": ref.confidence,
+            },
+            "two_balls": None if two is None else {
+                "used": self.path == "two balls + axis", "reason": two.reason,
+                "angle_correction_deg": float(np.degrees(two.angle_correction_rad)),
+                "shift_xy_m": list(two.shift_xy),
+                "horizontal_residuals_m": [float(r) for r in two.residuals],
+                "vertical_mismatch_m": [float(z) for z in two.vertical_mismatch],
+                "estimated_error_m": num(two.estimated_error),
             },
             "notes": list(self.notes),
         }
@@ -145,27 +181,20 @@ def _match(c0: np.ndarray, c180: np.ndarray, e0: np.ndarray, e180: np.ndarray,
     return m, ""
 
 
-def _predicted_pairs(c0: np.ndarray, c180: np.ndarray, nominal: np.ndarray,
-                     gate: float, max_distance_difference: float
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """Balls paired by where the nominal rotation puts them (mutual nearest, within
-    `gate`): the anchors of the fallback refinement. Two pairs must agree on the distance
-    between their balls (else none are used)."""
-    if c0.shape[0] == 0 or c180.shape[0] == 0:
-        return np.zeros((0, 3)), np.zeros((0, 3))
-    moved = transform_points(nominal, c180)
-    d = np.linalg.norm(moved[:, None, :] - c0[None, :, :], axis=2)
-    src, dst = [], []
-    for j in range(c180.shape[0]):
-        i = int(np.argmin(d[j]))
-        if d[j, i] <= gate and int(np.argmin(d[:, i])) == j:
-            src.append(c180[j])
-            dst.append(c0[i])
-    s, t = np.array(src).reshape(-1, 3), np.array(dst).reshape(-1, 3)
-    if s.shape[0] == 2 and abs(np.linalg.norm(s[0] - s[1]) - np.linalg.norm(t[0] - t[1])) \
-            > max_distance_difference:
-        return s[:0], t[:0]  # the two pairs disagree on their distance: one is wrong
-    return s, t
+def _anchors(c0: np.ndarray, c180: np.ndarray, pairs: tuple[tuple[int, int], ...]
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """(view-180 centres, view-0 centres) of the pairs: the refinement's anchors."""
+    if not pairs:
+        return NO_PAIRS
+    return c180[[j for _, j in pairs]], c0[[i for i, _ in pairs]]
+
+
+def _rms_lever(points: np.ndarray, nominal: np.ndarray, axis: tuple[float, float]) -> float:
+    """RMS horizontal distance of the nominally placed points from the axis, metres."""
+    if points.shape[0] == 0:
+        return 0.0
+    rel = transform_points(nominal, points)[:, :2] - np.asarray(axis)
+    return float(np.sqrt(np.mean(np.sum(rel**2, axis=1))))
 
 
 def _without_balls(points: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
@@ -228,29 +257,47 @@ def register_two_views(
 
     pairs: tuple[tuple[int, int], ...] = ()
     refinement: AxisRefinement | None = None
+    two: TwoBallFit | None = None
     fine: FineResult | None = None
     src_b = dst_b = None
+    platform_pairs: tuple[tuple[int, int], ...] = ()
+    if match is None and config.use_balls:
+        platform_pairs = pair_by_platform(c180, c0, nominal, config.fallback.anchor_gate)
     if match is not None:
         t_coarse, method = match.transform, "balls"
         pairs = tuple((d, s) for s, d in match.pairs)
-        src_b, dst_b = c180[[j for _, j in pairs]], c0[[i for i, _ in pairs]]
         angle = np.degrees(rotation_angle_between(t_coarse, nominal))
         label = "triangle misfit" if len(pairs) == MIN_BALLS else "ball residual"
         notes.append(f"{len(pairs)} balls matched: {label} "
                      f"{np.sqrt(np.mean(match.residuals**2)) * 1000:.2f} mm RMS, rotation "
                      f"{angle:.3f} deg from nominal")
-    else:
+    elif config.two_balls and len(platform_pairs) >= 2:
+        two = fit_two_balls(c180, c0, e180, e0, platform_pairs, nominal, axis,
+                            config.matching.gate_sigmas,
+                            np.radians(config.max_angle_from_nominal_deg),
+                            config.max_offset_from_nominal, _rms_lever(o180, nominal, axis))
+        if two.consistent:
+            t_coarse, method, pairs = two.transform, "balls2+axis", two.pairs
+            notes.append(f"{why}: registered by {len(pairs)} balls and the calibrated axis, "
+                         f"turned {np.degrees(two.angle_correction_rad):+.3f} deg from nominal; "
+                         f"{two.reason}; estimated error {two.estimated_error * 1000:.2f} mm")
+            why = ""
+        else:
+            notes.append(f"two balls not used: {two.reason}")
+    if len(platform_pairs) >= 2:  # not used, or they disagree: no anchor is trusted
+        platform_pairs = ()
+    if not pairs:
         t_coarse, method = nominal, "platform"
         notes.append(f"{why}: fell back to the platform's nominal rotation")
+    else:
+        src_b, dst_b = c180[[j for _, j in pairs]], c0[[i for i, _ in pairs]]
     transform = t_coarse
 
-    if match is None and config.fallback.enabled and o0.shape[0] >= 3 and o180.shape[0] >= 3:
-        gap = config.matching.gate_sigmas * 2.0 * float(max(np.max(e0, initial=0.0),
-                                                           np.max(e180, initial=0.0)))
-        anchors = (_predicted_pairs(c0, c180, nominal, config.fallback.anchor_gate, gap)
-                   if config.use_balls else (np.zeros((0, 3)), np.zeros((0, 3))))
+    if method == "platform" and config.fallback.enabled and o0.shape[0] >= 3 \
+            and o180.shape[0] >= 3:
         refinement = refine_about_axis(o180, o0, nominal, axis, config.fallback, seed,
-                                       anchors, camera_xy=(float(cam[0]), float(cam[1])))
+                                       _anchors(c0, c180, platform_pairs),
+                                       camera_xy=(float(cam[0]), float(cam[1])))
         notes.append(("fallback refined: " if refinement.used else "fallback not refined: ")
                      + refinement.reason)
         if refinement.used:
@@ -280,6 +327,7 @@ def register_two_views(
         fine=fine, notes=tuple(notes), fallback_reason=why, ball_centre_errors_view0=e0,
         ball_centre_errors_view180=e180, leave_one_out_errors=loo,
         overlap_nn_rmse=nn_rmse, overlap_nn_fraction=nn_frac, refinement=refinement,
+        two_balls=two,
     )
 
 

@@ -21,6 +21,11 @@ class RegistrationConfig:
         "it)"
     )
     matching: BallMatchConfig = field(default_factory=BallMatchConfig)
+    two_balls: bool = opt(
+        True, "without a match of three balls, register by two balls paired by the platform "
+        "and the calibrated axis (turn + offset) when they agree within their centre errors; "
+        "false: the platform fallback (one paired ball at most anchors its refinement)"
+    )
     max_ball_residual: float = opt(
         0.005, "largest ball-centre residual of an accepted ball transform, metres", min=0.0001
     )

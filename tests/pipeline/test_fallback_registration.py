@@ -70,17 +70,34 @@ def test_a_fourth_ball_is_used_and_gives_the_leave_one_out_error() -> None:
     assert record["triangle_misfit_m"] is None
 
 
-def test_a_ball_hidden_in_one_view_falls_back_and_is_refined_by_the_two_left() -> None:
+def test_a_ball_hidden_in_one_view_registers_by_the_two_left_and_the_axis() -> None:
     truth = sv.true_180_transform(0.7, (0.002, 0.003))
     tv = sv.two_views(33, true_transform=truth, hidden_in_180=(1,))
     res = _register(tv)
-    assert res.fallback_reason == "only 2 balls found in view 180"
-    assert res.method == "platform+refined"
-    assert res.refinement is not None and res.refinement.anchors == 2
+    assert res.fallback_reason == "" and res.path == "two balls + axis"
+    assert res.method == "balls2+axis" and len(res.ball_pairs) == 2
+    assert _pairs_are_true(tv, res) and res.refinement is None
+    assert any(n.startswith("only 2 balls found in view 180: registered by 2 balls")
+               for n in res.notes)
     nominal = sv.displacement(platform_transform(np.pi), truth,
                               tv.view180[tv.labels180 == sv.TREE])
-    assert nominal.mean() > 0.005  # what the fallback alone would leave
-    assert _tree_error(tv, res).max() <= 0.002
+    assert nominal.mean() > 0.005  # what the platform alone would leave
+    err = _tree_error(tv, res)
+    assert err.max() <= 0.001
+    assert err.mean() <= res.estimated_error <= 0.003  # one sigma, from 0.3 mm centres
+    record = res.as_record()
+    assert record["path"] == "two balls + axis" and record["two_balls"]["used"]
+    assert record["estimated_error_m"] == pytest.approx(res.estimated_error)
+
+
+def test_without_the_two_ball_path_the_hidden_ball_falls_back_to_the_cylinders() -> None:
+    truth = sv.true_180_transform(0.7, (0.002, 0.003))
+    tv = sv.two_views(33, true_transform=truth, hidden_in_180=(1,))
+    res = _register(tv, RegistrationConfig(two_balls=False))
+    assert res.fallback_reason == "only 2 balls found in view 180"
+    assert res.path == "fallback refined" and res.method == "platform+refined"
+    assert res.refinement is not None and res.refinement.anchors == 0
+    assert _tree_error(tv, res).mean() <= 0.002
 
 
 @pytest.mark.parametrize(("angle_deg", "offset"), [(0.8, (0.003, -0.004)),

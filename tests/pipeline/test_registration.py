@@ -64,18 +64,18 @@ def test_the_fine_stage_is_measured_and_a_reason_recorded(scan: sv.TwoViews) -> 
                for n in result.notes)
 
 
-def test_missing_ball_falls_back_and_the_two_balls_left_refine_it(scan: sv.TwoViews) -> None:
+def test_a_missing_ball_is_registered_by_the_two_left_and_the_axis(scan: sv.TwoViews) -> None:
     p0, p180 = _cleaned(scan)
     hidden = sv.apply(np.linalg.inv(scan.true_transform), sv.BALL_CENTRES[1:2])[0]
     p180 = p180[np.linalg.norm(p180 - hidden, axis=1) > sv.BALL_RADIUS + 0.02]
     res = _register(p0, p180)
-    assert res.method == "platform+refined"
-    assert res.fallback_reason == "only 2 balls found in view 180"
-    assert any("only 2 balls found in view 180" in n and "platform" in n for n in res.notes)
-    assert res.ball_residuals.size == 0 and res.refinement is not None
-    assert res.refinement.anchors == 2 and res.refinement.used
+    assert res.method == "balls2+axis" and res.path == "two balls + axis"
+    assert res.fallback_reason == "" and res.refinement is None
+    assert any(n.startswith("only 2 balls found in view 180: registered by 2 balls")
+               for n in res.notes)
+    assert res.ball_residuals.shape == (2,) and res.ball_residuals.max() < 0.001
     tree = scan.view180[scan.labels180 == sv.TREE]
-    assert sv.displacement(res.transform, scan.true_transform, tree).max() < 0.002
+    assert sv.displacement(res.transform, scan.true_transform, tree).max() < 0.001
 
 
 def test_an_equilateral_ball_layout_is_matched_through_the_platform_prior() -> None:
