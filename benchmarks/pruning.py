@@ -154,7 +154,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "trees": len(rows),
         "reg_mean_cm": 100 * statistics.mean(v["mean"] for v in regs) if regs else float("nan"),
         "reg_max_cm": 100 * max(v["max"] for v in regs) if regs else float("nan"),
-        "fallbacks": sum(v["method"] != "balls" for v in regs),
+        "fallbacks": sum(v["method"].startswith("platform") for v in regs),
         "views": len(regs),
         "precision": matched / found if found else float("nan"),
         "recall": matched / true if true else float("nan"),
@@ -206,8 +206,9 @@ def print_report(rows: list[dict[str, Any]]) -> None:
     overall = summarise(rows)
     print(format_row("overall", overall))
     print("\ncolumns: reg cm = registration error mean/max over the non-reference views; fb ="
-          " views that fell back from the balls; prec/rec = primary precision/recall; rec50 ="
-          " recall of the true primaries of 50 cm or more (the 50 cm rule keeps those); pp on ="
+          " views that fell back to the platform (two balls + axis is no fallback); prec/rec ="
+          " primary precision/recall; rec50 = recall of the true primaries of 50 cm or more"
+          " (the 50 cm rule keeps those); pp on ="
           " pruning points on a true primary; along cm = along-branch error median/max of"
           " matched points; unfl = median over points without flags; >10@OK = cuts over 10 cm"
           " from every true cut in OK trees; compl/sprec = skeleton completeness/precision"

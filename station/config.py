@@ -170,6 +170,11 @@ class ProcessingConfig:
     max_ball_residual_ok: float = opt(
         0.005, "ball residual (m) above which the verdict is 'check'", min=0.0
     )
+    max_registration_error_ok: float = opt(
+        0.003, "estimated registration error (m, one sigma at the view's RMS distance from "
+        "the axis) of a two-ball + axis registration above which the verdict is 'check' "
+        "(hard set: estimated 0.4-2.4 mm where the true error was 0.2-0.7 mm)", min=0.0
+    )
     max_unreached_ok: float = opt(
         0.20, "fraction of the cloud no skeleton node reached above which the verdict is "
         "'check' (8 simulated trees: 0.02-0.14)", min=0.0, max=1.0

@@ -354,7 +354,28 @@ def _registration_figure(rec: Reconstruction) -> str:
     if misfit:
         return (f" (triangle misfit {max(misfit) * 1000:.2f} mm; accuracy not measured "
                 "with 3 balls)")
+    estimated = [r.estimated_error for r in regs if r.path == "two balls + axis"]
+    if estimated:
+        return f" (two balls + axis: estimated error {max(estimated) * 1000:.2f} mm)"
     return ""
+
+
+def _registration_checks(rec: Reconstruction, cfg: StationConfig) -> list[str]:
+    """Doubts about the registration: any platform fallback (refined or not), a two-ball
+    registration whose estimated error is over the limit."""
+    out = []
+    for label, r in sorted(rec.registrations.items()):
+        if r.path.startswith("fallback"):
+            how = (f"refined, {r.refinement.confidence}" if r.path == "fallback refined"
+                   and r.refinement is not None else "not refined")
+            out.append(f"view {label}: registration fell back to the platform's nominal "
+                       f"rotation ({how}): {r.fallback_reason}")
+        elif r.path == "two balls + axis" and not (
+                r.estimated_error <= cfg.processing.max_registration_error_ok):
+            out.append(f"view {label}: registration by two balls + axis has an estimated "
+                       f"error of {r.estimated_error * 1000:.1f} mm (above "
+                       f"{cfg.processing.max_registration_error_ok * 1000:.1f} mm)")
+    return out
 
 
 def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, label: str,
@@ -371,8 +392,7 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
         method = "+".join(methods) if methods else "single view"
         residuals = [float(x) for r in rec.registrations.values() for x in r.ball_residuals]
         worst = max(residuals) if residuals else None
-        if any(m.startswith("platform") for m in methods):
-            checks.append("registration fell back to the platform's nominal rotation")
+        checks += _registration_checks(rec, cfg)
         if worst is not None and worst > cfg.processing.max_ball_residual_ok:
             checks.append(f"ball residual {worst * 1000:.1f} mm is high")
     if tree.root_radius_source == "fallback":

@@ -46,6 +46,7 @@ def write_reconstruction(out: Path, rec: Reconstruction) -> None:
         "transforms": {angle_key(lbl): v.transform.tolist() for lbl, v in rec.views.items()},
         "method": overall[0] if len(overall) == 1 else "+".join(overall),
         "methods": methods,
+        "paths": {angle_key(lbl): r.path for lbl, r in rec.registrations.items()},
         "residuals": {
             angle_key(lbl): {
                 "ball_centres_m": [float(x) for x in r.ball_residuals],

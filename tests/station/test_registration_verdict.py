@@ -1,0 +1,58 @@
+"""What the verdict says about each registration path: two balls + the axis is no
+fallback (no doubt unless its estimated error is over the limit); a platform fallback is
+always a doubt, with the reason."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pipeline.cleaning import CleaningConfig, clean_view
+from pipeline.reconstruction import Reconstruction
+from pipeline.registration import RegistrationConfig, RegistrationResult, register_two_views
+from station.config import StationConfig
+from station.processing import _registration_checks
+from tests.pipeline import synthetic_views as sv
+
+
+def _registered(config: RegistrationConfig) -> RegistrationResult:
+    tv = sv.two_views(33, true_transform=sv.true_180_transform(0.7, (0.002, 0.003)),
+                      hidden_in_180=(1,))
+    c0 = clean_view(tv.view0, None, CleaningConfig(), seed=0)
+    c180 = clean_view(tv.view180, None, CleaningConfig(), seed=0)
+    return register_two_views(tv.view0[c0.kept_indices], tv.view180[c180.kept_indices],
+                              sv.BALL_RADIUS, np.pi, config, 0,
+                              camera_position=tuple(sv.CAMERA0))
+
+
+@pytest.fixture(scope="module")
+def two_balls() -> RegistrationResult:
+    return _registered(RegistrationConfig())
+
+
+def _checks(reg: RegistrationResult, limit: float | None = None) -> list[str]:
+    cfg = StationConfig()
+    if limit is not None:
+        cfg = dataclasses.replace(cfg, processing=dataclasses.replace(
+            cfg.processing, max_registration_error_ok=limit))
+    rec = Reconstruction({}, np.zeros((0, 3)), np.zeros((0, 3)), {"180": reg})
+    return _registration_checks(rec, cfg)
+
+
+def test_two_balls_and_the_axis_raise_no_doubt(two_balls: RegistrationResult) -> None:
+    assert two_balls.path == "two balls + axis"
+    assert _checks(two_balls) == []
+
+
+def test_a_two_ball_error_over_the_limit_is_a_doubt(two_balls: RegistrationResult) -> None:
+    checks = _checks(two_balls, limit=0.5 * two_balls.estimated_error)
+    assert len(checks) == 1 and "two balls + axis has an estimated error" in checks[0]
+
+
+def test_a_platform_fallback_is_a_doubt_with_its_reason() -> None:
+    reg = _registered(RegistrationConfig(two_balls=False))
+    assert reg.path == "fallback refined"
+    (check,) = _checks(reg)
+    assert "fell back to the platform" in check and "only 2 balls found in view 180" in check
