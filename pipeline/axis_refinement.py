@@ -29,6 +29,7 @@ from pipeline.axis_refinement_config import (
     AxisRefinementConfig,  # re-exported: the light config module
 )
 from pipeline.ball_registration import transform_points
+from pipeline.crown_segments import crown_segments
 from pipeline.two_ball_registration import point_sigma
 from pipeline.two_ball_registration import turn_about_axis as _turn
 
@@ -48,7 +49,8 @@ class AxisRefinement:
     reason: str
     depth_bias: float = float("nan")  # estimated depth bias of off-axis halves (nan: none)
     estimated_error: float = float("nan")  # metres, typical tree-point error (nan: unknown)
-    confidence: str = "none"  # "refined", "weak angle", "shift only", "none"
+    confidence: str = "none"  # "refined", "branches", "weak angle", "shift only", "none"
+    branch_pieces: int = 0  # crown pieces among the cylinders (the angle came from them)
 
 
 def _groups(points: np.ndarray, cfg: AxisRefinementConfig) -> list[np.ndarray]:
@@ -242,8 +244,8 @@ class _Fitted:
 
 def _fit(cylinders: list[_Cylinder], delta: float, shift: np.ndarray, axis: np.ndarray,
          anchors: tuple[np.ndarray, np.ndarray], far_anchors: int,
-         cfg: AxisRefinementConfig, camera_xy: tuple[float, float] | None
-         ) -> _Fitted | None:
+         cfg: AxisRefinementConfig, camera_xy: tuple[float, float] | None,
+         drop_all: bool = False) -> _Fitted | None:
     """Joint fit; drop the worst cylinder over its limit and fit again, until all fit.
     The angle is estimated while `min_angle_objects` cylinders or balls stay away from
     the axis. None: no cylinder or the solver failed."""
@@ -278,8 +280,11 @@ def _fit(cylinders: list[_Cylinder], delta: float, shift: np.ndarray, axis: np.n
                       _motion_covariance(res, fit.n_global(), 1 if with_angle else 0))
         if ok.all():
             break
-        worst = int(np.argmax(per / limit))
-        cylinders = [c for k, c in enumerate(cylinders) if k != worst]
+        if drop_all:  # many pieces: every one over its limit goes at once
+            cylinders = [c for c, k in zip(cylinders, ok, strict=True) if k]
+        else:
+            worst = int(np.argmax(per / limit))
+            cylinders = [c for k, c in enumerate(cylinders) if k != worst]
         delta, shift = 0.0, np.zeros(2)  # the dropped cylinder may have pulled the fit
     return out
 
@@ -386,6 +391,19 @@ def refine_about_axis(
     if fitted is None:
         return AxisRefinement(nominal, 0.0, (0.0, 0.0), len(cylinders), n_anchor,
                               float("nan"), False, False, "the cylinder fit failed")
+    crown = 0
+    if not fitted.with_angle and cfg.crown_segments:
+        # Nothing in the low band fixes the angle: the branches both views see may.
+        pieces = [_Cylinder(f, m, d) for f, m, d in crown_segments(
+            target, transform_points(nominal, source), axis, cfg, rng)]
+        if len(pieces) >= cfg.min_crown_segments:
+            with_crown = _fit(fitted.cylinders + pieces, 0.0, np.zeros(2), axis,
+                              (src_a, dst_a), far_anchors, cfg, camera_xy, drop_all=True)
+            kept = 0 if with_crown is None else sum(
+                any(c is p for p in pieces) for c in with_crown.cylinders)
+            if with_crown is not None and with_crown.with_angle \
+                    and kept >= cfg.min_crown_segments:
+                crown, fitted = kept, with_crown
     delta, shift, with_angle = fitted.delta, fitted.shift, fitted.with_angle
     weak = fitted.weak
     if with_angle and cfg.shift_from_axis:
@@ -403,7 +421,8 @@ def refine_about_axis(
         return AxisRefinement(nominal, *common, False,
                               f"refinement left the accepted range ({np.degrees(delta):.2f} "
                               f"deg, {shift_len * 1000:.1f} mm)")
-    what = f"{n_cyl} cylinder(s)" + (f" and {n_anchor} ball" if n_anchor else "")
+    what = (f"{n_cyl - crown} cylinder(s)" + (f" and {crown} branch pieces" if crown else "")
+            + (f" and {n_anchor} ball" if n_anchor else ""))
     angle = (f"turned {np.degrees(delta):+.3f} deg about the axis"
              + (" (weak: from one cylinder away from the axis)" if weak else "")
              if with_angle else
@@ -414,7 +433,7 @@ def refine_about_axis(
         lever = float(np.sqrt(np.mean(np.sum(moving**2, axis=1)))) if len(moving) else 0.0
         sigma = point_sigma(cov, lever)
         estimated = float(np.hypot(sigma, cfg.systematic_error))
-        confidence = "weak angle" if weak else "refined"
+        confidence = "branches" if crown else "weak angle" if weak else "refined"
     else:  # the angle error is what it was: not known
         estimated, confidence = float("nan"), "shift only"
     bias_note = "" if np.isnan(bias) else f", depth bias {bias * 1000:+.2f} mm"
@@ -423,4 +442,4 @@ def refine_about_axis(
     return AxisRefinement(transform, *common, True,
                           f"{angle}, shifted {shift_len * 1000:.1f} mm, from {what}"
                           + ("" if np.isnan(rms) else f" (fit RMS {rms * 1000:.2f} mm)")
-                          + bias_note + error_note, bias, estimated, confidence)
+                          + bias_note + error_note, bias, estimated, confidence, crown)

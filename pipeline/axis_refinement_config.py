@@ -83,6 +83,27 @@ class AxisRefinementConfig:
         True, "estimate one common depth bias of the halves of the cylinders away from the "
         "axis (their radius fits small: lost grazing edges)"
     )
+    crown_segments: bool = opt(
+        True, "when the low band leaves the angle unobservable, add straight branch pieces "
+        "both views see away from the axis (pipeline/crown_segments.py) to the cylinder fit"
+    )
+    crown_high: float = opt(2.0, "highest branch piece used, metres", min=0.0, max=5.0)
+    segment_spacing: float = opt(
+        0.06, "one branch-piece seed per cell of this size, metres", min=0.01, max=0.5
+    )
+    segment_radius: float = opt(
+        0.06, "points within this of a seed make the piece, metres", min=0.005, max=0.3
+    )
+    min_segment_points: int = opt(20, "points each view needs on a branch piece", min=5)
+    segment_points: int = opt(80, "random subset per piece and view (seeded)", min=5)
+    min_linearity: float = opt(
+        0.75, "a piece is used when (l1 - l2) / l1 of its points' PCA reaches this",
+        min=0.0, max=1.0
+    )
+    max_crown_segments: int = opt(30, "branch pieces at most (most line-like)", min=1)
+    min_crown_segments: int = opt(
+        3, "the branch pieces give the angle only when at least this many fit", min=1
+    )
     anchor_gate: float = opt(
         0.04, "a ball pairs with the other view's ball predicted within this by the nominal "
         "rotation, metres",

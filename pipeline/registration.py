@@ -148,6 +148,7 @@ class RegistrationResult:
                 "depth_bias_m": num(ref.depth_bias),
                 "estimated_error_m": num(ref.estimated_error),
                 "confidence": ref.confidence,
+                "branch_pieces": ref.branch_pieces,
             },
             "two_balls": None if two is None else {
                 "used": self.path == "two balls + axis", "reason": two.reason,

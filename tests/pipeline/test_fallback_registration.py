@@ -117,10 +117,28 @@ def test_balls_missing_the_stands_and_trunk_refine_the_fallback(
     assert any(n.startswith("fallback refined") for n in res.notes)
 
 
-def test_with_only_the_trunk_the_angle_is_not_claimed() -> None:
+NO_BRANCHES = RegistrationConfig(fallback=AxisRefinementConfig(crown_segments=False))
+
+
+def test_with_only_the_trunk_the_branches_give_the_angle() -> None:
     truth = sv.true_180_transform(0.8, (0.003, -0.004))
     tv = sv.two_views(35, true_transform=truth, balls=np.zeros((0, 3)))
     res = _register(tv)
+    ref = res.refinement
+    assert ref is not None and ref.used and ref.angle_estimated
+    assert ref.confidence == "branches" and ref.branch_pieces >= 3
+    assert abs(np.degrees(ref.angle_correction_rad) - 0.8) < 0.1
+    err = _tree_error(tv, res)
+    assert err.mean() <= 0.002 and err.max() <= 0.003
+    assert 0.0 < ref.estimated_error < 0.003
+    assert any("branch pieces" in n for n in res.notes)
+    assert res.as_record()["refinement"]["branch_pieces"] == ref.branch_pieces
+
+
+def test_with_only_the_trunk_and_no_branches_the_angle_is_not_claimed() -> None:
+    truth = sv.true_180_transform(0.8, (0.003, -0.004))
+    tv = sv.two_views(35, true_transform=truth, balls=np.zeros((0, 3)))
+    res = _register(tv, NO_BRANCHES)
     ref = res.refinement
     assert ref is not None and ref.used and not ref.angle_estimated
     assert ref.angle_correction_rad == 0.0
@@ -182,7 +200,7 @@ def test_the_stands_depth_bias_is_taken_up_and_the_shift_comes_from_the_trunk() 
 def test_a_shift_only_refinement_claims_no_error_figure() -> None:
     truth = sv.true_180_transform(0.8, (0.003, -0.004))
     tv = sv.two_views(35, true_transform=truth, balls=np.zeros((0, 3)))
-    ref = _register(tv).refinement
+    ref = _register(tv, NO_BRANCHES).refinement
     assert ref is not None and ref.confidence == "shift only"
     assert np.isnan(ref.estimated_error) and np.isnan(ref.depth_bias)
 
@@ -245,9 +263,10 @@ def test_one_stand_gives_the_angle_only_when_it_lies_along_the_view(
     truth = sv.true_180_transform(0.7, (0.003, -0.002))
     tv = sv.two_views(39, balls=np.array([[*stand_xy, 0.7]]), true_transform=truth,
                       with_balls=False)
-    ref = _register(tv).refinement
+    res = _register(tv, NO_BRANCHES)  # the low band alone
+    ref = res.refinement
     assert ref is not None and ref.used and ref.confidence == confidence
-    err = _tree_error(tv, _register(tv))
+    err = _tree_error(tv, res)
     if confidence == "weak angle":  # the turn moves it across the view: seen unbiased
         assert abs(np.degrees(ref.angle_correction_rad) - 0.7) < 0.1
         assert err.mean() <= 0.002 and np.isfinite(ref.estimated_error)
