@@ -9,7 +9,8 @@
 - `gap_bridged`: the branch, up to its tip, crosses nodes grown across an occlusion gap.
 - `fork_ambiguous`: at a fork on the branch two continuations scored close.
 - `shared_base`: from its start the primary runs beside another for more than
-  `flag_shared_base_length` (pipeline.shared_base): the trunk top, and so where the
+  `flag_shared_base_length` (pipeline.shared_base), or its skeleton ran beside the trunk
+  and that part was taken as trunk (`Branch.trunk_run`): the trunk top, and so where the
   primary starts and where it is cut, is unsure.
 - `clutter_cut`: a member running down to the ground (a trellis post, weeds) was cut away
   from the skeleton at a node of this branch (pipeline.clutter_members): the branch
@@ -131,6 +132,10 @@ def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
 
 def _shared_base_reason(branch: Branch, structure: TreeStructure, skeleton: Skeleton,
                         fit: SkeletonFit, cfg: AnalysisConfig) -> str | None:
+    if branch.trunk_run > 0:
+        return (f"its skeleton ran {branch.trunk_run * 100:.0f} cm beside the trunk (a chain "
+                "on the trunk's surface, taken as trunk): where it leaves the trunk is "
+                "unsure")
     radius = float(skeleton.parameters.get("trunk_radius", float("nan")))
     if not np.isfinite(radius):  # no trunk ring: the radius measured at the primary's base
         base = fit.node_radius[np.asarray(branch.nodes[:6])]

@@ -38,6 +38,7 @@ class Branch:
     length: float
     polyline: np.ndarray  # (K, 3)
     ambiguous_forks: tuple[int, ...] = ()  # nodes where two continuations scored close
+    trunk_run: float = 0.0  # m of the candidate that ran beside the trunk (taken as trunk)
 
 
 @dataclass(frozen=True, eq=False)
@@ -438,15 +439,20 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
                           nodes[trunk].copy())
     branches, rejected = [trunk_branch], []
     reach = _subtree_reach(skeleton, children)
+    side_width = cfg.trunk_side_width * _trunk_radius(skeleton, trunk, radii)
     for pb in beginnings:
         for start in (int(k) for k in children[pb] if int(k) not in on_trunk):
             path, length, ambiguous = _best_path(skeleton, children, depth, pb, start, cfg,
                                                  reach)
+            path, length, run, beside = _off_the_trunk(nodes, trunk, path, length, depth,
+                                                       side_width, cfg)
+            for v in beside:  # a chain on the trunk's surface is trunk wood
+                labels[v] = "trunk"
             if length < cfg.min_primary_length:
                 rejected.append(RejectedCandidate(pb, start, length))
                 continue
             branches.append(Branch(len(branches), "primary", tuple(path), length,
-                                   nodes[path].copy(), tuple(ambiguous)))
+                                   nodes[path].copy(), tuple(ambiguous), run))
             for v in path[1:]:
                 labels[v] = "primary"
     if cfg.junction_reach > 0:
@@ -456,6 +462,53 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
     structure = TreeStructure(tuple(labels), tuple(trunk), tuple(beginnings), tuple(branches),
                               points, tuple(rejected))
     return attach_radii(structure, radii) if radii is not None else structure
+
+
+def _trunk_radius(skeleton: Skeleton, trunk: list[int], radii: np.ndarray | None) -> float:
+    """The measured trunk radius (skeleton stage), else the model's root radius, else NaN."""
+    measured = float(skeleton.parameters.get("trunk_radius", float("nan")))
+    if np.isfinite(measured) and measured > 0:
+        return measured
+    return float(radii[trunk[0]]) if radii is not None else float("nan")
+
+
+def _polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance of each point to the polyline's segments."""
+    a, b = polyline[:-1], polyline[1:]
+    ab = b - a
+    t = np.einsum("pkj,kj->pk", points[:, None, :] - a[None], ab) / np.maximum(
+        np.einsum("kj,kj->k", ab, ab), 1e-18)
+    foot = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
+    return np.linalg.norm(points[:, None, :] - foot, axis=2).min(axis=1)
+
+
+def _off_the_trunk(nodes: np.ndarray, trunk: list[int], path: list[int], length: float,
+                   depth: np.ndarray, width: float, cfg: AnalysisConfig
+                   ) -> tuple[list[int], float, float, list[int]]:
+    """A candidate whose first part runs along the trunk within `width` of its axis is, up
+    to where it leaves, a chain space colonization grew on a thick trunk's surface beside
+    the trunk's own chain: that part is trunk. Returns the path from the trunk node nearest
+    the node where it leaves (the primary's start), its length, the length of the part
+    beside the trunk (0: none) and that part's nodes. A primary leaving the trunk at more
+    than trunk_side_max_angle is out of the width sooner and is returned unchanged."""
+    if not (np.isfinite(width) and width > 0 and len(trunk) >= 2 and len(path) >= 3):
+        return path, length, 0.0, []
+    pts = nodes[path]
+    d = _polyline_distance(pts, nodes[trunk])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    outside = np.flatnonzero(d > width)
+    k = int(outside[0]) if len(outside) else len(path)
+    run = float(arc[k - 1])
+    if k < 2 or run < width / max(math.sin(cfg.trunk_side_max_angle_rad), 1e-6):
+        return path, length, 0.0, []
+    beside = path[1:k]
+    if k == len(path):  # it never leaves: all trunk
+        return path[:1], 0.0, run, beside
+    leave = path[k]
+    anchor = int(trunk[int(np.argmin(np.linalg.norm(nodes[trunk] - nodes[leave], axis=1)))])
+    new_length = float(np.linalg.norm(nodes[leave] - nodes[anchor])
+                       + depth[path[-1]] - depth[leave])
+    return [anchor, *path[k:]], new_length, run, beside
 
 
 def _promote_junction_primaries(skeleton: Skeleton, children: list[np.ndarray],

@@ -44,6 +44,19 @@ class AnalysisConfig:
     min_primary_length: float = opt(
         0.50, "candidate primaries shorter than this are rejected, m", min=0.0
     )
+    trunk_side_width: float = opt(
+        1.25, "a candidate primary whose first part stays within this many trunk radii of "
+        "the trunk's axis, running along it, is a chain grown on the trunk's surface (a "
+        "thick trunk grows parallel chains): that part is trunk, the primary starts where "
+        "it leaves; 0: off",
+        min=0.0
+    )
+    trunk_side_max_angle_rad: float = opt(
+        math.radians(15.0), "... running along it: its part within trunk_side_width is "
+        "longer than that width over the sine of this angle (a primary leaving the trunk "
+        "at a larger angle is out of it sooner), rad",
+        min=0.0, max=math.pi / 2
+    )
     pruning_fraction: float = opt(
         2.0 / 3.0, "pruning point at this fraction of the primary's length from its start",
         min=0.0, max=1.0

@@ -1,0 +1,117 @@
+"""A thick trunk grown as two parallel chains: the chain on the trunk's surface is trunk,
+not a primary (hard trees 19, 40, 48 had such a 'primary' starting at the trunk's foot);
+a primary it leads into starts where it leaves the trunk, flagged shared_base."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.pruning_flags import SHARED_BASE, flag_pruning_points
+from pipeline.skeleton_analysis import AnalysisConfig, analyse_skeleton
+from pipeline.skeleton_fit import fit_points
+from pipeline.space_colonization import Skeleton
+
+STEP = 0.04
+TRUNK_RADIUS = 0.06  # an old tree's trunk
+
+
+def _dir(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
+    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
+    return np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+
+
+class _Builder:
+    def __init__(self) -> None:
+        self.nodes: list[np.ndarray] = [np.zeros(3)]
+        self.parent: list[int] = [-1]
+
+    def run(self, start: int, direction: np.ndarray, length: float,
+            jitter: float = 0.0, seed: int = 0) -> list[int]:
+        rng = np.random.default_rng(seed)
+        d = direction / np.linalg.norm(direction)
+        out, cur = [], start
+        for _ in range(round(length / STEP)):
+            self.nodes.append(self.nodes[cur] + STEP * d + rng.normal(0.0, jitter, 3))
+            self.parent.append(cur)
+            cur = len(self.nodes) - 1
+            out.append(cur)
+        return out
+
+    def node(self, parent: int, position: np.ndarray) -> int:
+        self.nodes.append(np.asarray(position, float))
+        self.parent.append(parent)
+        return len(self.nodes) - 1
+
+    def skeleton(self) -> Skeleton:
+        return Skeleton(np.array(self.nodes), np.array(self.parent),
+                        parameters={"trunk_radius": TRUNK_RADIUS})
+
+
+def _old_tree(side_out: float, side_angle_deg: float = 0.0, seed: int = 0
+              ) -> tuple[Skeleton, list[int], list[int]]:
+    """Trunk 0.68 m along z with two 0.8 m primaries at its top. From its second node a
+    chain steps one trunk radius sideways and runs up the trunk's surface (tilted by
+    `side_angle_deg` off the trunk's axis) for 0.52 m, to 0.62 m, then leaves at 40 deg
+    elevation for `side_out` m (0: it ends on the trunk). Returns the skeleton, the side
+    chain's nodes beside the trunk and its nodes off it."""
+    b = _Builder()
+    trunk = b.run(0, np.array([0.0, 0.0, 1.0]), 0.68, 0.002, seed)
+    b.run(trunk[-1], _dir(0, 45), 0.80, 0.002, seed + 1)
+    b.run(trunk[-1], _dir(180, 45), 0.80, 0.002, seed + 2)
+    step_out = [b.node(trunk[1], b.nodes[trunk[1]] + np.array([0.0, TRUNK_RADIUS, 0.02]))]
+    tilt = math.radians(side_angle_deg)
+    up = np.array([0.0, math.sin(tilt), math.cos(tilt)])
+    beside = step_out + b.run(step_out[-1], up, 0.52, 0.002, seed + 3)
+    off = b.run(beside[-1], _dir(90, 40), side_out, 0.002, seed + 4) if side_out else []
+    return b.skeleton(), beside, off
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_chain_on_the_trunk_is_no_primary(seed: int) -> None:
+    skel, beside, _ = _old_tree(0.0, seed=seed)
+    # The premise: without the rule it is a 0.58 m candidate, taken as a primary.
+    plain = analyse_skeleton(skel, AnalysisConfig(trunk_side_width=0.0))
+    assert len(plain.primaries) == 3
+    st = analyse_skeleton(skel)
+    assert len(st.primaries) == 2
+    assert all(st.labels[v] == "trunk" for v in beside[1:])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_short_branch_off_the_trunk_chain_is_no_primary(seed: int) -> None:
+    skel, _, _ = _old_tree(0.28, seed=seed)
+    assert len(analyse_skeleton(skel, AnalysisConfig(trunk_side_width=0.0)).primaries) == 3
+    st = analyse_skeleton(skel)
+    assert len(st.primaries) == 2  # 0.28 m off the trunk: under the 50 cm rule
+
+
+def test_a_primary_reached_along_the_trunk_starts_where_it_leaves() -> None:
+    skel, _, off = _old_tree(0.72)
+    st = analyse_skeleton(skel)
+    assert len(st.primaries) == 3
+    branch = next(b for b in st.primaries if off[-1] in b.nodes)
+    assert branch.nodes[1] == off[0]  # the part beside the trunk is not in it
+    assert branch.trunk_run == pytest.approx(0.56, abs=0.05)
+    assert branch.length == pytest.approx(0.72 + TRUNK_RADIUS, abs=0.04)
+    assert skel.nodes[branch.nodes[0], 2] == pytest.approx(0.62, abs=0.05)  # on the trunk
+    points = skel.nodes + np.array([0.0, 0.0, 0.001])  # any cloud: only the flags matter
+    flagged = flag_pruning_points(st, skel, points, fit_points(skel, points, 0.08), 0.08)
+    point = next(p for p in flagged.pruning_points if p.branch_id == branch.id)
+    assert SHARED_BASE in point.flags
+    assert any("beside the trunk" in r for r in point.flag_reasons)
+
+
+def test_a_steep_primary_leaving_low_on_the_trunk_is_kept_whole() -> None:
+    # 25 deg off the trunk's axis: it leaves the 1.25 trunk radii sooner than a chain on
+    # the trunk's surface would, so it is a primary from its fork.
+    skel, beside, _ = _old_tree(0.0, side_angle_deg=25.0)
+    b = _Builder()
+    b.nodes, b.parent = list(skel.nodes), list(skel.parent)
+    far = b.run(beside[-1], _dir(90, 65), 0.30)
+    st = analyse_skeleton(b.skeleton())
+    branch = next(br for br in st.primaries if far[-1] in br.nodes)
+    assert branch.trunk_run == 0.0
+    assert branch.nodes[:2] == (2, beside[0])  # from its fork on the trunk's second node
