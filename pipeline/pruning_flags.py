@@ -90,6 +90,10 @@ def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
                      fit: SkeletonFit, unreached: np.ndarray, crop_box: Box | None,
                      cfg: AnalysisConfig) -> list[str]:
     reasons = []
+    if branch.tail_cut > 0:
+        reasons.append(f"past its highest point the skeleton ran {branch.tail_cut * 100:.0f} cm "
+                       "down while getting thicker (another tree's branch or a post): the "
+                       "primary was ended there, where it really ends is not known")
     tip = branch.polyline[-1]
     if crop_box is not None:
         lo, hi = np.asarray(crop_box[0], float), np.asarray(crop_box[1], float)

@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from pipeline.foreign_tail import foreign_tail
 from pipeline.skeleton_analysis_config import AnalysisConfig  # re-exported: the light config module
 from pipeline.skeleton_errors import NoTrunkError
 from pipeline.space_colonization import Skeleton
@@ -39,6 +40,7 @@ class Branch:
     polyline: np.ndarray  # (K, 3)
     ambiguous_forks: tuple[int, ...] = ()  # nodes where two continuations scored close
     trunk_run: float = 0.0  # m of the candidate that ran beside the trunk (taken as trunk)
+    tail_cut: float = 0.0  # m of the path's end dropped as another tree's wood (foreign_tail)
 
 
 @dataclass(frozen=True, eq=False)
@@ -417,10 +419,13 @@ def _pruning_point(pid: int, branch: Branch, cfg: AnalysisConfig) -> PruningPoin
 
 
 def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
-                     radii: np.ndarray | None = None) -> TreeStructure:
+                     radii: np.ndarray | None = None,
+                     measured_radius: np.ndarray | None = None) -> TreeStructure:
     """Label the skeleton and place the pruning points. Raises NoTrunkError for a skeleton
     without an edge. A tree without primaries gives no pruning points (not an error).
-    With `radii` (per node, from the pipe model) the pruning points get branch_radius."""
+    With `radii` (per node, from the pipe model) the pruning points get branch_radius.
+    `measured_radius` (per node, from the cloud: pipeline.skeleton_fit; NaN where not
+    measured) lets a path that runs down into thickening wood end (pipeline.foreign_tail)."""
     cfg = config or AnalysisConfig()
     children = skeleton.children()
     trunk = _trunk(skeleton, children, cfg)
@@ -448,11 +453,18 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
                                                        side_width, cfg)
             for v in beside:  # a chain on the trunk's surface is trunk wood
                 labels[v] = "trunk"
+            tail = 0.0
+            top = (None if measured_radius is None
+                   else foreign_tail(nodes, path, measured_radius, cfg))
+            if top is not None and top >= 1:
+                kept = _polyline_length(nodes[path[:top + 1]])
+                tail, path = length - kept, path[:top + 1]
+                length = kept
             if length < cfg.min_primary_length:
                 rejected.append(RejectedCandidate(pb, start, length))
                 continue
             branches.append(Branch(len(branches), "primary", tuple(path), length,
-                                   nodes[path].copy(), tuple(ambiguous), run))
+                                   nodes[path].copy(), tuple(ambiguous), run, tail))
             for v in path[1:]:
                 labels[v] = "primary"
     if cfg.junction_reach > 0:
@@ -462,6 +474,10 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
     structure = TreeStructure(tuple(labels), tuple(trunk), tuple(beginnings), tuple(branches),
                               points, tuple(rejected))
     return attach_radii(structure, radii) if radii is not None else structure
+
+
+def _polyline_length(points: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
 
 
 def _trunk_radius(skeleton: Skeleton, trunk: list[int], radii: np.ndarray | None) -> float:

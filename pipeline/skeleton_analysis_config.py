@@ -194,3 +194,20 @@ class AnalysisConfig:
         "(about the occlusion bridge), else it stays removed, m",
         min=0.0
     )
+    tail_min_descent: float = opt(
+        0.25, "a primary's path that, past its highest point, comes down at least this far "
+        "while its measured radius grows steadily (tail_min_correlation, "
+        "tail_thicken_ratio) runs into another tree's branch or a post: it is ended at its "
+        "highest point (pipeline/foreign_tail.py), flagged far_end_unseen, m; 0: off",
+        min=0.0
+    )
+    tail_min_correlation: float = opt(
+        0.7, "... the rank correlation of the measured radius with the arc over that "
+        "descent is at least this",
+        min=-1.0, max=1.0
+    )
+    tail_thicken_ratio: float = opt(
+        2.0, "... and the radius at its end is at least this many times its smallest "
+        "(3-node running medians)",
+        min=1.0
+    )

@@ -107,14 +107,15 @@ def analyse_tree(
             notes.append(f"root radius not estimated ({exc}): used {root_radius * 100:.2f} cm; "
                          "measure it and set model.root_radius")
     radii = pipe_radii(skeleton, root_radius, model_cfg)
-    structure = analyse_skeleton(skeleton, analysis_cfg, radii)
     # The radius growth used (scaled with the trunk on a big tree), not the configured one:
     # with the paper's 8.2 cm a big tree's trunk surface would count as unreached.
     search_radius = float(skeleton.parameters.get("search_radius", skeleton_cfg.search_radius))
-    fit = fit_points(skeleton, points, search_radius)
-    structure = flag_pruning_points(structure, skeleton, points, fit, search_radius,
+    cloud_fit = fit_points(skeleton, points, search_radius)
+    structure = analyse_skeleton(skeleton, analysis_cfg, radii, cloud_fit.node_radius)
+    structure = flag_pruning_points(structure, skeleton, points, cloud_fit, search_radius,
                                     crop_box, analysis_cfg, clutter.junctions)
-    likeness = tree_likeness(skeleton, points, fit, likeness_cfg, seed, dimension, grown)
+    likeness = tree_likeness(skeleton, points, cloud_fit, likeness_cfg, seed, dimension,
+                             grown)
     tick("analysis")
     model = cone_mesh(skeleton, radii, mesh_cfg)
     pruned, pruned_radii = prune_with_radii(skeleton, structure, radii)
