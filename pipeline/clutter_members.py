@@ -15,8 +15,9 @@ away before the skeleton is analysed, so that no primary follows it:
 - where a removed run stands on a straight vertical member (a post: from a ground node up
   its path, straight to `clutter_line_radius` / 2 over `clutter_min_member_length`), every
   other chain that enters the post's line and stays on it (`clutter_line_fraction` of its
-  subtree within `clutter_line_radius`) is removed too: the post above the point where a
-  branch touched it. A branch crossing the line goes on past it and is kept;
+  subtree within `clutter_line_radius`, spanning `clutter_post_piece_length` along it) is
+  removed too: the post above the point where a branch touched it. A branch crossing the
+  line goes on past it and is kept;
 - wood the skeleton reached through the clutter (a branch's far part grown from the post
   it touches) is put back, hung from the nearest kept node (`_rescue_wood`).
 
@@ -255,7 +256,7 @@ def cut_ground_members(skeleton: Skeleton, cfg: AnalysisConfig) -> ClutterCut:
         for v in (u for u in order if near[u] and not removed[u] and parent[u] >= 0):
             side = [u for u in _subtree(children, v) if not removed[u]]
             if near[side].mean() < cfg.clutter_line_fraction or \
-                    float(np.ptp(nodes[side] @ axis)) < cfg.clutter_min_member_length:
+                    float(np.ptp(nodes[side] @ axis)) < cfg.clutter_post_piece_length:
                 continue
             if on_trunk[side].any():
                 continue

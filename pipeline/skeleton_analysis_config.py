@@ -184,6 +184,12 @@ class AnalysisConfig:
         0.30, "a post's straight foot is at least this long, m",
         min=0.0
     )
+    clutter_post_piece_length: float = opt(
+        0.15, "once a post is found (its foot), a chain on its line is removed when its "
+        "subtree spans at least this along it: the post's top above where a branch "
+        "touches it is often under clutter_min_member_length, m",
+        min=0.0
+    )
     clutter_rescue_min_length: float = opt(
         0.15, "a removed chain grown out of the clutter (a branch's far part reached through "
         "the post it touches) at least this long and not clutter itself is put back, m",

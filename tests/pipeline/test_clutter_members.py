@@ -146,3 +146,30 @@ def test_off_when_the_ground_height_is_zero(post_scene) -> None:
     _, _, _, skel = post_scene
     cut = cut_ground_members(skel, AnalysisConfig(clutter_ground_height=0.0))
     assert cut.removed_nodes == 0 and cut.skeleton is skel
+
+
+def test_the_post_top_above_the_contact_goes_too() -> None:
+    # A post (with its flat top) 15 cm higher than where the primary touches it: chains
+    # grown over the post's top span less than a post's 30 cm foot (hard trees 44, 50
+    # kept 25-53 such nodes). On a found post's line 15 cm is enough.
+    tree = jujube_tree()
+    primary = tree.of_kind("primary")[0]
+    at = primary.point_at(0.55)
+    _, foot = _post_touching(tree, 0.55)
+    top = at[2] + 0.15
+    body = _branch("post", np.array([foot, [foot[0], foot[1], top]]), POST_RADIUS,
+                   POST_RADIUS)
+    cap = _branch("post", np.array([[foot[0], foot[1], top], [foot[0], foot[1], top + 0.002]]),
+                  POST_RADIUS, 0.002)
+    skel = grow_skeleton(sample_cloud(_with(tree, body, cap), seed=8, density=60_000))
+
+    def above_contact(nodes: np.ndarray) -> int:
+        return int((_near_post(nodes, foot, tree) & (nodes[:, 2] > at[2] + 0.03)).sum())
+
+    old = cut_ground_members(skel, AnalysisConfig(clutter_post_piece_length=0.30))
+    assert above_contact(old.skeleton.nodes) >= 20  # the premise: the old rule left them
+    cut = cut_ground_members(skel, AnalysisConfig())
+    assert above_contact(cut.skeleton.nodes) <= 0.5 * above_contact(old.skeleton.nodes)
+    assert _wood_coverage(tree, cut.skeleton) >= _wood_coverage(tree, skel) - 0.02
+    structure = analyse_skeleton(cut.skeleton)
+    assert len(structure.primaries) == len(tree.of_kind("primary"))
