@@ -140,7 +140,10 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
                      for far in _descendants_at(children, int(k), cfg.turn_window - 1))
                  for k in kids]
         best = int(np.argmin(turns))
-        if turns[best] > cfg.trunk_max_turn_rad:
+        # Only with a full chord behind: the root sits on the lowest slice's centroid, a
+        # few cm off the axis above it, and its one edge alone made a 37 deg "turn" that
+        # ended hard tree 5's trunk 4 cm up (its first primary then took in 22 cm of it).
+        if turns[best] > cfg.trunk_max_turn_rad and len(trunk) > cfg.turn_window:
             break
         trunk.append(int(kids[best]))
     if cfg.form == "central-leader":

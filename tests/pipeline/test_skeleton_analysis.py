@@ -168,3 +168,28 @@ def test_straight_branch_is_all_trunk_and_has_no_pruning_point() -> None:
 def test_one_node_skeleton_raises() -> None:
     with pytest.raises(NoTrunkError):
         analyse_skeleton(Skeleton(np.zeros((1, 3)), np.array([-1])))
+
+
+def test_a_root_off_the_trunk_axis_does_not_end_the_trunk() -> None:
+    # The root sits on the lowest slice's centroid, here 3 cm off the axis of the trunk
+    # above it: its one edge leans 37 deg, more than trunk_max_turn, from the trunk's
+    # (hard tree 5: the trunk ended 4 cm up, its first primary took in 22 cm of trunk).
+    # The turn is measured only with a full chord behind.
+    step = 0.04
+    nodes = [np.array([0.0, 0.03, 0.03]), np.array([0.0, 0.0, 0.07])]
+    parent = [-1, 0]
+    for _ in range(7):  # the trunk, up to z = 0.35
+        nodes.append(nodes[-1] + [0.0, 0.0, step])
+        parent.append(len(nodes) - 2)
+    top = len(nodes) - 1
+    for azimuth in (0.0, 2.1, 4.2):  # three 0.72 m primaries at 45 deg from its top
+        cur = top
+        d = np.array([math.cos(azimuth), math.sin(azimuth), 1.0]) / math.sqrt(2.0)
+        for _ in range(18):
+            nodes.append(nodes[cur] + step * d)
+            parent.append(cur)
+            cur = len(nodes) - 1
+    st = analyse_skeleton(Skeleton(np.array(nodes), np.array(parent)))
+    assert st.trunk[-1] == top
+    assert len(st.primaries) == 3
+    assert all(b.length == pytest.approx(0.72, abs=0.01) for b in st.primaries)
