@@ -44,6 +44,19 @@ class AnalysisConfig:
     min_primary_length: float = opt(
         0.50, "candidate primaries shorter than this are rejected, m", min=0.0
     )
+    trunk_side_width: float = opt(
+        1.25, "a candidate primary whose first part stays within this many trunk radii of "
+        "the trunk's axis, running along it, is a chain grown on the trunk's surface (a "
+        "thick trunk grows parallel chains): that part is trunk, the primary starts where "
+        "it leaves; 0: off",
+        min=0.0
+    )
+    trunk_side_max_angle_rad: float = opt(
+        math.radians(15.0), "... running along it: its part within trunk_side_width is "
+        "longer than that width over the sine of this angle (a primary leaving the trunk "
+        "at a larger angle is out of it sooner), rad",
+        min=0.0, max=math.pi / 2
+    )
     pruning_fraction: float = opt(
         2.0 / 3.0, "pruning point at this fraction of the primary's length from its start",
         min=0.0, max=1.0
@@ -171,6 +184,12 @@ class AnalysisConfig:
         0.30, "a post's straight foot is at least this long, m",
         min=0.0
     )
+    clutter_post_piece_length: float = opt(
+        0.15, "once a post is found (its foot), a chain on its line is removed when its "
+        "subtree spans at least this along it: the post's top above where a branch "
+        "touches it is often under clutter_min_member_length, m",
+        min=0.0
+    )
     clutter_rescue_min_length: float = opt(
         0.15, "a removed chain grown out of the clutter (a branch's far part reached through "
         "the post it touches) at least this long and not clutter itself is put back, m",
@@ -180,4 +199,21 @@ class AnalysisConfig:
         0.15, "a chain put back hangs from the nearest kept node if one is this close "
         "(about the occlusion bridge), else it stays removed, m",
         min=0.0
+    )
+    tail_min_descent: float = opt(
+        0.25, "a primary's path that, past its highest point, comes down at least this far "
+        "while its measured radius grows steadily (tail_min_correlation, "
+        "tail_thicken_ratio) runs into another tree's branch or a post: it is ended at its "
+        "highest point (pipeline/foreign_tail.py), flagged far_end_unseen, m; 0: off",
+        min=0.0
+    )
+    tail_min_correlation: float = opt(
+        0.7, "... the rank correlation of the measured radius with the arc over that "
+        "descent is at least this",
+        min=-1.0, max=1.0
+    )
+    tail_thicken_ratio: float = opt(
+        2.0, "... and the radius at its end is at least this many times its smallest "
+        "(3-node running medians)",
+        min=1.0
     )
