@@ -1,13 +1,25 @@
-"""Shared fixtures (simulated sessions made once per test session) and the opt-in
-hardware flags."""
+"""Shared fixtures (simulated sessions made once per test run, shared by the xdist
+workers), a fixed console width, and the opt-in hardware flags."""
 
 from __future__ import annotations
 
+import fcntl
+import os
+import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
-from benchmarks.sim_sessions import scan_tree
+# rich fixes a console's width for good when COLUMNS is set as it is created (at import of
+# station.cli.common), and otherwise reads the terminal: a pytest-xdist worker inherits
+# COLUMNS=80, a developer's terminal may be 200 wide. Neither may decide how a panel
+# wraps: the width is unset here, before any station import, and set per test below.
+os.environ.pop("COLUMNS", None)
+os.environ.pop("LINES", None)
+TEST_COLUMNS = "80"
+
+from benchmarks.sim_sessions import scan_tree  # noqa: E402  (after the width is unset)
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -36,6 +48,13 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 
 @pytest.fixture(autouse=True)
+def _fixed_console_width(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every test's console is TEST_COLUMNS wide unless it asks for another width
+    (CliRunner(env={"COLUMNS": ...}) or a subprocess's env)."""
+    monkeypatch.setenv("COLUMNS", TEST_COLUMNS)
+
+
+@pytest.fixture(autouse=True)
 def _own_calibration_store(tmp_path_factory: pytest.TempPathFactory,
                            monkeypatch: pytest.MonkeyPatch) -> None:
     """The default calibration root ($XDG_DATA_HOME/...) is a fresh folder per test: a
@@ -43,8 +62,28 @@ def _own_calibration_store(tmp_path_factory: pytest.TempPathFactory,
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path_factory.mktemp("xdg-data")))
 
 
+def shared_once(tmp_path_factory: pytest.TempPathFactory, name: str,
+                make: Callable[[Path], Path]) -> Path:
+    """`make(root)` run once for the whole test run: the first xdist worker to get here
+    builds it under a lock in the run's common temporary directory, the others wait and
+    reuse it (without xdist: simply once). Returns the path `make` returned."""
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent  # popen-gwN/ lives in the run's own directory
+    root = base / f"shared-{name}"
+    done = root.with_name(root.name + ".done")
+    with (base / f"shared-{name}.lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if not done.is_file():
+            shutil.rmtree(root, ignore_errors=True)  # a half-built one: start again
+            root.mkdir()
+            done.write_text(str(make(root)))
+    return Path(done.read_text())
+
+
 @pytest.fixture(scope="session")
 def sim_session_12(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A complete simulated session of tree 12, scanned once for the whole test session.
+    """A complete simulated session of tree 12, scanned once for the whole test run.
     Tests that change it work on a copy (shutil.copytree)."""
-    return scan_tree(12, tmp_path_factory.mktemp("sessions"), frames=4)
+    return shared_once(tmp_path_factory, "sim-session-12",
+                       lambda root: scan_tree(12, root, frames=4))
