@@ -23,11 +23,9 @@ from station.batch_runs import TaskSpec, Variant, run_task
 from station.cli import exit_codes
 from station.cli.common import err_console
 
-CONNECT_TIMEOUT_S = 10
-
 
 @contextmanager
-def _client(scheduler: str | None, jobs: int) -> Iterator[Any]:
+def _client(scheduler: str | None, jobs: int, connect_timeout_s: float) -> Iterator[Any]:
     """A distributed.Client on the given scheduler or on a LocalCluster of `jobs` worker
     processes (one thread each: the pipeline is numpy-bound and holds the GIL often)."""
     import dask
@@ -39,7 +37,7 @@ def _client(scheduler: str | None, jobs: int) -> Iterator[Any]:
     dask.config.set({"logging.distributed": "error"})
     if scheduler:
         try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+            client = Client(scheduler, timeout=connect_timeout_s)
         except (OSError, TimeoutError) as exc:
             raise StationError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         try:
@@ -53,7 +51,8 @@ def _client(scheduler: str | None, jobs: int) -> Iterator[Any]:
         yield client
 
 
-def _run(specs: list[TaskSpec], scheduler: str | None, jobs: int) -> list[dict[str, Any]]:
+def _run(specs: list[TaskSpec], scheduler: str | None, jobs: int,
+         connect_timeout_s: float) -> list[dict[str, Any]]:
     results: list[dict[str, Any]] = []
     columns = (TextColumn("processing"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     if scheduler is None and jobs == 1:
@@ -65,7 +64,7 @@ def _run(specs: list[TaskSpec], scheduler: str | None, jobs: int) -> list[dict[s
         return results
     from distributed import as_completed
 
-    with _client(scheduler, jobs) as client:
+    with _client(scheduler, jobs, connect_timeout_s) as client:
         if scheduler:
             link = client.dashboard_link if _has_dashboard(client) else "none (no bokeh)"
             err_console.print(f"Dask scheduler {scheduler}; dashboard: {link}")
@@ -106,11 +105,12 @@ def _error_row(spec: TaskSpec, why: str) -> dict[str, Any]:
 
 def run_batch(sessions: list[Path], config: Path | None, overrides: list[str], jobs: int,
               scheduler: str | None = None, force: bool = False,
-              variants: list[Variant] | None = None, sweep_table: Path | None = None) -> int:
+              variants: list[Variant] | None = None, sweep_table: Path | None = None,
+              *, connect_timeout_s: float) -> int:
     variants = variants or [Variant()]
     specs = [TaskSpec(str(s), v, str(config) if config else None, tuple(overrides), force)
              for s in sessions for v in variants]
-    results = _run(specs, scheduler, jobs)
+    results = _run(specs, scheduler, jobs, connect_timeout_s)
     results.sort(key=lambda r: (r["session"], r["variant"]))
     _print_table(results, len(variants) > 1)
     if len(variants) > 1 and sweep_table is not None:

@@ -20,6 +20,7 @@ from station.cli.common import (
 from station.disk_space import PROCESSING_BYTES, require_free_space
 
 MAX_JOBS = 64
+SCHEDULER_TIMEOUT_S = 10.0
 
 if TYPE_CHECKING:
     from station.process_outcome import ProcessOutcome
@@ -41,6 +42,9 @@ def process(
         "--scheduler", help="Send one task per session to this running Dask scheduler "
         "(tcp://HOST:8786); sessions must be on a path every worker sees.",
         show_default=False)] = None,
+    scheduler_timeout: Annotated[float, typer.Option(
+        "--scheduler-timeout", help="Seconds to wait for the --scheduler to answer before "
+        "giving up.")] = SCHEDULER_TIMEOUT_S,
     force: Annotated[bool, typer.Option(
         "--force", help="Reprocess sessions whose results are current for this "
         "configuration (batch runs skip them).")] = False,
@@ -59,6 +63,9 @@ def process(
     with expected_errors():
         if not 1 <= jobs <= MAX_JOBS:
             fail(f"--jobs {jobs}: give a number of parallel jobs from 1 to {MAX_JOBS}",
+                 exit_codes.BAD_INPUT)
+        if not scheduler_timeout > 0:
+            fail(f"--scheduler-timeout {scheduler_timeout:g}: give a number of seconds > 0",
                  exit_codes.BAD_INPUT)
         _refuse_capture_overrides(overrides, cloud is not None)
         if cloud is not None:
@@ -123,7 +130,8 @@ def process(
         root = sources[0] if sources else sessions[0]
         table = root / f"sweep-{'+'.join(sorted(variants[0].values))}.csv"
     with expected_errors():
-        code = run_batch(sessions, config, overrides, jobs, scheduler, force, variants, table)
+        code = run_batch(sessions, config, overrides, jobs, scheduler, force, variants, table,
+                         connect_timeout_s=scheduler_timeout)
     raise typer.Exit(code)
 
 

@@ -20,7 +20,7 @@ from station.cli import exit_codes
 from station.cli.app import app
 
 runner = CliRunner()
-DASK = str(Path(sys.executable).with_name("dask"))
+DASK = [sys.executable, "-m", "dask"]  # the `dask` command, also where its script is absent
 
 
 def _copy(session: Path, root: Path, tree: int) -> Path:
@@ -97,11 +97,11 @@ def test_scheduler_address_matches_jobs_1(root: Path, serial: dict[str, str],
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     logs = (tmp_path / "scheduler.log").open("w")
-    procs = [subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+    procs = [subprocess.Popen([*DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port),
                                "--no-dashboard"], stdout=logs, stderr=logs, cwd=tmp_path)]
     try:
         procs.append(subprocess.Popen(
-            [DASK, "worker", address, "--nworkers", "1", "--nthreads", "1",
+            [*DASK, "worker", address, "--nworkers", "1", "--nthreads", "1",
              "--no-dashboard", "--host", "127.0.0.1"],
             stdout=logs, stderr=logs, cwd=tmp_path))
         result = runner.invoke(app, ["process", str(copy), "--scheduler", address])
@@ -123,11 +123,18 @@ def test_scheduler_address_matches_jobs_1(root: Path, serial: dict[str, str],
 def test_unreachable_scheduler_is_one_line(root: Path, tmp_path: Path) -> None:
     t = time.perf_counter()
     result = runner.invoke(app, ["process", str(root), "--scheduler",
-                                 f"tcp://127.0.0.1:{_free_port()}"])
-    assert result.exit_code != 0
+                                 f"tcp://127.0.0.1:{_free_port()}", "--scheduler-timeout", "1"])
+    assert result.exit_code == exit_codes.BAD_INPUT
     assert "cannot reach the Dask scheduler" in result.stderr
     assert "Traceback" not in result.stderr
-    assert time.perf_counter() - t < 30
+    assert time.perf_counter() - t < 20  # the wait is bounded by --scheduler-timeout
+
+
+def test_a_scheduler_timeout_must_be_positive(root: Path) -> None:
+    result = runner.invoke(app, ["process", str(root), "--scheduler", "tcp://127.0.0.1:1",
+                                 "--scheduler-timeout", "0"])
+    assert result.exit_code == exit_codes.BAD_INPUT
+    assert "--scheduler-timeout 0: give a number of seconds > 0" in result.stderr
 
 
 @pytest.mark.slow
