@@ -18,8 +18,15 @@ import pytest
 os.environ.pop("COLUMNS", None)
 os.environ.pop("LINES", None)
 TEST_COLUMNS = "80"
+# One BLAS/OpenMP thread per test process (subprocesses inherit it), as the benchmarks do:
+# the suite runs on two xdist workers, and OpenBLAS threads spinning against each other
+# on 2 cores more than doubled the CPU time of the least-squares fits (9 s instead of 4 s
+# for one registration test). Set before numpy, scipy or Open3D is imported; also fixes
+# the summation order, so results do not depend on the machine's core count.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from benchmarks.sim_sessions import scan_tree  # noqa: E402  (after the width is unset)
+from benchmarks.sim_sessions import scan_tree  # noqa: E402  (after the environment above)
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:

@@ -228,9 +228,10 @@ def test_one_stand_gives_the_angle_only_when_it_lies_along_the_view(
     truth = sv.true_180_transform(0.7, (0.003, -0.002))
     tv = sv.two_views(39, balls=np.array([[*stand_xy, 0.7]]), true_transform=truth,
                       with_balls=False)
-    ref = _register(tv).refinement
+    res = _register(tv)
+    ref = res.refinement
     assert ref is not None and ref.used and ref.confidence == confidence
-    err = _tree_error(tv, _register(tv))
+    err = _tree_error(tv, res)
     if confidence == "weak angle":  # the turn moves it across the view: seen unbiased
         assert abs(np.degrees(ref.angle_correction_rad) - 0.7) < 0.1
         assert err.mean() <= 0.002 and np.isfinite(ref.estimated_error)
