@@ -199,18 +199,29 @@ def test_a_signal_during_a_lazy_import_is_an_interruption(tmp_path: Path) -> Non
     assert _one_error(proc.stderr) == "error: interrupted (SIGTERM)"
 
 
+# `python -m station.cli.app`, once the interpreter itself has started: a SIGINT while
+# CPython is still initialising (importing `site`) is CPython's own traceback, before
+# any station code exists; on a loaded machine 0.05 s after the spawn lands there.
+_STARTED = ("import runpy, sys; print('started', flush=True); "
+            "sys.argv = ['station', 'doctor', '--sim']; "
+            "runpy.run_module('station.cli.app', run_name='__main__', alter_sys=True)")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("delay_s", [0.05, 0.15, 0.3])
 def test_ctrl_c_in_the_first_moments_is_one_line(delay_s: float) -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "station.cli.app", "doctor", "--sim"],
+    proc = subprocess.Popen([sys.executable, "-c", _STARTED],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=Path(__file__).resolve().parents[2])
+    assert proc.stdout is not None and proc.stdout.readline() == "started\n"
     time.sleep(delay_s)
     proc.send_signal(signal.SIGINT)
     _out, err = proc.communicate(timeout=60)
     assert "Traceback" not in err
-    # Before Python's own handler exists the kernel ends it (-2); afterwards, exit 130.
-    assert proc.returncode in (130, -signal.SIGINT, 0), err
+    # Interrupted: exit 130 and one line; 0 if `doctor --sim` was already done.
+    assert proc.returncode in (130, 0), err
+    if proc.returncode == 130:
+        assert _one_error(err) == "error: interrupted (Ctrl-C)", err
 
 
 def test_a_second_signal_during_clean_up_is_held() -> None:

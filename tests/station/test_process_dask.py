@@ -14,12 +14,19 @@ import time
 from pathlib import Path
 
 import pytest
+from click.testing import Result
 from typer.testing import CliRunner
 
 from station.cli import exit_codes
 from station.cli.app import app
 
 runner = CliRunner()
+
+
+def _process(*args: str) -> Result:
+    """`station process ARGS` with a console wide enough that the summary table never
+    folds a cell (a session path's length would decide where a file name breaks)."""
+    return runner.invoke(app, ["process", *args], env={"COLUMNS": "400"})
 DASK = [sys.executable, "-m", "dask"]  # the `dask` command, also where its script is absent
 
 
@@ -54,7 +61,7 @@ def _fresh(root: Path, dest: Path) -> Path:
 def serial(root: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     """Pruning points of the good sessions from --jobs 1 (in-process)."""
     copy = _fresh(root, tmp_path_factory.mktemp("serial") / "root")
-    result = runner.invoke(app, ["process", str(copy), "--jobs", "1"])
+    result = _process(str(copy), "--jobs", "1")
     assert result.exit_code == exit_codes.BAD_INPUT, result.stderr
     found = _results(copy)
     assert set(found) == {"tree-0012", "tree-0014"}
@@ -65,7 +72,7 @@ def serial(root: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, st
 def test_local_cluster_of_two_workers_matches_jobs_1(root: Path, serial: dict[str, str],
                                                      tmp_path: Path) -> None:
     copy = _fresh(root, tmp_path / "root")
-    result = runner.invoke(app, ["process", str(copy), "--jobs", "2"])
+    result = _process(str(copy), "--jobs", "2")
     assert result.exit_code == exit_codes.BAD_INPUT  # the broken session
     assert "a1_f00_depth.png" in result.stderr  # the summary says why
     assert _results(copy) == serial  # the good ones still processed, identically
@@ -73,13 +80,13 @@ def test_local_cluster_of_two_workers_matches_jobs_1(root: Path, serial: dict[st
 
     # A rerun with the same configuration skips both good sessions...
     stamps = {p: p.stat().st_mtime_ns for p in copy.glob("tree-*/*/results/result.json")}
-    again = runner.invoke(app, ["process", str(copy), "--jobs", "1"])
+    again = _process(str(copy), "--jobs", "1")
     assert "2 current, not rerun" in again.stderr
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
     # ...another configuration or --force processes them again.
-    changed = runner.invoke(app, ["process", str(copy), "--set", "processing.seed=1"])
+    changed = _process(str(copy), "--set", "processing.seed=1")
     assert "current, not rerun" not in changed.stderr
-    forced = runner.invoke(app, ["process", str(copy), "--force"])
+    forced = _process(str(copy), "--force")
     assert "current, not rerun" not in forced.stderr
     assert all(p.stat().st_mtime_ns != t for p, t in stamps.items())
 
@@ -104,7 +111,7 @@ def test_scheduler_address_matches_jobs_1(root: Path, serial: dict[str, str],
             [*DASK, "worker", address, "--nworkers", "1", "--nthreads", "1",
              "--no-dashboard", "--host", "127.0.0.1"],
             stdout=logs, stderr=logs, cwd=tmp_path))
-        result = runner.invoke(app, ["process", str(copy), "--scheduler", address])
+        result = _process(str(copy), "--scheduler", address)
         assert result.exit_code == exit_codes.BAD_INPUT, result.stderr
         assert f"Dask scheduler {address}" in result.stderr
         assert _results(copy) == serial
@@ -122,8 +129,8 @@ def test_scheduler_address_matches_jobs_1(root: Path, serial: dict[str, str],
 @pytest.mark.slow
 def test_unreachable_scheduler_is_one_line(root: Path, tmp_path: Path) -> None:
     t = time.perf_counter()
-    result = runner.invoke(app, ["process", str(root), "--scheduler",
-                                 f"tcp://127.0.0.1:{_free_port()}", "--scheduler-timeout", "1"])
+    result = _process(str(root), "--scheduler", f"tcp://127.0.0.1:{_free_port()}",
+                      "--scheduler-timeout", "1")
     assert result.exit_code == exit_codes.BAD_INPUT
     assert "cannot reach the Dask scheduler" in result.stderr
     assert "Traceback" not in result.stderr
@@ -131,8 +138,7 @@ def test_unreachable_scheduler_is_one_line(root: Path, tmp_path: Path) -> None:
 
 
 def test_a_scheduler_timeout_must_be_positive(root: Path) -> None:
-    result = runner.invoke(app, ["process", str(root), "--scheduler", "tcp://127.0.0.1:1",
-                                 "--scheduler-timeout", "0"])
+    result = _process(str(root), "--scheduler", "tcp://127.0.0.1:1", "--scheduler-timeout", "0")
     assert result.exit_code == exit_codes.BAD_INPUT
     assert "--scheduler-timeout 0: give a number of seconds > 0" in result.stderr
 
@@ -144,8 +150,7 @@ def test_sweep_writes_each_variant_and_a_table(root: Path, tmp_path: Path) -> No
     session = next((root / "tree-0012").iterdir())
     shutil.copytree(session, copy / "tree-0012" / session.name,
                     ignore=shutil.ignore_patterns("results*"))
-    result = runner.invoke(app, ["process", str(copy), "--sweep",
-                                 "skeleton.search_radius=0.082,0.1"])
+    result = _process(str(copy), "--sweep", "skeleton.search_radius=0.082,0.1")
     assert result.exit_code == exit_codes.OK, result.stderr
     out = copy / "tree-0012" / session.name
     for value in ("0.082", "0.1"):
@@ -159,7 +164,7 @@ def test_sweep_writes_each_variant_and_a_table(root: Path, tmp_path: Path) -> No
 
 
 def test_bad_sweep_is_refused(root: Path) -> None:
-    result = runner.invoke(app, ["process", str(root), "--sweep", "skeleton.search_radius"])
+    result = _process(str(root), "--sweep", "skeleton.search_radius")
     assert result.exit_code == exit_codes.BAD_INPUT
     assert "key=value1,value2" in result.stderr
 
@@ -171,7 +176,7 @@ def test_batch_options_that_do_not_fit_are_refused(root: Path, tmp_path: Path) -
                  [str(session), "--out", str(tmp_path / "o"), "--scheduler", "tcp://x:1"],
                  [str(session), "--out", str(tmp_path / "o"), "--sweep",
                   "skeleton.search_radius=0.1"]):
-        result = runner.invoke(app, ["process", *args])
+        result = _process(*args)
         assert result.exit_code == exit_codes.BAD_INPUT, args
         assert "Traceback" not in result.stderr
     assert not (tmp_path / "o").exists()
