@@ -32,10 +32,19 @@ if [ "${#missing[@]}" -gt 0 ]; then
 fi
 
 [ -x .venv/bin/python ] || python3 -m venv .venv
-.venv/bin/python -m pip install -q --upgrade pip
+# The pip a venv comes with (23.x on Debian 12) installs all of this (an editable install
+# from pyproject.toml needs >= 21.3): upgrade only an older one, not on every run.
+if ! .venv/bin/python -c 'import sys, pip; sys.exit(int(pip.__version__.split(".")[0]) < 22)'
+then
+  .venv/bin/python -m pip install -q --upgrade pip
+fi
+# --no-compile: no byte-compiling every module of scipy, Open3D, dask... at install time;
+# Python compiles (and caches) the modules it imports when it first imports them.
+pip_install=(.venv/bin/python -m pip install -q --disable-pip-version-check --no-input
+             --progress-bar off --no-compile)
 if [ "$dev" = 1 ]; then
-  .venv/bin/python -m pip install -q -e '.[dev]'
+  "${pip_install[@]}" -e '.[dev]'
 else
-  .venv/bin/python -m pip install -q -e .
+  "${pip_install[@]}" -e .
 fi
 echo "setup: ready (.venv/bin/station)"

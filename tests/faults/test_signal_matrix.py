@@ -4,7 +4,8 @@ Each case asserts: the exit status (128 + the signal; a KILL is the kernel's), o
 line on stderr and no traceback, the board left stopped, the session's state as
 `station sessions` lists it, every view captured before the signal kept and valid, the
 way forward printed (resume, or process) and the session path as the last stdout line.
-A representative diagonal runs in CI; the rest of the matrix is marked slow.
+The whole matrix runs by default (CI); the cases beyond a representative diagonal are
+marked slow, so that `-m 'not slow'` is a quick partial run.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ def test_signal_at_phase(phase: str, sig: str, tmp_path: Path) -> None:
         assert f"station scan --resume {session} --sim" in line
 
 
-@pytest.mark.slow  # in CI: test_session_truth repairs and processes a killed session
+@pytest.mark.slow  # a quick run keeps test_session_truth's repair of a killed session
 @pytest.mark.parametrize("phase", ["move", "return"])
 def test_a_killed_scan_resumes_to_a_complete_processed_session(phase: str,
                                                                tmp_path: Path) -> None:

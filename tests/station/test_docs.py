@@ -17,9 +17,13 @@ def test_configuration_key_reference_is_current() -> None:
 def test_readme_starts_with_the_two_commands() -> None:
     head = (ROOT / "README.md").read_text().split("\n## ", 1)[0]
     assert "bash scripts/setup.sh && .venv/bin/station scan --tree 12 --sim" in head
-    assert "bash scripts/setup.sh --dev && .venv/bin/python -m pytest -q" in head
-    ci = (ROOT / ".ci" / "run").read_text()
-    assert "bash scripts/setup.sh --dev" in ci and ".venv/bin/python -m pytest -q" in ci
+    [tests] = [ln for ln in head.splitlines()
+               if ln.startswith("bash scripts/setup.sh --dev && ")]
+    command = tests.removeprefix("bash scripts/setup.sh --dev && ")
+    assert command.startswith(".venv/bin/python -m pytest -q")
+    # CI runs exactly the README's test command (the suite, its flags included).
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert "bash scripts/setup.sh --dev" in ci and command in ci
 
 
 def test_every_doc_the_readme_links_exists() -> None:
