@@ -14,7 +14,8 @@ import pytest
 # rich fixes a console's width for good when COLUMNS is set as it is created (at import of
 # station.cli.common), and otherwise reads the terminal: a pytest-xdist worker inherits
 # COLUMNS=80, a developer's terminal may be 200 wide. Neither may decide how a panel
-# wraps: the width is unset here, before any station import, and set per test below.
+# wraps: the width is unset here, before any station import (this conftest imports none
+# at its top), and set per test below.
 os.environ.pop("COLUMNS", None)
 os.environ.pop("LINES", None)
 TEST_COLUMNS = "80"
@@ -25,8 +26,6 @@ TEST_COLUMNS = "80"
 # the summation order, so results do not depend on the machine's core count.
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
-
-from benchmarks.sim_sessions import scan_tree  # noqa: E402  (after the environment above)
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -92,5 +91,9 @@ def shared_once(tmp_path_factory: pytest.TempPathFactory, name: str,
 def sim_session_12(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A complete simulated session of tree 12, scanned once for the whole test run.
     Tests that change it work on a copy (shutil.copytree)."""
+    # Imported here: a pytest that only collects (tests/drivers/test_hardware_options.py
+    # runs some) does not pay for the simulator's imports.
+    from benchmarks.sim_sessions import scan_tree
+
     return shared_once(tmp_path_factory, "sim-session-12",
                        lambda root: scan_tree(12, root, frames=4))
