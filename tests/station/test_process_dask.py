@@ -111,7 +111,9 @@ def test_scheduler_address_matches_jobs_1(root: Path, serial: dict[str, str],
             [*DASK, "worker", address, "--nworkers", "1", "--nthreads", "1",
              "--no-dashboard", "--host", "127.0.0.1"],
             stdout=logs, stderr=logs, cwd=tmp_path))
-        result = _process(str(copy), "--scheduler", address)
+        # The scheduler is still starting (a loaded machine took over 10 s): the client
+        # connects as soon as it listens, within this bound.
+        result = _process(str(copy), "--scheduler", address, "--scheduler-timeout", "90")
         assert result.exit_code == exit_codes.BAD_INPUT, result.stderr
         assert f"Dask scheduler {address}" in result.stderr
         assert _results(copy) == serial
