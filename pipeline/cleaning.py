@@ -1,6 +1,6 @@
 """Pre-processing of one view (paper section 3.1): pass-through box, ground plane,
-Statistical Outlier Removal, optional voxel grid; and removal of the target balls and
-their stands once registration has found them.
+Statistical Outlier Removal (keeping thin branches: `curve_mask`), optional voxel grid;
+and removal of the target balls and their stands once registration has found them.
 
 Order matters: target balls are detected on the view after pass-through and ground
 removal (`clean_view(...).target_search_indices`, or `clean_view` without target
@@ -103,17 +103,72 @@ def fit_ground_plane(
     return normal, d, mask
 
 
-def statistical_outlier_mask(points: np.ndarray, k: int = 40, std_ratio: float = 0.5) -> np.ndarray:
+def statistical_outlier_mask(points: np.ndarray, k: int = 40, std_ratio: float = 0.5,
+                             curves: CurveRule | None = None,
+                             curve_eligible: np.ndarray | None = None) -> np.ndarray:
     """Mask of inliers by Statistical Outlier Removal: a point is an outlier when its mean
-    distance to its k nearest neighbours exceeds mean + std_ratio * std over the cloud."""
+    distance to its k nearest neighbours exceeds mean + std_ratio * std over the cloud.
+    With `curves`, outliers lying on a well-sampled curve are kept (`curve_mask`), among
+    the points `curve_eligible` allows (all when None)."""
     pts = as_points(points)
     n = pts.shape[0]
     if n <= 1:
         return np.ones(n, dtype=bool)
     k_eff = min(k, n - 1)
-    dist, _ = cKDTree(pts).query(pts, k=k_eff + 1)
+    tree = cKDTree(pts)
+    dist, _ = tree.query(pts, k=k_eff + 1)
     mean_d = dist[:, 1:].mean(axis=1)  # column 0 is the point itself
-    return mean_d <= mean_d.mean() + std_ratio * mean_d.std()
+    keep = mean_d <= mean_d.mean() + std_ratio * mean_d.std()
+    if curves is not None and not keep.all():
+        out = np.flatnonzero(~keep if curve_eligible is None else ~keep & curve_eligible)
+        spacing = float(np.median(dist[:, 1]))
+        keep[out[curve_mask(pts, out, tree, spacing, curves)]] = True
+    return keep
+
+
+@dataclass(frozen=True)
+class CurveRule:
+    """When a point SOR calls sparse is a sample of a thin branch (`CleaningConfig`)."""
+
+    neighbours: int = 16
+    min_linearity: float = 0.75
+    max_spacing: float = 2.5  # 2nd-neighbour distance, in median nearest-neighbour spacings
+    min_height: float = 0.25  # above the ground: lower thin curves are grass and weeds
+
+    @classmethod
+    def of(cls, config: CleaningConfig) -> CurveRule | None:
+        if not config.sor_keep_curves:
+            return None
+        return cls(config.curve_neighbours, config.curve_min_linearity,
+                   config.curve_max_spacing, config.curve_min_height)
+
+
+def curve_mask(points: np.ndarray, candidates: np.ndarray, tree: cKDTree, spacing: float,
+               rule: CurveRule) -> np.ndarray:
+    """Which of `candidates` (indices into `points`) lie on a well-sampled curve: their
+    second neighbour within `max_spacing` median spacings (not isolated) and their
+    neighbours spread along one line (linearity (l1 - l2) / l1 of the covariance).
+
+    SOR's statistic is the mean distance to k = 40 neighbours. A branch one to three
+    depth pixels wide (a young tree's 8-19 mm primaries at 2 m, 5.5 mm a pixel) has its
+    40 neighbours spread 10 cm along it: 1.3-1.5x the mean distance of a surface point,
+    so SOR at lambda = 0.5 removed half of such a tree's wood (hard tree 3: 453 of 953
+    wood points of view 0). A flying pixel or a stray return has no close second
+    neighbour, or its neighbours are not on a line. The points SOR removes along a thick
+    trunk's silhouette (grazing) have the trunk's surface among their 16 neighbours
+    (linearity 0.26-0.67 on hard tree 9, thin branches 0.81-0.98): put back, they pulled
+    the trunk's nodes sideways into parallel chains."""
+    k = min(rule.neighbours, points.shape[0] - 1)
+    if candidates.size == 0 or k < 3:
+        return np.zeros(candidates.size, dtype=bool)
+    dist, nb = tree.query(points[candidates], k=k + 1)
+    close = dist[:, 2] <= rule.max_spacing * spacing
+    nbs = points[nb]  # (C, k + 1, 3), the point itself included
+    centred = nbs - nbs.mean(axis=1, keepdims=True)
+    ev = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", centred, centred))
+    top = np.maximum(ev[:, 2], 1e-30)
+    linear = (ev[:, 2] - ev[:, 1]) / top >= rule.min_linearity
+    return close & linear
 
 
 def voxel_downsample(
@@ -199,6 +254,7 @@ def clean_view(
     removed["pass_through"] = pts.shape[0] - idx.size
 
     plane: GroundPlane | None = None
+    height = pts[idx, 2]  # above the ground: the station frame's z = 0 unless a plane fits
     if config.remove_ground and idx.size:
         fit = fit_ground_plane(
             pts[idx], config.ground_distance, config.ground_search_height,
@@ -213,7 +269,7 @@ def clean_view(
             height = pts[idx] @ normal + d
         keep = height > config.ground_band
         removed["ground"] = int(idx.size - keep.sum())
-        idx = idx[keep]
+        idx, height = idx[keep], height[keep]
     else:
         removed["ground"] = 0
     search = idx.copy() if keep_mask_for_balls else None
@@ -224,12 +280,14 @@ def clean_view(
         tm = target_mask(pts[idx], centres, target_radius, config.target_margin,
                          config.stand_radius, ground_z)
         removed["targets"] = int(tm.sum())
-        idx = idx[~tm]
+        idx, height = idx[~tm], height[~tm]
     else:
         removed["targets"] = 0
 
     if idx.size:
-        keep = statistical_outlier_mask(pts[idx], config.sor_k, config.sor_std_ratio)
+        rule = CurveRule.of(config)
+        keep = statistical_outlier_mask(pts[idx], config.sor_k, config.sor_std_ratio, rule,
+                                        None if rule is None else height >= rule.min_height)
         removed["sor"] = int(idx.size - keep.sum())
         idx = idx[keep]
     else:

@@ -42,6 +42,26 @@ class CleaningConfig:
         0.5, "SOR lambda: outlier if mean distance > mean + lambda*std (paper: 0.5)",
         min=0.0, max=10.0
     )
+    sor_keep_curves: bool = opt(
+        True, "put back points SOR removed that lie on a well-sampled curve (a thin branch, "
+        "one to three pixels wide: SOR's k = 40 neighbours span 10 cm along it and call it "
+        "sparse)"
+    )
+    curve_neighbours: int = opt(
+        16, "neighbours whose spread decides whether a point lies on a curve", min=3, max=40
+    )
+    curve_min_linearity: float = opt(
+        0.75, "least linearity (l1 - l2) / l1 of those neighbours' covariance", min=0.0, max=1.0
+    )
+    curve_max_spacing: float = opt(
+        2.5, "largest distance to the 2nd neighbour, in median nearest-neighbour spacings",
+        min=1.0, max=20.0
+    )
+    curve_min_height: float = opt(
+        0.25, "thin curves are put back only this high above the ground, m: lower ones are "
+        "grass and weeds (a tree's wood there is its trunk, which SOR keeps)",
+        min=0.0, max=5.0
+    )
     voxel_size: float = opt(0.0, "voxel grid size in metres; 0 keeps every point", min=0.0)
     target_margin: float = opt(
         0.015, "points within ball radius + this of a ball centre are target", min=0.0, max=0.2

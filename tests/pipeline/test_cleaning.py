@@ -8,6 +8,7 @@ import pytest
 
 from pipeline.cleaning import (
     CleaningConfig,
+    CurveRule,
     clean_view,
     fit_ground_plane,
     pass_through,
@@ -132,3 +133,47 @@ def test_bad_input_raises_typed_errors() -> None:
         clean_view(np.zeros((10, 3)), np.zeros((9, 3)), CleaningConfig())
     with pytest.raises(InvalidPointsError):
         statistical_outlier_mask(np.full((5, 3), np.nan))
+
+
+def _thin_branch_scene(rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
+    """A trunk-like surface sampled at Kinect spacing (5.5 mm, a pixel at 2 m) with a
+    thin branch (two pixels wide, 40 cm long) leaving it and 60 stray points: the
+    points, and where the branch and the strays start."""
+    s = 0.0055
+    u, v = np.meshgrid(np.arange(0, 0.30, s), np.arange(0, 0.60, s))
+    surface = np.column_stack([u.ravel(), np.zeros(u.size), v.ravel()])
+    t = np.arange(0.0, 0.40, s)
+    branch = np.concatenate([np.column_stack([0.30 + t * 0.8, dy + 0 * t, 0.3 + t * 0.6])
+                             for dy in (0.0, s)])
+    strays = rng.uniform([-0.3, -0.3, 0.0], [0.9, 0.3, 0.9], (60, 3))
+    pts = np.concatenate([surface, branch, strays])
+    pts += rng.normal(0.0, 0.0014, pts.shape)
+    return pts, len(surface), len(surface) + len(branch)
+
+
+def test_sor_keeps_a_thin_branch_at_kinect_spacing_and_still_drops_strays() -> None:
+    pts, b0, s0 = _thin_branch_scene(np.random.default_rng(3))
+    paper = statistical_outlier_mask(pts, 40, 0.5)
+    assert paper[b0:s0].mean() < 0.6  # SOR alone removes much of the thin branch
+    kept = statistical_outlier_mask(pts, 40, 0.5, CurveRule())
+    assert kept[b0:s0].mean() > 0.95
+    assert kept[:b0].mean() > 0.95
+    assert (~kept[s0:]).mean() > 0.9
+    cfg = CleaningConfig(box_min=(-1, -1, -1), box_max=(2, 2, 2), remove_ground=False)
+    res = clean_view(pts, None, cfg)
+    assert np.isin(np.arange(b0, s0), res.kept_indices).mean() > 0.95
+    off = clean_view(pts, None, CleaningConfig(box_min=(-1, -1, -1), box_max=(2, 2, 2),
+                                               remove_ground=False, sor_keep_curves=False))
+    assert np.isin(np.arange(b0, s0), off.kept_indices).mean() < 0.6
+
+
+def test_thin_curves_near_the_ground_are_not_put_back() -> None:
+    """Grass and weeds are thin curves too; under curve_min_height they stay removed."""
+    pts, b0, s0 = _thin_branch_scene(np.random.default_rng(4))
+    low = pts.copy()
+    low[:, 2] -= 0.29  # the branch now runs from 1 to 25 cm above the ground
+    cfg = CleaningConfig(box_min=(-1, -1, -1), box_max=(2, 2, 2), remove_ground=False)
+    kept = np.isin(np.arange(b0, s0), clean_view(low, None, cfg).kept_indices)
+    assert kept.mean() < 0.6
+    high = np.isin(np.arange(b0, s0), clean_view(pts, None, cfg).kept_indices)
+    assert high.mean() > 0.95
