@@ -14,6 +14,10 @@
 - `clutter_cut`: a member running down to the ground (a trellis post, weeds) was cut away
   from the skeleton at a node of this branch (pipeline.clutter_members): the branch
   touches clutter there, so where it goes on is unsure.
+- `under_length_rule`: the primary is shorter than the paper's 50 cm rule
+  (`min_primary_length`) yet a scaffold of the tree (skeleton_analysis: short
+  primaries): the paper would not cut it; whether a young tree's scaffold is headed back
+  is the grower's decision.
 A robot cuts unattended only where a point has no flag. The confidence is 1 with no
 flag and each flag multiplies it by its factor below. Pure.
 """
@@ -37,8 +41,9 @@ GAP_BRIDGED = "gap_bridged"
 FORK_AMBIGUOUS = "fork_ambiguous"
 SHARED_BASE = "shared_base"
 CLUTTER_CUT = "clutter_cut"
+UNDER_LENGTH_RULE = "under_length_rule"
 CONFIDENCE_FACTOR = {FAR_END_UNSEEN: 0.4, GAP_BRIDGED: 0.6, FORK_AMBIGUOUS: 0.6,
-                     SHARED_BASE: 0.6, CLUTTER_CUT: 0.6}
+                     SHARED_BASE: 0.6, CLUTTER_CUT: 0.6, UNDER_LENGTH_RULE: 0.5}
 
 
 def _arc(polyline: np.ndarray) -> np.ndarray:
@@ -188,6 +193,11 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
             flags.append(CLUTTER_CUT)
             reasons.append("a member running down to the ground (a post or weeds) touched "
                            "this branch and was cut away: where the branch goes on is unsure")
+        if branch.under_length_rule:
+            flags.append(UNDER_LENGTH_RULE)
+            reasons.append(f"the primary is {branch.length * 100:.0f} cm long, under the "
+                           f"{cfg.min_primary_length * 100:.0f} cm primary rule: a young "
+                           "tree's scaffold? the paper would not cut it; confirm the cut")
         confidence = float(np.prod([CONFIDENCE_FACTOR[f] for f in flags])) if flags else 1.0
         out.append(replace(p, flags=tuple(flags), flag_reasons=tuple(reasons),
                            confidence=round(confidence, 3)))

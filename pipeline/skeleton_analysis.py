@@ -9,9 +9,11 @@ candidate primary. By default (`primary_selection = "continuation"`, the paper's
 work) the path goes on at each fork into the child with the least change of direction,
 weighed with the length that child leads on; the paper's rule ("longest") takes the
 longest path through the subtree. Candidates shorter than `min_primary_length` are
-rejected (spurs near forks, short dead branches); every node that is neither trunk nor
-primary is lateral. A fork where two continuations score within `fork_ambiguity_margin`
-is recorded on the branch (the pruning point's `fork_ambiguous` flag).
+rejected (spurs near forks, short dead branches) unless they are short primaries (a
+young tree's scaffolds: `short_primary_min_length`, `short_primary_ratio`), kept with
+their cut flagged; every node that is neither trunk nor primary is lateral. A fork
+where two continuations score within `fork_ambiguity_margin` is recorded on the branch
+(the pruning point's `fork_ambiguous` flag).
 
 `form = "central-leader"`: the trunk goes on through the whole leader (the trunk's
 continuation to its top) and the scaffold branches parting from it are the primaries;
@@ -38,6 +40,7 @@ class Branch:
     length: float
     polyline: np.ndarray  # (K, 3)
     ambiguous_forks: tuple[int, ...] = ()  # nodes where two continuations scored close
+    under_length_rule: bool = False  # a short primary: under min_primary_length (flagged)
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,9 +149,38 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         return path
     if cfg.trunk_max_length > 0:
         trunk = _cap_trunk(skel, children, trunk, cfg)
+    trunk = _off_the_tip(skel, children, trunk, reach, cfg)
     if cfg.junction_reach > 0:
         trunk = _extend_through_junction(skel, children, trunk, cfg)
     return _extend_to_top_fork(skel, children, trunk, cfg.top_fork_merge_length)
+
+
+def _off_the_tip(skel: Skeleton, children: list[np.ndarray], trunk: list[int],
+                 reach: np.ndarray, cfg: AnalysisConfig) -> list[int]:
+    """An open-center trunk ends where its primaries part, never at a free tip: a walk
+    that ran on to a leaf went up a primary rising within trunk_max_turn of the trunk
+    (a young tree's top primary: its trunk and primary are both short, under the length
+    cap, or no branch of the 50 cm rule's length leaves below the cap). Cut back to the
+    highest fork where the part above is of short-primary length and a branch leaves
+    that is too and is at least short_primary_ratio of that part (a primary beside a
+    primary, not a lateral on one); that part is then a candidate primary."""
+    if len(children[trunk[-1]]) or cfg.short_primary_min_length <= 0.0:
+        return trunk
+    nodes = skel.nodes
+    floor = min(cfg.min_primary_length, cfg.short_primary_min_length)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(nodes[trunk], axis=0),
+                                                          axis=1))])
+    on_trunk = set(trunk)
+    for i in range(len(trunk) - 2, 0, -1):
+        above = arc[-1] - arc[i]
+        if above < floor:
+            continue
+        v = trunk[i]
+        need = max(floor, cfg.short_primary_ratio * above)
+        sides = [int(k) for k in children[v] if int(k) not in on_trunk]
+        if any(reach[k] + float(np.linalg.norm(nodes[k] - nodes[v])) >= need for k in sides):
+            return trunk[: i + 1]
+    return trunk
 
 
 def _cap_trunk(skel: Skeleton, children: list[np.ndarray], trunk: list[int],
@@ -438,19 +470,22 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
                           nodes[trunk].copy())
     branches, rejected = [trunk_branch], []
     reach = _subtree_reach(skeleton, children)
-    for pb in beginnings:
-        for start in (int(k) for k in children[pb] if int(k) not in on_trunk):
-            path, length, ambiguous = _best_path(skeleton, children, depth, pb, start, cfg,
-                                                 reach)
-            if length < cfg.min_primary_length:
-                rejected.append(RejectedCandidate(pb, start, length))
-                continue
-            branches.append(Branch(len(branches), "primary", tuple(path), length,
-                                   nodes[path].copy(), tuple(ambiguous)))
-            for v in path[1:]:
-                labels[v] = "primary"
+    candidates = [(pb, start, *_best_path(skeleton, children, depth, pb, start, cfg, reach))
+                  for pb in beginnings
+                  for start in (int(k) for k in children[pb] if int(k) not in on_trunk)]
+    longest = max((c[3] for c in candidates), default=0.0)
+    for pb, start, path, length, ambiguous in candidates:
+        short = length < cfg.min_primary_length
+        if short and not _short_primary(length, longest, cfg):
+            rejected.append(RejectedCandidate(pb, start, length))
+            continue
+        branches.append(Branch(len(branches), "primary", tuple(path), length,
+                               nodes[path].copy(), tuple(ambiguous), under_length_rule=short))
+        for v in path[1:]:
+            labels[v] = "primary"
     if cfg.junction_reach > 0:
-        _promote_junction_primaries(skeleton, children, depth, branches, labels, cfg, reach)
+        _promote_junction_primaries(skeleton, children, depth, branches, labels, cfg, reach,
+                                    longest)
     points = tuple(_pruning_point(i, b, cfg)
                    for i, b in enumerate(b for b in branches if b.kind == "primary"))
     structure = TreeStructure(tuple(labels), tuple(trunk), tuple(beginnings), tuple(branches),
@@ -458,9 +493,24 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
     return attach_radii(structure, radii) if radii is not None else structure
 
 
+def _short_primary(length: float, longest: float, cfg: AnalysisConfig) -> bool:
+    """A candidate under the 50 cm rule that is a real scaffold, not a stub: at least
+    short_primary_min_length and short_primary_ratio of the tree's longest candidate.
+
+    The paper's rule fits mature jujube (primaries 0.7-1.4 m); a young tree's primaries
+    are 0.3-0.6 m (docs/simulator.md) and the rule would drop every one of them, leaving
+    "no primary" or, worse, an OK verdict over the ones just above it. Kept, their cuts
+    are flagged under_length_rule (the operator decides), so nothing is dropped
+    silently; beside 1 m primaries a 30 cm stub or dead branch stays rejected."""
+    if cfg.short_primary_min_length <= 0.0:
+        return False
+    return length >= cfg.short_primary_min_length and length >= cfg.short_primary_ratio * longest
+
+
 def _promote_junction_primaries(skeleton: Skeleton, children: list[np.ndarray],
                                 depth: np.ndarray, branches: list[Branch], labels: list[str],
-                                cfg: AnalysisConfig, reach: np.ndarray) -> None:
+                                cfg: AnalysisConfig, reach: np.ndarray,
+                                longest: float) -> None:
     """Primaries that part from another primary within junction_reach of its beginning
     point: at a crowded junction two primaries can share their first skeleton nodes, and
     the second would otherwise be labelled lateral. Only a side path that is itself of
@@ -477,12 +527,16 @@ def _promote_junction_primaries(skeleton: Skeleton, children: list[np.ndarray],
                     continue
                 side, side_length, ambiguous = _best_path(skeleton, children, depth, v, k,
                                                           cfg, reach)
-                if side_length < cfg.min_primary_length:
+                length = float(depth[side[-1]] - depth[pb])
+                # The side branch itself must be of (short) primary length: a lateral
+                # leaving 10 cm up a young primary is not one.
+                short = side_length < cfg.min_primary_length
+                if short and not _short_primary(side_length, longest, cfg):
                     continue
                 path = [*branch.nodes[:i], *side]
-                new = Branch(len(branches), "primary", tuple(path),
-                             float(depth[path[-1]] - depth[pb]), skeleton.nodes[path].copy(),
-                             tuple(ambiguous))
+                new = Branch(len(branches), "primary", tuple(path), length,
+                             skeleton.nodes[path].copy(), tuple(ambiguous),
+                             under_length_rule=length < cfg.min_primary_length)
                 branches.append(new)
                 queue.append(new)
                 for node in side[1:]:

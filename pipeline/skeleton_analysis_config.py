@@ -44,6 +44,18 @@ class AnalysisConfig:
     min_primary_length: float = opt(
         0.50, "candidate primaries shorter than this are rejected, m", min=0.0
     )
+    short_primary_min_length: float = opt(
+        0.20, "a candidate under min_primary_length but at least this long, and at least "
+        "short_primary_ratio of the longest candidate, is a short primary (a young tree's "
+        "scaffold): kept with its cut flagged under_length_rule, never silently dropped, m; "
+        "0: off (paper)",
+        min=0.0
+    )
+    short_primary_ratio: float = opt(
+        0.5, "a short primary is at least this fraction of the tree's longest candidate "
+        "(a stub or a dead branch beside 1 m primaries stays rejected)",
+        min=0.0, max=1.0
+    )
     pruning_fraction: float = opt(
         2.0 / 3.0, "pruning point at this fraction of the primary's length from its start",
         min=0.0, max=1.0

@@ -108,6 +108,7 @@ def analyse_tree(
                          "measure it and set model.root_radius")
     radii = pipe_radii(skeleton, root_radius, model_cfg)
     structure = analyse_skeleton(skeleton, analysis_cfg, radii)
+    notes.extend(_rejected_notes(structure, analysis_cfg))
     # The radius growth used (scaled with the trunk on a big tree), not the configured one:
     # with the paper's 8.2 cm a big tree's trunk surface would count as unreached.
     search_radius = float(skeleton.parameters.get("search_radius", skeleton_cfg.search_radius))
@@ -129,3 +130,17 @@ def analyse_tree(
         likeness=likeness, unreached_fraction=skeleton.unreached_points / max(len(points), 1),
         timings_s=timings, notes=notes,
     )
+
+
+def _rejected_notes(structure: TreeStructure, cfg: AnalysisConfig) -> list[str]:
+    """Candidates the length rule rejected that are long enough to be real branches
+    (at least short_primary_min_length): said, not dropped silently."""
+    floor = cfg.short_primary_min_length
+    long = sorted((r.length for r in structure.rejected if floor > 0 and r.length >= floor),
+                  reverse=True)
+    if not long:
+        return []
+    sizes = ", ".join(f"{x:.2f}" for x in long)
+    return [f"{len(long)} branch{'es' if len(long) > 1 else ''} from the trunk ({sizes} m) "
+            f"under the {cfg.min_primary_length * 100:.0f} cm primary rule and short beside "
+            "the tree's primaries: taken for stubs, no cut"]

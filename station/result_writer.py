@@ -75,6 +75,7 @@ def pruning_records(tree: TreeResult) -> tuple[list[dict[str, Any]], list[dict[s
     } for p in tree.structure.pruning_points]
     branches = [{
         "id": b.id, "kind": b.kind, "length": round(b.length, 6),
+        "under_length_rule": b.under_length_rule,
         "polyline": [_vec(v) for v in b.polyline],
     } for b in tree.structure.branches]
     return points, branches

@@ -1,0 +1,101 @@
+"""Young trees: primaries under the paper's 50 cm rule are kept as short primaries with
+their cut flagged (never dropped silently), and the trunk does not run up a steep short
+primary; beside long primaries a stub stays rejected."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.pruning_flags import UNDER_LENGTH_RULE, flag_pruning_points
+from pipeline.skeleton_analysis import AnalysisConfig, TreeStructure, analyse_skeleton
+from pipeline.skeleton_fit import fit_points
+from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
+from pipeline.tree_analysis import _rejected_notes
+from tests.pipeline.synthetic_tree import TrueBranch, TrueTree, axis_distance, sample_cloud
+
+R = SkeletonConfig().search_radius
+WIDE = ((-3.0, -3.0, -1.0), (3.0, 3.0, 4.0))
+
+
+def _dir(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
+    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
+    return np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+
+
+def _line(start: np.ndarray, direction: np.ndarray, length: float, r0: float,
+          r1: float, kind: str) -> TrueBranch:
+    axis = start + np.linspace(0.0, length, 8)[:, None] * direction
+    return TrueBranch(kind, axis, np.linspace(r0, r1, 8))
+
+
+def young_tree() -> TrueTree:
+    """A 2-3 year jujube (docs/simulator.md, hard set 'young'): trunk 0.35 m of radius
+    1.8 cm; two primaries from its top, one rising 70 deg (within 30 deg of the trunk,
+    so a least-turn walk runs up it, and trunk and primary together stay under the
+    0.8 m length cap) and one at 40 deg, and one from 0.21 m up: 0.32-0.42 m long, 9 mm
+    tapering to 4 mm."""
+    top = np.array([0.0, 0.0, 0.35])
+    trunk = _line(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.35, 0.018, 0.015, "trunk")
+    return TrueTree((
+        trunk,
+        _line(top, _dir(0, 70), 0.36, 0.009, 0.004, "primary"),
+        _line(top, _dir(180, 40), 0.42, 0.009, 0.004, "primary"),
+        _line(np.array([0.0, 0.0, 0.21]), _dir(90, 35), 0.32, 0.009, 0.004, "primary"),
+    ))
+
+
+@pytest.fixture(scope="module")
+def young() -> tuple[TrueTree, np.ndarray, Skeleton]:
+    tree = young_tree()
+    points = sample_cloud(tree, seed=5, density=150_000, n_holes=0)
+    return tree, points, grow_skeleton(points)
+
+
+def _matched(tree: TrueTree, st: TreeStructure) -> set[int]:
+    found = set()
+    for b in st.primaries:
+        shares = [float(np.mean(axis_distance(TrueTree((t,)), b.polyline[1:])[0] < 0.03))
+                  for t in tree.of_kind("primary")]
+        if max(shares) > 0.8:
+            found.add(int(np.argmax(shares)))
+    return found
+
+
+def test_young_primaries_are_kept_and_their_cuts_flagged(
+        young: tuple[TrueTree, np.ndarray, Skeleton]) -> None:
+    tree, points, skel = young
+    st = analyse_skeleton(skel)
+    assert len(st.primaries) == 3 and _matched(tree, st) == {0, 1, 2}
+    assert all(b.under_length_rule for b in st.primaries)
+    # The trunk stops at its top (0.35 m), not up the steep primary.
+    assert abs(skel.nodes[st.trunk[-1], 2] - 0.35) < 0.06
+    flagged = flag_pruning_points(st, skel, points, fit_points(skel, points, R), R, WIDE)
+    for p in flagged.pruning_points:
+        assert UNDER_LENGTH_RULE in p.flags
+        assert "under the 50 cm primary rule" in " ".join(p.flag_reasons)
+        assert p.confidence <= 0.5
+
+
+def test_the_paper_rule_alone_finds_no_primary_on_a_young_tree(
+        young: tuple[TrueTree, np.ndarray, Skeleton]) -> None:
+    _, _, skel = young
+    st = analyse_skeleton(skel, AnalysisConfig(short_primary_min_length=0.0))
+    assert st.primaries == ()
+    assert len([r for r in st.rejected if r.length > 0.2]) >= 2
+
+
+def test_a_stub_beside_long_primaries_stays_rejected_and_is_noted() -> None:
+    top = np.array([0.0, 0.0, 0.45])
+    tree = TrueTree((
+        _line(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.45, 0.038, 0.032, "trunk"),
+        _line(top, _dir(0, 45), 0.95, 0.02, 0.005, "primary"),
+        _line(top, _dir(180, 45), 1.0, 0.02, 0.005, "primary"),
+        _line(np.array([0.0, 0.0, 0.25]), _dir(90, 30), 0.30, 0.012, 0.006, "stub"),
+    ))
+    skel = grow_skeleton(sample_cloud(tree, seed=2, density=100_000, n_holes=0))
+    st = analyse_skeleton(skel)
+    assert len(st.primaries) == 2 and not any(b.under_length_rule for b in st.primaries)
+    assert any(abs(r.length - 0.30) < 0.08 for r in st.rejected)
+    notes = _rejected_notes(st, AnalysisConfig())
+    assert len(notes) == 1 and "no cut" in notes[0]
