@@ -55,3 +55,20 @@ def empty_field(n: int = 30_000, size: float = 3.0, seed: int = 0) -> np.ndarray
     tufts = rng.uniform(-size / 2, size / 2, (n // 10, 3))
     tufts[:, 2] = rng.uniform(0.0, 0.12, n // 10)
     return np.concatenate([ground, tufts])
+
+
+def house(n: int = 8_000, noise: float = 0.01, seed: int = 0) -> np.ndarray:
+    """A house as a street scan sees it (AdTree's house.xyz is one): two walls of a 6 m x
+    8 m box, 5 m high, and a gable roof to 8 m, sampled sparsely with 1 cm noise."""
+    rng = np.random.default_rng(seed)
+    k = n // 4
+    u, v = rng.random((2, k))
+    front = np.column_stack([-3.0 + 6.0 * u, np.full(k, -4.0), 5.0 * v])
+    side = np.column_stack([np.full(k, -3.0), -4.0 + 8.0 * u, 5.0 * v])
+    roofs = []
+    for sign in (-1.0, 1.0):
+        a, b = rng.random((2, k))
+        x = sign * 3.0 * a
+        roofs.append(np.column_stack([x, -4.0 + 8.0 * b, 8.0 - 3.0 * np.abs(x) / 3.0]))
+    pts = np.concatenate([front, side, *roofs])
+    return pts + rng.normal(0.0, noise, pts.shape)

@@ -16,7 +16,8 @@ pipeline.skeleton_scaling.trunk_radius, NaN when the slice holds no ring), and a
 `stem_height` above the root is crossed by few of the skeleton's edges (the trunk, a low
 branch, a weed or a post grown with it), where a bush's twigs cross it everywhere. The
 others decide together: the cloud is not a tree when `min_failed_cues` of them fail (the
-two base cues among them). The cues' distributions on simulated and real trees and on
+two base cues among them, and planarity: the share of points on flat patches at 0.15-0.6 m,
+walls and roofs). The cues' distributions on simulated and real trees and on
 non-trees, and the thresholds chosen from them, are in docs/pipeline-skeleton.md.
 """
 
@@ -47,6 +48,7 @@ class TreeLikeness:
     skeleton_length: float
     trunk_radius: float  # the lowest ring's radius (NaN: no ring at the base), m
     stem_crossings: int  # skeleton edges crossing the plane stem_height above the root
+    planar_fraction: float  # sampled points whose neighbourhood is a plane (walls, roofs)
     failed: tuple[str, ...]  # cue names that fail their threshold, in words
     is_tree: bool
 
@@ -60,6 +62,7 @@ class TreeLikeness:
                 "trunk_radius_m": (round(self.trunk_radius, 4)
                                    if np.isfinite(self.trunk_radius) else None),
                 "stem_crossings": self.stem_crossings,
+                "planar_fraction": round(self.planar_fraction, 4),
                 "failed": list(self.failed), "is_tree": self.is_tree}
 
 
@@ -80,6 +83,50 @@ def local_dimension(points: np.ndarray, neighbours: int = 16, min_scale: float =
     inner = np.asarray(tree.query_ball_point(query, r, return_length=True), dtype=float)
     outer = np.asarray(tree.query_ball_point(query, 2.0 * r, return_length=True), dtype=float)
     return float(np.median(np.log2(outer / np.maximum(inner, 1.0))))
+
+
+PLANE_THICKNESS = 0.02  # smallest covariance eigenvalue under this share of the middle one
+PLANE_SPREAD = 0.25  # ... and the middle one at least this share of the largest
+PLANE_MIN_NEIGHBOURS = 20
+
+
+def planar_fraction(points: np.ndarray, scales: tuple[float, ...], samples: int = 300,
+                    seed: int = 0) -> float:
+    """The largest, over the neighbourhood radii `scales`, share of sampled points whose
+    neighbours (at least 20) lie on a plane: a thin (l3 < 0.02 l2), two-dimensional
+    (l2 > 0.25 l1) patch. Wood is curved or thin at these scales (a trunk is a cylinder,
+    a twig a line); a wall or a roof is flat (docs/pipeline-skeleton.md)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(pts) < PLANE_MIN_NEIGHBOURS:
+        return 0.0
+    # Planes at 0.6-1 m do not need 4 mm samples: one point per cell of an eighth of the
+    # smallest scale keeps the shape and makes the cost independent of the density.
+    cell = min(scales) / 8.0
+    _, first = np.unique(np.floor((pts - pts.min(axis=0)) / cell).astype(np.int64), axis=0,
+                         return_index=True)
+    pts = pts[np.sort(first)]
+    rng = np.random.default_rng(seed)
+    query = pts if len(pts) <= samples else pts[rng.choice(len(pts), samples, replace=False)]
+    tree = cKDTree(pts)
+    outer = np.einsum("ni,nj->nij", pts, pts).reshape(-1, 9)
+    best = 0.0
+    for rho in scales:
+        lists = tree.query_ball_point(query, rho)
+        counts = np.array([len(ii) for ii in lists])
+        rows = np.repeat(np.arange(len(lists)), counts)
+        cols = np.concatenate([np.asarray(ii, dtype=np.int64) for ii in lists])
+        # Neighbourhood sums of x and x x^T at once: covariance = E[x x^T] - E[x] E[x]^T.
+        n = np.maximum(counts, 1)[:, None]
+        mean = np.stack([np.bincount(rows, pts[cols, k], len(lists)) for k in range(3)],
+                        axis=1) / n
+        second = np.stack([np.bincount(rows, outer[cols, k], len(lists)) for k in range(9)],
+                          axis=1) / n
+        cov = second.reshape(-1, 3, 3) - np.einsum("ni,nj->nij", mean, mean)
+        ev = np.linalg.eigvalsh(cov)  # ascending
+        flat = ((counts >= PLANE_MIN_NEIGHBOURS) & (ev[:, 0] < PLANE_THICKNESS * ev[:, 1])
+                & (ev[:, 1] > PLANE_SPREAD * ev[:, 2]))
+        best = max(best, float(flat.mean()))
+    return best
 
 
 def _shell_fraction(fit: SkeletonFit, cfg: TreeLikenessConfig) -> float:
@@ -188,7 +235,11 @@ def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
     taper = _taper_correlation(skeleton, fit)
     trunk = float(skeleton.parameters.get("trunk_radius", float("nan")))
     crossings = stem_crossings(grown if grown is not None else skeleton, cfg.stem_height)
+    planar = planar_fraction(points, tuple(cfg.planar_scales), cfg.planar_samples, seed)
     failed = []
+    if planar > cfg.max_planar_fraction:
+        failed.append(f"{planar:.0%} of the points lie on flat patches (walls, a roof; a "
+                      f"tree: <= {cfg.max_planar_fraction:.0%})")
     if not np.isfinite(trunk):
         failed.append("no trunk: the lowest section of the cloud is not a ring")
     if crossings > cfg.max_stem_crossings:
@@ -212,4 +263,4 @@ def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
         failed.insert(0, _volume_words(dimension, cfg))
         is_tree = not cfg.enabled
     return TreeLikeness(dimension, shell, straight, per_metre, taper, length, trunk,
-                        crossings, tuple(failed), is_tree)
+                        crossings, planar, tuple(failed), is_tree)

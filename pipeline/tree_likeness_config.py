@@ -65,6 +65,18 @@ class TreeLikenessConfig:
         "(simulated and real trees 1-5, bushes 14-56)",
         min=1
     )
+    max_planar_fraction: float = opt(
+        0.2, "more of the sampled points than this on a plane (at one of planar_scales): "
+        "walls and roofs, not wood (real and simulated trees 0.00-0.06, AdTree's house "
+        "0.37-0.46)",
+        min=0.0, max=1.0
+    )
+    planar_scales: tuple[float, ...] = opt(
+        (0.6, 0.8, 1.0), "neighbourhood radii at which planarity is measured, m (the largest "
+        "fraction counts; smaller ones see a big trunk's side as flat: WoodSKE LP 0.30 at "
+        "0.15-0.3 m)", length=3, min=0.01
+    )
+    planar_samples: int = opt(300, "points sampled (seeded) for the planarity cue", min=50)
     min_failed_cues: int = opt(
         2, "the cloud is not a tree when at least this many cues fail", min=1, max=6
     )

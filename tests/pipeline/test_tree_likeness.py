@@ -12,6 +12,7 @@ from pipeline.tree_likeness import (
     TreeLikeness,
     TreeLikenessConfig,
     local_dimension,
+    planar_fraction,
     tree_likeness,
 )
 from tests.pipeline.synthetic_tree import jujube_tree, sample_cloud
@@ -91,3 +92,21 @@ def test_a_tree_rises_from_one_ringed_stem() -> None:
     assert lk.stem_crossings == 1
     record = lk.as_record()
     assert record["stem_crossings"] == 1 and record["trunk_radius_m"] > 0.03
+
+
+def test_a_house_lies_on_flat_patches() -> None:
+    lk = _likeness(nt.house())
+    assert lk.planar_fraction > 0.5 and not lk.is_tree
+    assert any("flat patches" in f for f in lk.failed)
+    tree = _likeness(sample_cloud(jujube_tree(), seed=1))
+    assert tree.planar_fraction < 0.05 and not any("flat" in f for f in tree.failed)
+
+
+def test_a_thick_trunk_is_not_flat_at_the_planarity_scales() -> None:
+    # A 40 cm trunk's side is flat at 15-30 cm (WoodSKE LP): measured from 0.6 m up.
+    rng = np.random.default_rng(2)
+    phi, z = rng.uniform(0.0, np.pi, 20_000), rng.uniform(0.0, 3.0, 20_000)
+    trunk = np.column_stack([0.4 * np.cos(phi), -0.4 * np.sin(phi), z])
+    cfg = TreeLikenessConfig()
+    assert planar_fraction(trunk, tuple(cfg.planar_scales)) < cfg.max_planar_fraction
+    assert planar_fraction(trunk, (0.15,)) > cfg.max_planar_fraction
