@@ -13,6 +13,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from pipeline.cleaning_config import CleaningConfig  # re-exported: the light config module
@@ -134,13 +136,15 @@ class CurveRule:
     min_linearity: float = 0.75
     max_spacing: float = 2.5  # 2nd-neighbour distance, in median nearest-neighbour spacings
     min_height: float = 0.25  # above the ground: lower thin curves are grass and weeds
+    max_straight_run: float = 0.5  # a longer dead-straight run is a wire (0: no test)
 
     @classmethod
     def of(cls, config: CleaningConfig) -> CurveRule | None:
         if not config.sor_keep_curves:
             return None
         return cls(config.curve_neighbours, config.curve_min_linearity,
-                   config.curve_max_spacing, config.curve_min_height)
+                   config.curve_max_spacing, config.curve_min_height,
+                   config.curve_max_straight_run)
 
 
 def curve_mask(points: np.ndarray, candidates: np.ndarray, tree: cKDTree, spacing: float,
@@ -168,7 +172,41 @@ def curve_mask(points: np.ndarray, candidates: np.ndarray, tree: cKDTree, spacin
     ev = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", centred, centred))
     top = np.maximum(ev[:, 2], 1e-30)
     linear = (ev[:, 2] - ev[:, 1]) / top >= rule.min_linearity
-    return close & linear
+    keep = close & linear
+    if rule.max_straight_run > 0.0 and keep.any():
+        # Linked at 10 cm: a wire's run is broken where the wood in front of it is kept.
+        keep[keep] = ~_straight_runs(points[candidates[keep]],
+                                     max(RUN_LINK, rule.max_spacing * spacing),
+                                     rule.max_straight_run)
+    return keep
+
+
+RUN_LINK = 0.10  # m, gap bridged when putting a straight run's pieces together
+
+
+def _straight_runs(points: np.ndarray, link: float, longest: float) -> np.ndarray:
+    """Which points belong to a dead-straight run (linearity 0.98 over the whole run)
+    longer than `longest`: a trellis wire along the row, not wood. A thin branch end that
+    SOR removes is tens of centimetres long and bends or forks; a 3 mm wire crosses the
+    whole pass-through box in one straight line (hard set: 15 false primaries along it
+    once the curves were put back)."""
+    pairs = cKDTree(points).query_pairs(link, output_type="ndarray")
+    n = len(points)
+    if len(pairs) == 0:
+        return np.zeros(n, dtype=bool)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    out = np.zeros(n, dtype=bool)
+    for lab in np.unique(label):
+        members = np.flatnonzero(label == lab)
+        if len(members) < 10:
+            continue
+        run = points[members] - points[members].mean(axis=0)
+        ev = np.linalg.eigvalsh(run.T @ run / len(members))
+        length = 2.0 * np.sqrt(3.0 * max(ev[2], 0.0))  # a uniform segment's extent
+        if (ev[2] - ev[1]) / max(ev[2], 1e-30) >= 0.98 and length > longest:
+            out[members] = True
+    return out
 
 
 def voxel_downsample(

@@ -62,6 +62,10 @@ class CleaningConfig:
         "grass and weeds (a tree's wood there is its trunk, which SOR keeps)",
         min=0.0, max=5.0
     )
+    curve_max_straight_run: float = opt(
+        0.5, "thin curves in a dead-straight run longer than this stay removed: a trellis "
+        "wire, not wood, m (0: no test)", min=0.0, max=10.0
+    )
     voxel_size: float = opt(0.0, "voxel grid size in metres; 0 keeps every point", min=0.0)
     target_margin: float = opt(
         0.015, "points within ball radius + this of a ball centre are target", min=0.0, max=0.2

@@ -177,3 +177,21 @@ def test_thin_curves_near_the_ground_are_not_put_back() -> None:
     assert kept.mean() < 0.6
     high = np.isin(np.arange(b0, s0), clean_view(pts, None, cfg).kept_indices)
     assert high.mean() > 0.95
+
+
+def test_a_straight_wire_is_not_put_back_as_a_curve() -> None:
+    """A trellis wire is a thin curve too, but dead straight across the box: it stays
+    removed while the thin branch beside it comes back."""
+    rng = np.random.default_rng(5)
+    pts, b0, s0 = _thin_branch_scene(rng)
+    x = np.arange(-0.6, 1.2, 0.0055)
+    x = x[rng.random(x.size) < 0.6]  # a 3 mm wire is hit by about 60 % of the rays
+    wire = np.column_stack([x, np.full(x.size, 0.25), np.full(x.size, 0.75)])
+    wire += rng.normal(0.0, 0.0014, wire.shape)
+    scene = np.concatenate([pts, wire])
+    paper = statistical_outlier_mask(scene, 40, 0.5)
+    kept = statistical_outlier_mask(scene, 40, 0.5, CurveRule())
+    assert kept[b0:s0].mean() > 0.95
+    assert (kept[len(pts):] & ~paper[len(pts):]).mean() < 0.2  # most of the wire stays out
+    loose = statistical_outlier_mask(scene, 40, 0.5, CurveRule(max_straight_run=0.0))
+    assert (loose[len(pts):] & ~paper[len(pts):]).mean() > 0.3  # without the run test
