@@ -13,8 +13,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from pipeline.cleaning_config import CleaningConfig  # re-exported: the light config module
@@ -136,7 +134,7 @@ class CurveRule:
     min_linearity: float = 0.75
     max_spacing: float = 2.5  # 2nd-neighbour distance, in median nearest-neighbour spacings
     min_height: float = 0.25  # above the ground: lower thin curves are grass and weeds
-    max_straight_run: float = 0.5  # a longer dead-straight run is a wire (0: no test)
+    max_straight_run: float = 0.45  # a longer dead-straight run is a wire (0: no test)
 
     @classmethod
     def of(cls, config: CleaningConfig) -> CurveRule | None:
@@ -169,44 +167,50 @@ def curve_mask(points: np.ndarray, candidates: np.ndarray, tree: cKDTree, spacin
     close = dist[:, 2] <= rule.max_spacing * spacing
     nbs = points[nb]  # (C, k + 1, 3), the point itself included
     centred = nbs - nbs.mean(axis=1, keepdims=True)
-    ev = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", centred, centred))
+    ev, vec = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
     top = np.maximum(ev[:, 2], 1e-30)
     linear = (ev[:, 2] - ev[:, 1]) / top >= rule.min_linearity
     keep = close & linear
     if rule.max_straight_run > 0.0 and keep.any():
-        # Linked at 10 cm: a wire's run is broken where the wood in front of it is kept.
-        keep[keep] = ~_straight_runs(points[candidates[keep]],
-                                     max(RUN_LINK, rule.max_spacing * spacing),
+        keep[keep] = ~_straight_runs(points[candidates[keep]], vec[keep, :, 2],
                                      rule.max_straight_run)
     return keep
 
 
-RUN_LINK = 0.10  # m, gap bridged when putting a straight run's pieces together
+RUN_RADIUS = 0.30  # m, how far along its own line a candidate looks for a wire's run
+RUN_WIDTH = 0.01  # m, off that line a fellow point still counts as on the run
 
 
-def _straight_runs(points: np.ndarray, link: float, longest: float) -> np.ndarray:
-    """Which points belong to a dead-straight run (linearity 0.98 over the whole run)
-    longer than `longest`: a trellis wire along the row, not wood. A thin branch end that
-    SOR removes is tens of centimetres long and bends or forks; a 3 mm wire crosses the
-    whole pass-through box in one straight line (hard set: 15 false primaries along it
-    once the curves were put back)."""
-    pairs = cKDTree(points).query_pairs(link, output_type="ndarray")
+def _straight_runs(points: np.ndarray, axes: np.ndarray, longest: float) -> np.ndarray:
+    """Which points lie on a dead-straight run: along the point's own line (`axes`, the
+    main direction of its neighbours) the fellow candidates within RUN_WIDTH of the line
+    and RUN_RADIUS of the point (at least 20) span more than `longest`. A trellis wire
+    along the row, not wood: a thin branch end that SOR removes is tens of centimetres
+    long and bends or forks; a 3 mm wire crosses the whole pass-through box in one
+    straight line (hard set: 15 false primaries along it once the curves were put back).
+    Judged along each point's line, so twigs crossing the wire do not hide it."""
     n = len(points)
-    if len(pairs) == 0:
-        return np.zeros(n, dtype=bool)
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
     out = np.zeros(n, dtype=bool)
-    for lab in np.unique(label):
-        members = np.flatnonzero(label == lab)
-        if len(members) < 10:
-            continue
-        run = points[members] - points[members].mean(axis=0)
-        ev = np.linalg.eigvalsh(run.T @ run / len(members))
-        length = 2.0 * np.sqrt(3.0 * max(ev[2], 0.0))  # a uniform segment's extent
-        if (ev[2] - ev[1]) / max(ev[2], 1e-30) >= 0.98 and length > longest:
-            out[members] = True
-    return out
+    if n < 20:
+        return out
+    lists = cKDTree(points).query_ball_point(points, RUN_RADIUS)
+    counts = np.array([len(ii) for ii in lists])
+    rows = np.repeat(np.arange(n), counts)
+    cols = np.concatenate([np.asarray(ii, dtype=np.int64) for ii in lists])
+    rel = points[cols] - points[rows]
+    t = np.einsum("ij,ij->i", rel, axes[rows])
+    perp = np.linalg.norm(rel - t[:, None] * axes[rows], axis=1)
+    on = perp <= RUN_WIDTH
+    rows, cols, t = rows[on], cols[on], t[on]
+    hi = np.full(n, -np.inf)
+    lo = np.full(n, np.inf)
+    np.maximum.at(hi, rows, t)
+    np.minimum.at(lo, rows, t)
+    wire = (np.bincount(rows, minlength=n) >= 20) & (hi - lo > longest)
+    # The run's last RUN_RADIUS sees it on one side only: points on a wire point's line
+    # near it belong to the wire too.
+    out[cols[wire[rows]]] = True
+    return out | wire
 
 
 def voxel_downsample(

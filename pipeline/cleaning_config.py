@@ -63,7 +63,8 @@ class CleaningConfig:
         min=0.0, max=5.0
     )
     curve_max_straight_run: float = opt(
-        0.5, "thin curves in a dead-straight run longer than this stay removed: a trellis "
+        0.45, "thin curves in a dead-straight run longer than this (within 0.3 m of them) "
+        "stay removed: a trellis "
         "wire, not wood, m (0: no test)", min=0.0, max=10.0
     )
     voxel_size: float = opt(0.0, "voxel grid size in metres; 0 keeps every point", min=0.0)

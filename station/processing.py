@@ -333,6 +333,19 @@ def _flatness(tree: TreeResult) -> str | None:
     return None
 
 
+def _small_tree_among_clutter(tree: TreeResult, unreached: float, cfg: StationConfig) -> bool:
+    """Most of the cloud unreached, yet what grew from its base is a tree: a trunk ring
+    measured, every tree-likeness cue passed, primaries found. A young tree (0.75-1.2 m,
+    1.3-2.5 cm trunk) is a small part of a cloud holding its neighbours' crowns, weeds, a
+    post and a wire (hard trees 6 and 49: 86 % unreached): CHECK, not "no tree". Noise
+    and an empty field have no ring and fail the cues."""
+    likeness = tree.likeness
+    return (unreached > cfg.processing.max_unreached_tree and likeness is not None
+            and likeness.is_tree and not likeness.failed
+            and bool(np.isfinite(likeness.trunk_radius))
+            and len(tree.structure.primaries) >= cfg.processing.min_primaries_ok)
+
+
 def _flag_checks(tree: TreeResult) -> list[str]:
     """One reason per flagged pruning point, in words."""
     out = []
@@ -378,10 +391,15 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
     if tree.root_radius_source == "fallback":
         checks.append("root radius not measured")
     unreached = tree.unreached_fraction
+    small_tree = _small_tree_among_clutter(tree, unreached, cfg)
     if cfg.processing.max_unreached_ok < unreached <= cfg.processing.max_unreached_tree:
         checks.append(f"{unreached:.0%} of the cloud was not reached by the skeleton "
                       f"(above {cfg.processing.max_unreached_ok:.0%}): parts of the tree may "
                       "be missing")
+    elif small_tree:
+        checks.append(f"{unreached:.0%} of the cloud was not reached by the skeleton: the "
+                      "tree grown from the base is a small part of the cloud (a young tree "
+                      "among neighbours and clutter?); check that it is the scanned tree")
     checks += _flag_checks(tree)
     summary = (f"{primaries} primary branch{'es' if primaries != 1 else ''}, "
                f"{points} pruning point{'s' if points != 1 else ''}")
@@ -395,7 +413,7 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
     flat = _flatness(tree)
     likeness = tree.likeness
     fails: list[str] = []
-    if unreached > cfg.processing.max_unreached_tree:
+    if unreached > cfg.processing.max_unreached_tree and not small_tree:
         fails.append(f"no tree: the skeleton grew through only {1 - unreached:.0%} of the "
                      "cloud from its lowest points")
     if likeness is not None and not likeness.is_tree:

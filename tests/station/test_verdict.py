@@ -116,6 +116,31 @@ def test_an_unreached_cloud_is_check(tmp_path: Path) -> None:
     assert code == exit_codes.OK and "CHECK" in err and "not reached by the skeleton" in err
 
 
+def test_a_small_tree_in_a_mostly_unreached_cloud_is_check_not_fail() -> None:
+    # A young tree among its neighbours and clutter: most of the cloud is not the tree,
+    # but what grew from the base is one (ring, cues, primaries): CHECK, not "no tree".
+    from dataclasses import replace
+
+    from pipeline.cylinder_mesh import MeshConfig
+    from pipeline.pipe_model import ModelConfig
+    from pipeline.skeleton_analysis import AnalysisConfig
+    from pipeline.space_colonization import SkeletonConfig
+    from pipeline.tree_analysis import analyse_tree
+    from station.config import load_config
+    from station.processing import _small_tree_among_clutter
+
+    cfg = load_config(None, [])
+    tree = analyse_tree(sample_cloud(tapered_tree(), seed=1), SkeletonConfig(),
+                        AnalysisConfig(), ModelConfig(), MeshConfig(alpha_shape=False))
+    assert tree.likeness is not None and tree.likeness.is_tree
+    assert _small_tree_among_clutter(tree, 0.86, cfg)
+    assert not _small_tree_among_clutter(tree, 0.5, cfg)  # under the FAIL threshold anyway
+    failing = replace(tree, likeness=replace(tree.likeness, failed=("no trunk",)))
+    assert not _small_tree_among_clutter(failing, 0.86, cfg)
+    ringless = replace(tree, likeness=replace(tree.likeness, trunk_radius=float("nan")))
+    assert not _small_tree_among_clutter(ringless, 0.86, cfg)
+
+
 @pytest.mark.parametrize(("name", "points"), [
     ("uniform_5k", nt.uniform_cube(5_000, seed=5)),
     ("uniform_20k", nt.uniform_cube(20_000, seed=6)),
