@@ -134,7 +134,7 @@ class CurveRule:
     min_linearity: float = 0.75
     max_spacing: float = 2.5  # 2nd-neighbour distance, in median nearest-neighbour spacings
     min_height: float = 0.25  # above the ground: lower thin curves are grass and weeds
-    max_straight_run: float = 0.45  # a longer dead-straight run is a wire (0: no test)
+    max_straight_run: float = 0.9  # a longer dead-straight run is a wire (0: no test)
 
     @classmethod
     def of(cls, config: CleaningConfig) -> CurveRule | None:
@@ -177,7 +177,7 @@ def curve_mask(points: np.ndarray, candidates: np.ndarray, tree: cKDTree, spacin
     return keep
 
 
-RUN_RADIUS = 0.30  # m, how far along its own line a candidate looks for a wire's run
+RUN_RADIUS = 0.50  # m, how far along its own line a candidate looks for a wire's run
 RUN_WIDTH = 0.01  # m, off that line a fellow point still counts as on the run
 
 

@@ -63,7 +63,7 @@ class CleaningConfig:
         min=0.0, max=5.0
     )
     curve_max_straight_run: float = opt(
-        0.45, "thin curves in a dead-straight run longer than this (within 0.3 m of them) "
+        0.9, "thin curves in a dead-straight run longer than this (within 0.5 m of them) "
         "stay removed: a trellis "
         "wire, not wood, m (0: no test)", min=0.0, max=10.0
     )
