@@ -1,6 +1,6 @@
 """Pre-processing of one view (paper section 3.1): pass-through box, ground plane,
-Statistical Outlier Removal, optional voxel grid; and removal of the target balls and
-their stands once registration has found them.
+Statistical Outlier Removal (keeping thin branches: `curve_mask`), optional voxel grid;
+and removal of the target balls and their stands once registration has found them.
 
 Order matters: target balls are detected on the view after pass-through and ground
 removal (`clean_view(...).target_search_indices`, or `clean_view` without target
@@ -103,9 +103,13 @@ def fit_ground_plane(
     return normal, d, mask
 
 
-def statistical_outlier_mask(points: np.ndarray, k: int = 40, std_ratio: float = 0.5) -> np.ndarray:
+def statistical_outlier_mask(points: np.ndarray, k: int = 40, std_ratio: float = 0.5,
+                             curves: CurveRule | None = None,
+                             curve_eligible: np.ndarray | None = None) -> np.ndarray:
     """Mask of inliers by Statistical Outlier Removal: a point is an outlier when its mean
-    distance to its k nearest neighbours exceeds mean + std_ratio * std over the cloud."""
+    distance to its k nearest neighbours exceeds mean + std_ratio * std over the cloud.
+    With `curves`, outliers lying on a well-sampled curve are kept (`curve_mask`), among
+    the points `curve_eligible` allows (all when None)."""
     pts = as_points(points)
     n = pts.shape[0]
     if n <= 1:
@@ -113,9 +117,102 @@ def statistical_outlier_mask(points: np.ndarray, k: int = 40, std_ratio: float =
     k_eff = min(k, n - 1)
     # Sliding-midpoint splits (balanced_tree=False) build and query about 25 % faster here;
     # the k-NN distances are exact either way (only distances are used).
-    dist, _ = cKDTree(pts, balanced_tree=False).query(pts, k=k_eff + 1)
+    tree = cKDTree(pts, balanced_tree=False)
+    dist, _ = tree.query(pts, k=k_eff + 1)
     mean_d = dist[:, 1:].mean(axis=1)  # column 0 is the point itself
-    return mean_d <= mean_d.mean() + std_ratio * mean_d.std()
+    keep = mean_d <= mean_d.mean() + std_ratio * mean_d.std()
+    if curves is not None and not keep.all():
+        out = np.flatnonzero(~keep if curve_eligible is None else ~keep & curve_eligible)
+        spacing = float(np.median(dist[:, 1]))
+        keep[out[curve_mask(pts, out, tree, spacing, curves)]] = True
+    return keep
+
+
+@dataclass(frozen=True)
+class CurveRule:
+    """When a point SOR calls sparse is a sample of a thin branch (`CleaningConfig`)."""
+
+    neighbours: int = 16
+    min_linearity: float = 0.75
+    max_spacing: float = 2.5  # 2nd-neighbour distance, in median nearest-neighbour spacings
+    min_height: float = 0.25  # above the ground: lower thin curves are grass and weeds
+    max_straight_run: float = 0.9  # a longer dead-straight run is a wire (0: no test)
+
+    @classmethod
+    def of(cls, config: CleaningConfig) -> CurveRule | None:
+        if not config.sor_keep_curves:
+            return None
+        return cls(config.curve_neighbours, config.curve_min_linearity,
+                   config.curve_max_spacing, config.curve_min_height,
+                   config.curve_max_straight_run)
+
+
+def curve_mask(points: np.ndarray, candidates: np.ndarray, tree: cKDTree, spacing: float,
+               rule: CurveRule) -> np.ndarray:
+    """Which of `candidates` (indices into `points`) lie on a well-sampled curve: their
+    second neighbour within `max_spacing` median spacings (not isolated) and their
+    neighbours spread along one line (linearity (l1 - l2) / l1 of the covariance).
+
+    SOR's statistic is the mean distance to k = 40 neighbours. A branch one to three
+    depth pixels wide (a young tree's 8-19 mm primaries at 2 m, 5.5 mm a pixel) has its
+    40 neighbours spread 10 cm along it: 1.3-1.5x the mean distance of a surface point,
+    so SOR at lambda = 0.5 removed half of such a tree's wood (hard tree 3: 453 of 953
+    wood points of view 0). A flying pixel or a stray return has no close second
+    neighbour, or its neighbours are not on a line. The points SOR removes along a thick
+    trunk's silhouette (grazing) have the trunk's surface among their 16 neighbours
+    (linearity 0.26-0.67 on hard tree 9, thin branches 0.81-0.98): put back, they pulled
+    the trunk's nodes sideways into parallel chains."""
+    k = min(rule.neighbours, points.shape[0] - 1)
+    if candidates.size == 0 or k < 3:
+        return np.zeros(candidates.size, dtype=bool)
+    dist, nb = tree.query(points[candidates], k=k + 1)
+    close = dist[:, 2] <= rule.max_spacing * spacing
+    nbs = points[nb]  # (C, k + 1, 3), the point itself included
+    centred = nbs - nbs.mean(axis=1, keepdims=True)
+    ev, vec = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
+    top = np.maximum(ev[:, 2], 1e-30)
+    linear = (ev[:, 2] - ev[:, 1]) / top >= rule.min_linearity
+    keep = close & linear
+    if rule.max_straight_run > 0.0 and keep.any():
+        keep[keep] = ~_straight_runs(points[candidates[keep]], vec[keep, :, 2],
+                                     rule.max_straight_run)
+    return keep
+
+
+RUN_RADIUS = 0.50  # m, how far along its own line a candidate looks for a wire's run
+RUN_WIDTH = 0.01  # m, off that line a fellow point still counts as on the run
+
+
+def _straight_runs(points: np.ndarray, axes: np.ndarray, longest: float) -> np.ndarray:
+    """Which points lie on a dead-straight run: along the point's own line (`axes`, the
+    main direction of its neighbours) the fellow candidates within RUN_WIDTH of the line
+    and RUN_RADIUS of the point (at least 20) span more than `longest`. A trellis wire
+    along the row, not wood: a thin branch end that SOR removes is tens of centimetres
+    long and bends or forks; a 3 mm wire crosses the whole pass-through box in one
+    straight line (hard set: 15 false primaries along it once the curves were put back).
+    Judged along each point's line, so twigs crossing the wire do not hide it."""
+    n = len(points)
+    out = np.zeros(n, dtype=bool)
+    if n < 20:
+        return out
+    lists = cKDTree(points).query_ball_point(points, RUN_RADIUS)
+    counts = np.array([len(ii) for ii in lists])
+    rows = np.repeat(np.arange(n), counts)
+    cols = np.concatenate([np.asarray(ii, dtype=np.int64) for ii in lists])
+    rel = points[cols] - points[rows]
+    t = np.einsum("ij,ij->i", rel, axes[rows])
+    perp = np.linalg.norm(rel - t[:, None] * axes[rows], axis=1)
+    on = perp <= RUN_WIDTH
+    rows, cols, t = rows[on], cols[on], t[on]
+    hi = np.full(n, -np.inf)
+    lo = np.full(n, np.inf)
+    np.maximum.at(hi, rows, t)
+    np.minimum.at(lo, rows, t)
+    wire = (np.bincount(rows, minlength=n) >= 20) & (hi - lo > longest)
+    # The run's last RUN_RADIUS sees it on one side only: points on a wire point's line
+    # near it belong to the wire too.
+    out[cols[wire[rows]]] = True
+    return out | wire
 
 
 def voxel_downsample(
@@ -201,6 +298,7 @@ def clean_view(
     removed["pass_through"] = pts.shape[0] - idx.size
 
     plane: GroundPlane | None = None
+    height = pts[idx, 2]  # above the ground: the station frame's z = 0 unless a plane fits
     if config.remove_ground and idx.size:
         fit = fit_ground_plane(
             pts[idx], config.ground_distance, config.ground_search_height,
@@ -215,7 +313,7 @@ def clean_view(
             height = pts[idx] @ normal + d
         keep = height > config.ground_band
         removed["ground"] = int(idx.size - keep.sum())
-        idx = idx[keep]
+        idx, height = idx[keep], height[keep]
     else:
         removed["ground"] = 0
     search = idx.copy() if keep_mask_for_balls else None
@@ -226,12 +324,14 @@ def clean_view(
         tm = target_mask(pts[idx], centres, target_radius, config.target_margin,
                          config.stand_radius, ground_z)
         removed["targets"] = int(tm.sum())
-        idx = idx[~tm]
+        idx, height = idx[~tm], height[~tm]
     else:
         removed["targets"] = 0
 
     if idx.size:
-        keep = statistical_outlier_mask(pts[idx], config.sor_k, config.sor_std_ratio)
+        rule = CurveRule.of(config)
+        keep = statistical_outlier_mask(pts[idx], config.sor_k, config.sor_std_ratio, rule,
+                                        None if rule is None else height >= rule.min_height)
         removed["sor"] = int(idx.size - keep.sum())
         idx = idx[keep]
     else:

@@ -112,6 +112,7 @@ def analyse_tree(
     search_radius = float(skeleton.parameters.get("search_radius", skeleton_cfg.search_radius))
     cloud_fit = fit_points(skeleton, points, search_radius)
     structure = analyse_skeleton(skeleton, analysis_cfg, radii, cloud_fit.node_radius)
+    notes.extend(_rejected_notes(structure, analysis_cfg))
     structure = flag_pruning_points(structure, skeleton, points, cloud_fit, search_radius,
                                     crop_box, analysis_cfg, clutter.junctions)
     likeness = tree_likeness(skeleton, points, cloud_fit, likeness_cfg, seed, dimension,
@@ -130,3 +131,17 @@ def analyse_tree(
         likeness=likeness, unreached_fraction=skeleton.unreached_points / max(len(points), 1),
         timings_s=timings, notes=notes,
     )
+
+
+def _rejected_notes(structure: TreeStructure, cfg: AnalysisConfig) -> list[str]:
+    """Candidates the length rule rejected that are long enough to be real branches
+    (at least short_primary_min_length): said, not dropped silently."""
+    floor = cfg.short_primary_min_length
+    long = sorted((r.length for r in structure.rejected if floor > 0 and r.length >= floor),
+                  reverse=True)
+    if not long:
+        return []
+    sizes = ", ".join(f"{x:.2f}" for x in long)
+    return [f"{len(long)} branch{'es' if len(long) > 1 else ''} from the trunk ({sizes} m) "
+            f"under the {cfg.min_primary_length * 100:.0f} cm primary rule and short beside "
+            "the tree's primaries: taken for stubs, no cut"]
