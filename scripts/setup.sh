@@ -38,10 +38,11 @@ if ! .venv/bin/python -c 'import sys, pip; sys.exit(int(pip.__version__.split(".
 then
   .venv/bin/python -m pip install -q --upgrade pip
 fi
-# --no-compile: no byte-compiling every module of scipy, Open3D, dask... at install time;
-# Python compiles (and caches) the modules it imports when it first imports them.
+# pip byte-compiles what it installs, and must here: where PYTHONDONTWRITEBYTECODE is set
+# (as on the station's machine class) Python never caches what it compiles on import, so
+# without it every start recompiles scipy, numpy, typer... (--cloud 10 k: 2.9 s, not 1.5 s).
 pip_install=(.venv/bin/python -m pip install -q --disable-pip-version-check --no-input
-             --progress-bar off --no-compile)
+             --progress-bar off)
 if [ "$dev" = 1 ]; then
   "${pip_install[@]}" -e '.[dev]'
 else
