@@ -30,7 +30,7 @@ from pipeline.axis_refinement_config import (
 )
 from pipeline.ball_registration import transform_points
 from pipeline.crown_segments import crown_segments
-from pipeline.two_ball_registration import point_sigma
+from pipeline.two_ball_registration import point_sigma, rms_lever
 from pipeline.two_ball_registration import turn_about_axis as _turn
 
 MAX_DROPS = 3  # cylinders dropped one by one at most (each costs a refit: ~20-50 ms)
@@ -373,7 +373,8 @@ def refine_about_axis(
     src_a, dst_a = anchors if anchors is not None else (np.zeros((0, 3)), np.zeros((0, 3)))
     src_a = transform_points(nominal, src_a)  # nominally placed, like the cylinders
     n_anchor = int(src_a.shape[0])
-    cylinders = _cylinders(target, transform_points(nominal, source), cfg, rng)
+    placed = transform_points(nominal, source)  # the moving view, nominally turned
+    cylinders = _cylinders(target, placed, cfg, rng)
     far_anchors = sum(float(np.linalg.norm(a[:2] - axis)) >= cfg.min_lever for a in dst_a)
     if not cylinders:
         return AxisRefinement(nominal, 0.0, (0.0, 0.0), 0, n_anchor, float("nan"), False,
@@ -395,7 +396,7 @@ def refine_about_axis(
     if not fitted.with_angle and cfg.crown_segments:
         # Nothing in the low band fixes the angle: the branches both views see may.
         pieces = [_Cylinder(f, m, d) for f, m, d in crown_segments(
-            target, transform_points(nominal, source), axis, cfg, rng)]
+            target, placed, axis, cfg, rng)]
         if len(pieces) >= cfg.min_crown_segments:
             with_crown = _fit(fitted.cylinders + pieces, 0.0, np.zeros(2), axis,
                               (src_a, dst_a), far_anchors, cfg, camera_xy, drop_all=True)
@@ -429,9 +430,7 @@ def refine_about_axis(
              "angle not observable (fewer than two cylinders or balls away from the axis): "
              "shift only")
     if with_angle:
-        moving = transform_points(nominal, source)[:, :2] - axis
-        lever = float(np.sqrt(np.mean(np.sum(moving**2, axis=1)))) if len(moving) else 0.0
-        sigma = point_sigma(cov, lever)
+        sigma = point_sigma(cov, rms_lever(source, nominal, axis))
         estimated = float(np.hypot(sigma, cfg.systematic_error))
         confidence = "branches" if crown else "weak angle" if weak else "refined"
     else:  # the angle error is what it was: not known

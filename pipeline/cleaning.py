@@ -17,6 +17,7 @@ from scipy.spatial import cKDTree
 
 from pipeline.cleaning_config import CleaningConfig  # re-exported: the light config module
 from pipeline.local_surface import as_points
+from pipeline.neighbour_pairs import ball_pairs
 from pipeline.registration_errors import InvalidPointsError
 
 Box = tuple[Sequence[float], Sequence[float]]
@@ -195,10 +196,7 @@ def _straight_runs(points: np.ndarray, axes: np.ndarray, longest: float) -> np.n
     out = np.zeros(n, dtype=bool)
     if n < 20:
         return out
-    lists = cKDTree(points).query_ball_point(points, RUN_RADIUS)
-    counts = np.array([len(ii) for ii in lists])
-    rows = np.repeat(np.arange(n), counts)
-    cols = np.concatenate([np.asarray(ii, dtype=np.int64) for ii in lists])
+    rows, cols = ball_pairs(cKDTree(points).query_ball_point(points, RUN_RADIUS))
     rel = points[cols] - points[rows]
     t = np.einsum("ij,ij->i", rel, axes[rows])
     perp = np.linalg.norm(rel - t[:, None] * axes[rows], axis=1)

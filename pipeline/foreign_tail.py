@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.polyline import arc_lengths
 from pipeline.skeleton_analysis_config import AnalysisConfig
 
 
@@ -42,8 +43,7 @@ def foreign_tail(nodes: np.ndarray, path: list[int], measured: np.ndarray,
     if finite.sum() < 6:
         return None
     r = r[finite]
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(nodes[after], axis=0),
-                                                          axis=1))])[finite]
+    arc = arc_lengths(nodes[after])[finite]
     rho = float(np.corrcoef(_rank(arc), _rank(r))[0, 1])
     smooth = _running_median(r)
     if rho >= cfg.tail_min_correlation and smooth[-1] >= cfg.tail_thicken_ratio * smooth.min():

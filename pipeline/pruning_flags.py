@@ -30,6 +30,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from pipeline.polyline import arc_lengths
 from pipeline.shared_base import shared_run
 from pipeline.skeleton_analysis import AnalysisConfig, Branch, PruningPoint, TreeStructure
 from pipeline.skeleton_fit import SkeletonFit
@@ -47,14 +48,10 @@ CONFIDENCE_FACTOR = {FAR_END_UNSEEN: 0.4, GAP_BRIDGED: 0.6, FORK_AMBIGUOUS: 0.6,
                      SHARED_BASE: 0.6, CLUTTER_CUT: 0.6, UNDER_LENGTH_RULE: 0.5}
 
 
-def _arc(polyline: np.ndarray) -> np.ndarray:
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(polyline, axis=0), axis=1))])
-
-
 def end_radii(branch: Branch, fit: SkeletonFit) -> tuple[float, float] | None:
     """Measured radius near the start (10-30 % of the length, past the fork's crotch) and
     near the tip (last fifth), from the cloud; None when either is not measured."""
-    arc = _arc(branch.polyline) / max(branch.length, 1e-12)
+    arc = arc_lengths(branch.polyline) / max(branch.length, 1e-12)
     nodes = np.asarray(branch.nodes)
     base = fit.node_radius[nodes[(arc >= 0.1) & (arc <= 0.3)]]
     tip = fit.node_radius[nodes[arc >= 0.8]]

@@ -42,7 +42,13 @@ from pipeline.fine_registration import (
 from pipeline.local_surface import as_points
 from pipeline.registration_config import RegistrationConfig  # re-exported: the light config module
 from pipeline.sphere_detection import BallFit, detect_balls
-from pipeline.two_ball_registration import NO_PAIRS, TwoBallFit, fit_two_balls, pair_by_platform
+from pipeline.two_ball_registration import (
+    NO_PAIRS,
+    TwoBallFit,
+    fit_two_balls,
+    pair_by_platform,
+    rms_lever,
+)
 
 if TYPE_CHECKING:
     from pipeline.axis_refinement import AxisRefinement
@@ -192,14 +198,6 @@ def _anchors(c0: np.ndarray, c180: np.ndarray, pairs: tuple[tuple[int, int], ...
     return c180[[j for _, j in pairs]], c0[[i for i, _ in pairs]]
 
 
-def _rms_lever(points: np.ndarray, nominal: np.ndarray, axis: tuple[float, float]) -> float:
-    """RMS horizontal distance of the nominally placed points from the axis, metres."""
-    if points.shape[0] == 0:
-        return 0.0
-    rel = transform_points(nominal, points)[:, :2] - np.asarray(axis)
-    return float(np.sqrt(np.mean(np.sum(rel**2, axis=1))))
-
-
 def _without_balls(points: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
     if centres.shape[0] == 0 or points.shape[0] == 0:
         return points
@@ -278,7 +276,7 @@ def register_two_views(
         two = fit_two_balls(c180, c0, e180, e0, platform_pairs, nominal, axis,
                             config.matching.gate_sigmas,
                             np.radians(config.max_angle_from_nominal_deg),
-                            config.max_offset_from_nominal, _rms_lever(o180, nominal, axis))
+                            config.max_offset_from_nominal, rms_lever(o180, nominal, axis))
         if two.consistent:
             t_coarse, method, pairs = two.transform, "balls2+axis", two.pairs
             notes.append(f"{why}: registered by {len(pairs)} balls and the calibrated axis, "

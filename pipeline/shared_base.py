@@ -14,18 +14,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.polyline import arc_lengths
 from pipeline.skeleton_analysis import Branch
-
-
-def _arc(polyline: np.ndarray) -> np.ndarray:
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(polyline, axis=0), axis=1))])
 
 
 def shared_run(branch: Branch, others: list[Branch], width: float) -> tuple[float, int | None]:
     """The longest arc from `branch`'s start over which it stays within `width` of one of
     `others` (their polylines' vertices), and that other branch's id."""
     pl = np.asarray(branch.polyline, dtype=float)
-    arc = _arc(pl)
+    arc = arc_lengths(pl)
     best, best_id = 0.0, None
     for other in others:
         q = np.asarray(other.polyline, dtype=float)

@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pipeline.foreign_tail import foreign_tail
+from pipeline.polyline import arc_lengths, polyline_length
 from pipeline.skeleton_analysis_config import AnalysisConfig  # re-exported: the light config module
 from pipeline.skeleton_errors import NoTrunkError
 from pipeline.space_colonization import Skeleton
@@ -174,8 +175,7 @@ def _off_the_tip(skel: Skeleton, children: list[np.ndarray], trunk: list[int],
         return trunk
     nodes = skel.nodes
     floor = min(cfg.min_primary_length, cfg.short_primary_min_length)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(nodes[trunk], axis=0),
-                                                          axis=1))])
+    arc = arc_lengths(nodes[trunk])
     on_trunk = set(trunk)
     for i in range(len(trunk) - 2, 0, -1):
         above = arc[-1] - arc[i]
@@ -197,8 +197,7 @@ def _cap_trunk(skel: Skeleton, children: list[np.ndarray], trunk: list[int],
     rises steeply (within trunk_max_turn of vertical) would otherwise be taken for the
     trunk's continuation, and the primaries parting at the true top would be lost."""
     nodes = skel.nodes
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(nodes[trunk], axis=0),
-                                                          axis=1))])
+    arc = arc_lengths(nodes[trunk])
     if arc[-1] <= cfg.trunk_max_length:
         return trunk
     on_trunk = set(trunk)
@@ -428,8 +427,7 @@ def _onto_local_axis(polyline: np.ndarray, s: float, pos: np.ndarray,
     """`pos` projected onto the line fitted to the polyline's nodes within half_window of
     arc length s: one node pulled 2-3 cm sideways toward a lateral's junction would
     otherwise carry the cut off the branch."""
-    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(polyline, axis=0),
-                                                          axis=1))])
+    cum = arc_lengths(polyline)
     near = polyline[np.abs(cum - s) <= half_window]
     if len(near) < 4:
         return pos
@@ -493,7 +491,7 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
             top = (None if measured_radius is None
                    else foreign_tail(nodes, path, measured_radius, cfg))
             if top is not None and top >= 1:
-                kept = _polyline_length(nodes[path[:top + 1]])
+                kept = polyline_length(nodes[path[:top + 1]])
                 tail, path = length - kept, path[:top + 1]
                 length = kept
             candidates.append((pb, start, path, length, ambiguous, run, tail))
@@ -516,10 +514,6 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
     structure = TreeStructure(tuple(labels), tuple(trunk), tuple(beginnings), tuple(branches),
                               points, tuple(rejected))
     return attach_radii(structure, radii) if radii is not None else structure
-
-
-def _polyline_length(points: np.ndarray) -> float:
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
 
 
 def _trunk_radius(skeleton: Skeleton, trunk: list[int], radii: np.ndarray | None) -> float:
@@ -553,7 +547,7 @@ def _off_the_trunk(nodes: np.ndarray, trunk: list[int], path: list[int], length:
         return path, length, 0.0, []
     pts = nodes[path]
     d = _polyline_distance(pts, nodes[trunk])
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    arc = arc_lengths(pts)
     outside = np.flatnonzero(d > width)
     k = int(outside[0]) if len(outside) else len(path)
     run = float(arc[k - 1])

@@ -34,6 +34,7 @@ from scipy.spatial import cKDTree
 
 from pipeline.gap_bridging import find_bridges
 from pipeline.lateral_recovery import unrepresented_points
+from pipeline.neighbour_pairs import ball_pairs
 from pipeline.skeleton_config import SkeletonConfig
 from pipeline.skeleton_errors import CloudTooSmallError, InvalidCloudError
 from pipeline.skeleton_refine import extend_tips, recentre_nodes, section_fit
@@ -220,12 +221,11 @@ class _Growth:
             if par >= 0:
                 self.children[par].append(len(self.nodes) - 1)
         scale = np.asarray(scales, dtype=float)
-        balls = self.tree.query_ball_point(positions, self.cfg.search_radius * scale)
-        counts = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(balls))
-        if counts.sum() == 0:
+        rows, pidx = ball_pairs(self.tree.query_ball_point(positions,
+                                                           self.cfg.search_radius * scale))
+        if pidx.size == 0:
             return
-        pidx = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
-        nidx = np.repeat(np.arange(first, first + len(positions)), counts)
+        nidx = rows + first
         dist = np.linalg.norm(self.points[pidx] - np.asarray(positions)[nidx - first], axis=1)
         self.alive[pidx[dist < self.cfg.deletion_radius * scale[nidx - first]]] = False
         keep = self.alive[pidx]

@@ -16,7 +16,7 @@ pipeline.skeleton_scaling.trunk_radius, NaN when the slice holds no ring), and a
 `stem_height` above the root is crossed by few of the skeleton's edges (the trunk, a low
 branch, a weed or a post grown with it), where a bush's twigs cross it everywhere. The
 others decide together: the cloud is not a tree when `min_failed_cues` of them fail (the
-two base cues among them, and planarity: the share of points on flat patches at 0.15-0.6 m,
+two base cues among them, and planarity: the share of points on flat patches at 0.6-1 m,
 walls and roofs). The cues' distributions on simulated and real trees and on
 non-trees, and the thresholds chosen from them, are in docs/pipeline-skeleton.md.
 """
@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from pipeline.neighbour_pairs import ball_pairs
+from pipeline.polyline import polyline_length
 from pipeline.skeleton_errors import SkeletonStageError
 from pipeline.skeleton_fit import SkeletonFit
 from pipeline.space_colonization import Skeleton
@@ -111,15 +113,13 @@ def planar_fraction(points: np.ndarray, scales: tuple[float, ...], samples: int 
     outer = np.einsum("ni,nj->nij", pts, pts).reshape(-1, 9)
     best = 0.0
     for rho in scales:
-        lists = tree.query_ball_point(query, rho)
-        counts = np.array([len(ii) for ii in lists])
-        rows = np.repeat(np.arange(len(lists)), counts)
-        cols = np.concatenate([np.asarray(ii, dtype=np.int64) for ii in lists])
+        rows, cols = ball_pairs(tree.query_ball_point(query, rho))
+        counts = np.bincount(rows, minlength=len(query))
         # Neighbourhood sums of x and x x^T at once: covariance = E[x x^T] - E[x] E[x]^T.
         n = np.maximum(counts, 1)[:, None]
-        mean = np.stack([np.bincount(rows, pts[cols, k], len(lists)) for k in range(3)],
+        mean = np.stack([np.bincount(rows, pts[cols, k], len(query)) for k in range(3)],
                         axis=1) / n
-        second = np.stack([np.bincount(rows, outer[cols, k], len(lists)) for k in range(9)],
+        second = np.stack([np.bincount(rows, outer[cols, k], len(query)) for k in range(9)],
                           axis=1) / n
         cov = second.reshape(-1, 3, 3) - np.einsum("ni,nj->nij", mean, mean)
         ev = np.linalg.eigvalsh(cov)  # ascending
@@ -158,7 +158,7 @@ def _straightness(skeleton: Skeleton, chains: list[list[int]]) -> float:
     for chain in chains:
         if len(chain) < 3:
             continue
-        arcs.append(float(np.linalg.norm(np.diff(nodes[chain], axis=0), axis=1).sum()))
+        arcs.append(polyline_length(nodes[chain]))
         chords.append(float(np.linalg.norm(nodes[chain[-1]] - nodes[chain[0]])))
     if not arcs:
         return 1.0

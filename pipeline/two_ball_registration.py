@@ -87,6 +87,16 @@ def _covariance(placed_xy: np.ndarray, delta: float, axis_xy: np.ndarray,
         return np.full((3, 3), np.inf)
 
 
+def rms_lever(points: np.ndarray, nominal: np.ndarray, axis_xy: np.ndarray | tuple[float, float]
+              ) -> float:
+    """RMS horizontal distance of the nominally placed points from the axis, metres: the
+    lever a registration's angle error acts on."""
+    if points.shape[0] == 0:
+        return 0.0
+    rel = transform_points(nominal, points)[:, :2] - np.asarray(axis_xy, dtype=float)
+    return float(np.sqrt(np.mean(np.sum(rel**2, axis=1))))
+
+
 def point_sigma(cov: np.ndarray, lever: float) -> float:
     """Standard error of a point `lever` from the axis given the covariance of (angle,
     shift x, shift y): the worst shift direction plus the angle's arc."""

@@ -8,7 +8,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -16,6 +16,8 @@ from geometry.kinect_params import CameraParams
 from station import frame_codec
 from station.errors import SessionCorruptError, SessionError
 from station.session_manifest import FRAME_KINDS, MANIFEST_NAME, validate_manifest
+
+_T = TypeVar("_T")
 
 
 @dataclass(frozen=True)
@@ -84,7 +86,7 @@ class Session:
             if ir:
                 irs.append(self._decode(frame["ir"], frame_codec.decode_ir))
             else:
-                self._check(frame["ir"], frame_codec.check_ir)
+                self._decode(frame["ir"], frame_codec.check_ir)
         middle = view["frames"][len(view["frames"]) // 2]
         color = self._decode(middle["color"], frame_codec.decode_color)
         return ViewFrames(
@@ -92,18 +94,10 @@ class Session:
             color_bgr=color, ir=np.stack(irs) if ir else None,
         )
 
-    def _decode(self, entry: dict[str, Any],
-                decode: Callable[[bytes], np.ndarray]) -> np.ndarray:
+    def _decode(self, entry: dict[str, Any], decode: Callable[[bytes], _T]) -> _T:
+        """`decode` (or check) the entry's bytes; a damaged file is SessionCorruptError."""
         try:
             return decode(self._read(entry))
-        except frame_codec.FrameDecodeError as exc:
-            raise SessionCorruptError(
-                f"frame file {self.directory / entry['file']} is damaged: {exc}"
-            ) from None
-
-    def _check(self, entry: dict[str, Any], check: Callable[[bytes], None]) -> None:
-        try:
-            check(self._read(entry))
         except frame_codec.FrameDecodeError as exc:
             raise SessionCorruptError(
                 f"frame file {self.directory / entry['file']} is damaged: {exc}"

@@ -44,9 +44,19 @@ class TrueTree:
         return float(self.of_kind("trunk")[0].radius[0])
 
 
-def _direction(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
+def direction(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
+    """Unit vector at an azimuth (from +x, counter-clockwise) and elevation, degrees."""
     az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
     return np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+
+
+def line_branch(start: np.ndarray, along: np.ndarray | tuple[float, float, float],
+                length: float, r0: float, r1: float, kind: str, n: int = 8) -> TrueBranch:
+    """A straight branch of `n` axis points from `start` along `along` (normalised), its
+    radius tapering linearly from r0 to r1."""
+    d = np.asarray(along, dtype=float) / np.linalg.norm(along)
+    return TrueBranch(kind, start + np.linspace(0.0, length, n)[:, None] * d,
+                      np.linspace(r0, r1, n))
 
 
 def _curved_axis(start: np.ndarray, az: float, el: float, length: float, bend_deg: float,
@@ -55,7 +65,7 @@ def _curved_axis(start: np.ndarray, az: float, el: float, length: float, bend_de
     pts = [start]
     step = length / n
     for i in range(n):
-        d = _direction(az, el + bend_deg * (i + 0.5) / n)
+        d = direction(az, el + bend_deg * (i + 0.5) / n)
         pts.append(pts[-1] + step * d)
     return np.array(pts)
 

@@ -3,14 +3,18 @@ and the central-leader form, on hand-built skeletons with known truth."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
 from pipeline.skeleton_analysis import AnalysisConfig, analyse_skeleton
 from pipeline.space_colonization import Skeleton, grow_skeleton
-from tests.pipeline.synthetic_tree import TrueBranch, TrueTree, axis_distance, sample_cloud
+from tests.pipeline.synthetic_tree import (
+    TrueTree,
+    axis_distance,
+    direction,
+    line_branch,
+    sample_cloud,
+)
 
 STEP = 0.04
 
@@ -37,11 +41,6 @@ class _Builder:
         return Skeleton(np.array(self.nodes), np.array(self.parent))
 
 
-def _dir(azimuth_deg: float, elevation_deg: float) -> tuple[float, float, float]:
-    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
-    return (math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el))
-
-
 def _open_center_with_lateral() -> tuple[Skeleton, list[int], list[int]]:
     """Trunk 0.4 m; two primaries 0.72 m from its top at 45 deg elevation; on the first,
     at 0.48 m, a 0.40 m lateral parts 60 deg sideways (longer than the primary's last
@@ -49,10 +48,10 @@ def _open_center_with_lateral() -> tuple[Skeleton, list[int], list[int]]:
     b = _Builder()
     trunk = b.run(0, (0, 0, 1), 0.40)
     top = trunk[-1]
-    first = b.run(top, _dir(0, 45), 0.48)
-    rest = b.run(first[-1], _dir(0, 45), 0.24)
-    lateral = b.run(first[-1], _dir(70, 20), 0.40)
-    b.run(top, _dir(180, 45), 0.72)
+    first = b.run(top, direction(0, 45), 0.48)
+    rest = b.run(first[-1], direction(0, 45), 0.24)
+    lateral = b.run(first[-1], direction(70, 20), 0.40)
+    b.run(top, direction(180, 45), 0.72)
     return b.skeleton(), first + rest, lateral
 
 
@@ -72,7 +71,7 @@ def test_longest_path_runs_into_the_lateral_continuation_does_not() -> None:
     assert cont.labels[lateral[-1]] == "lateral"
     cut = next(p for p in cont.pruning_points if p.branch_id == branch.id)
     assert cut.distance_from_branch_start == pytest.approx(0.48, abs=1e-6)
-    want = skel.nodes[branch.nodes[0]] + 0.48 * np.asarray(_dir(0, 45))
+    want = skel.nodes[branch.nodes[0]] + 0.48 * np.asarray(direction(0, 45))
     assert np.linalg.norm(cut.position - want) < 1e-6
     assert cut.flags == () and not branch.ambiguous_forks  # a clear fork
 
@@ -84,10 +83,10 @@ def test_continuation_is_the_default() -> None:
 def test_a_fork_of_two_equal_continuations_is_ambiguous() -> None:
     b = _Builder()
     top = b.run(0, (0, 0, 1), 0.40)[-1]
-    stem = b.run(top, _dir(0, 45), 0.40)
-    b.run(stem[-1], _dir(20, 45), 0.40)  # two continuations, 14 deg either side, as long
-    b.run(stem[-1], _dir(-20, 45), 0.40)
-    b.run(top, _dir(180, 45), 0.80)
+    stem = b.run(top, direction(0, 45), 0.40)
+    b.run(stem[-1], direction(20, 45), 0.40)  # two continuations, 14 deg either side, as long
+    b.run(stem[-1], direction(-20, 45), 0.40)
+    b.run(top, direction(180, 45), 0.80)
     st = analyse_skeleton(b.skeleton())
     split = _primary_on(st, stem[0])
     assert split.ambiguous_forks == (stem[-1],)
@@ -102,11 +101,11 @@ def _central_leader() -> tuple[Skeleton, list[int], list[list[int]]]:
     """A 2.0 m vertical leader with three 0.6 m scaffolds at 0.5, 0.9 and 1.3 m."""
     b = _Builder()
     leader = b.run(0, (0, 0, 1), 0.52)
-    scaffolds = [b.run(leader[-1], _dir(0, 30), 0.60)]
+    scaffolds = [b.run(leader[-1], direction(0, 30), 0.60)]
     leader += b.run(leader[-1], (0, 0, 1), 0.40)
-    scaffolds.append(b.run(leader[-1], _dir(120, 30), 0.60))
+    scaffolds.append(b.run(leader[-1], direction(120, 30), 0.60))
     leader += b.run(leader[-1], (0, 0, 1), 0.40)
-    scaffolds.append(b.run(leader[-1], _dir(240, 30), 0.60))
+    scaffolds.append(b.run(leader[-1], direction(240, 30), 0.60))
     leader += b.run(leader[-1], (0, 0, 1), 0.68)
     return b.skeleton(), [0, *leader], scaffolds
 
@@ -132,16 +131,9 @@ def test_open_center_rule_cuts_the_leader_of_a_central_leader_tree() -> None:
     assert any(st.labels[v] == "primary" for v in leader[-5:])
 
 
-def _line(start: np.ndarray, direction: tuple[float, float, float], length: float,
-          r0: float, r1: float, kind: str, n: int = 8) -> TrueBranch:
-    d = np.asarray(direction, float) / np.linalg.norm(direction)
-    return TrueBranch(kind, start + np.linspace(0.0, length, n)[:, None] * d,
-                      np.linspace(r0, r1, n))
-
-
 def test_a_grown_central_leader_tree_keeps_its_leader_uncut() -> None:
-    leader = _line(np.zeros(3), (0, 0, 1), 2.0, 0.040, 0.006, "trunk", n=21)
-    scaffolds = [_line(leader.point_at(h), _dir(az, 30), 0.7, 0.016, 0.004, "primary")
+    leader = line_branch(np.zeros(3), (0, 0, 1), 2.0, 0.040, 0.006, "trunk", n=21)
+    scaffolds = [line_branch(leader.point_at(h), direction(az, 30), 0.7, 0.016, 0.004, "primary")
                  for h, az in ((0.5, 0.0), (0.9, 120.0), (1.3, 240.0))]
     skel = grow_skeleton(sample_cloud(TrueTree((leader, *scaffolds)), seed=0,
                                       density=100_000))

@@ -20,7 +20,13 @@ from pipeline.pruning_flags import (
 from pipeline.skeleton_analysis import TreeStructure, analyse_skeleton
 from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
-from tests.pipeline.synthetic_tree import TrueBranch, TrueTree, axis_distance, sample_cloud
+from tests.pipeline.synthetic_tree import (
+    TrueTree,
+    axis_distance,
+    direction,
+    line_branch,
+    sample_cloud,
+)
 from tests.pipeline.tapered_tree import tapered_tree
 
 R = SkeletonConfig().search_radius
@@ -134,24 +140,13 @@ def test_bridged_nodes_flag_their_branch_only(
     assert all(GAP_BRIDGED not in p.flags for p in none.pruning_points)
 
 
-def _dir(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
-    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
-    return np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-
-
-def _line(start: np.ndarray, direction: np.ndarray, length: float, r0: float,
-          r1: float, kind: str) -> TrueBranch:
-    axis = start + np.linspace(0.0, length, 6)[:, None] * direction
-    return TrueBranch(kind, axis, np.linspace(r0, r1, 6))
-
-
 def test_a_primary_splitting_in_two_equal_arms_is_fork_ambiguous() -> None:
     top = np.array([0.0, 0.0, 0.45])
-    trunk = _line(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.45, 0.038, 0.032, "trunk")
-    stem = _line(top, _dir(0, 45), 0.40, 0.020, 0.015, "primary")
-    arms = [_line(stem.axis[-1], _dir(az, 45), 0.45, 0.012, 0.004, "primary")
+    trunk = line_branch(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.45, 0.038, 0.032, "trunk", n=6)
+    stem = line_branch(top, direction(0, 45), 0.40, 0.020, 0.015, "primary", n=6)
+    arms = [line_branch(stem.axis[-1], direction(az, 45), 0.45, 0.012, 0.004, "primary", n=6)
             for az in (35.0, -35.0)]
-    other = _line(top, _dir(180, 45), 0.90, 0.020, 0.004, "primary")
+    other = line_branch(top, direction(180, 45), 0.90, 0.020, 0.004, "primary", n=6)
     points = sample_cloud(TrueTree((trunk, stem, *arms, other)), seed=3, density=100_000)
     _, st = _flagged(points)
     split = [p for p in st.pruning_points if p.position[0] > 0]

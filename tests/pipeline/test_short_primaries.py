@@ -12,21 +12,16 @@ from pipeline.skeleton_analysis import AnalysisConfig, TreeStructure, analyse_sk
 from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
 from pipeline.tree_analysis import _rejected_notes
-from tests.pipeline.synthetic_tree import TrueBranch, TrueTree, axis_distance, sample_cloud
+from tests.pipeline.synthetic_tree import (
+    TrueTree,
+    axis_distance,
+    direction,
+    line_branch,
+    sample_cloud,
+)
 
 R = SkeletonConfig().search_radius
 WIDE = ((-3.0, -3.0, -1.0), (3.0, 3.0, 4.0))
-
-
-def _dir(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
-    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
-    return np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-
-
-def _line(start: np.ndarray, direction: np.ndarray, length: float, r0: float,
-          r1: float, kind: str) -> TrueBranch:
-    axis = start + np.linspace(0.0, length, 8)[:, None] * direction
-    return TrueBranch(kind, axis, np.linspace(r0, r1, 8))
 
 
 def young_tree() -> TrueTree:
@@ -36,12 +31,12 @@ def young_tree() -> TrueTree:
     0.8 m length cap) and one at 40 deg, and one from 0.21 m up: 0.32-0.42 m long, 9 mm
     tapering to 4 mm."""
     top = np.array([0.0, 0.0, 0.35])
-    trunk = _line(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.35, 0.018, 0.015, "trunk")
+    trunk = line_branch(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.35, 0.018, 0.015, "trunk")
     return TrueTree((
         trunk,
-        _line(top, _dir(0, 70), 0.36, 0.009, 0.004, "primary"),
-        _line(top, _dir(180, 40), 0.42, 0.009, 0.004, "primary"),
-        _line(np.array([0.0, 0.0, 0.21]), _dir(90, 35), 0.32, 0.009, 0.004, "primary"),
+        line_branch(top, direction(0, 70), 0.36, 0.009, 0.004, "primary"),
+        line_branch(top, direction(180, 40), 0.42, 0.009, 0.004, "primary"),
+        line_branch(np.array([0.0, 0.0, 0.21]), direction(90, 35), 0.32, 0.009, 0.004, "primary"),
     ))
 
 
@@ -88,10 +83,10 @@ def test_the_paper_rule_alone_finds_no_primary_on_a_young_tree(
 def test_a_stub_beside_long_primaries_stays_rejected_and_is_noted() -> None:
     top = np.array([0.0, 0.0, 0.45])
     tree = TrueTree((
-        _line(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.45, 0.038, 0.032, "trunk"),
-        _line(top, _dir(0, 45), 0.95, 0.02, 0.005, "primary"),
-        _line(top, _dir(180, 45), 1.0, 0.02, 0.005, "primary"),
-        _line(np.array([0.0, 0.0, 0.25]), _dir(90, 30), 0.30, 0.012, 0.006, "stub"),
+        line_branch(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.45, 0.038, 0.032, "trunk"),
+        line_branch(top, direction(0, 45), 0.95, 0.02, 0.005, "primary"),
+        line_branch(top, direction(180, 45), 1.0, 0.02, 0.005, "primary"),
+        line_branch(np.array([0.0, 0.0, 0.25]), direction(90, 30), 0.30, 0.012, 0.006, "stub"),
     ))
     skel = grow_skeleton(sample_cloud(tree, seed=2, density=100_000, n_holes=0))
     st = analyse_skeleton(skel)

@@ -13,14 +13,10 @@ from pipeline.pruning_flags import SHARED_BASE, flag_pruning_points
 from pipeline.skeleton_analysis import AnalysisConfig, analyse_skeleton
 from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton
+from tests.pipeline.synthetic_tree import direction
 
 STEP = 0.04
 TRUNK_RADIUS = 0.06  # an old tree's trunk
-
-
-def _dir(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
-    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
-    return np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
 
 
 class _Builder:
@@ -59,13 +55,13 @@ def _old_tree(side_out: float, side_angle_deg: float = 0.0, seed: int = 0
     chain's nodes beside the trunk and its nodes off it."""
     b = _Builder()
     trunk = b.run(0, np.array([0.0, 0.0, 1.0]), 0.68, 0.002, seed)
-    b.run(trunk[-1], _dir(0, 45), 0.80, 0.002, seed + 1)
-    b.run(trunk[-1], _dir(180, 45), 0.80, 0.002, seed + 2)
+    b.run(trunk[-1], direction(0, 45), 0.80, 0.002, seed + 1)
+    b.run(trunk[-1], direction(180, 45), 0.80, 0.002, seed + 2)
     step_out = [b.node(trunk[1], b.nodes[trunk[1]] + np.array([0.0, TRUNK_RADIUS, 0.02]))]
     tilt = math.radians(side_angle_deg)
     up = np.array([0.0, math.sin(tilt), math.cos(tilt)])
     beside = step_out + b.run(step_out[-1], up, 0.52, 0.002, seed + 3)
-    off = b.run(beside[-1], _dir(90, 40), side_out, 0.002, seed + 4) if side_out else []
+    off = b.run(beside[-1], direction(90, 40), side_out, 0.002, seed + 4) if side_out else []
     return b.skeleton(), beside, off
 
 
@@ -110,7 +106,7 @@ def test_a_steep_primary_leaving_low_on_the_trunk_is_kept_whole() -> None:
     skel, beside, _ = _old_tree(0.0, side_angle_deg=25.0)
     b = _Builder()
     b.nodes, b.parent = list(skel.nodes), list(skel.parent)
-    far = b.run(beside[-1], _dir(90, 65), 0.30)
+    far = b.run(beside[-1], direction(90, 65), 0.30)
     st = analyse_skeleton(b.skeleton())
     branch = next(br for br in st.primaries if far[-1] in br.nodes)
     assert branch.trunk_run == 0.0
