@@ -195,3 +195,50 @@ def test_a_straight_wire_is_not_put_back_as_a_curve() -> None:
     assert (kept[len(pts):] & ~paper[len(pts):]).mean() < 0.2  # most of the wire stays out
     loose = statistical_outlier_mask(scene, 40, 0.5, CurveRule(max_straight_run=0.0))
     assert (loose[len(pts):] & ~paper[len(pts):]).mean() > 0.3  # without the run test
+
+
+def _straight_runs_by_definition(points: np.ndarray, axes: np.ndarray,
+                                 longest: float) -> np.ndarray:
+    """The wire test point by point, as its docstring defines it (the reference)."""
+    from pipeline.cleaning import RUN_RADIUS, RUN_WIDTH
+
+    wire = np.zeros(len(points), dtype=bool)
+    fellows = []
+    for i, (p, a) in enumerate(zip(points, axes, strict=True)):
+        rel = points - p
+        t = rel @ a
+        on = (np.linalg.norm(rel, axis=1) <= RUN_RADIUS) & \
+            (np.linalg.norm(rel - t[:, None] * a, axis=1) <= RUN_WIDTH)
+        fellows.append(np.flatnonzero(on))
+        wire[i] = on.sum() >= 20 and np.ptp(t[on]) > longest
+    out = wire.copy()
+    for i in np.flatnonzero(wire):
+        out[fellows[i]] = True
+    return out
+
+
+@pytest.mark.parametrize("longest", [0.9, 0.6, 0.3])
+def test_the_wire_test_is_its_definition_with_the_probes(longest: float) -> None:
+    """The two end probes only skip points that cannot be on a long run: wires, a bush of
+    short twigs and scattered points give the same answer as the definition."""
+    from pipeline.cleaning import _straight_runs
+
+    rng = np.random.default_rng(11)
+    x = np.arange(-0.6, 0.6, 0.006)
+    wire = np.column_stack([x, np.full(x.size, 0.2), np.full(x.size, 0.8)])
+    twigs = []
+    for _ in range(40):
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        s = rng.uniform(0.0, rng.uniform(0.1, 0.7), 60)
+        twigs.append(rng.normal(0.0, 0.3, 3) + s[:, None] * d)
+    pts = np.concatenate([wire, *twigs, rng.uniform(-0.7, 0.7, (300, 3))])
+    pts += rng.normal(0.0, 0.001, pts.shape)
+    axes = np.concatenate([np.tile([1.0, 0.0, 0.0], (len(wire), 1)),
+                           *[np.tile((t[-1] - t[0]) / np.linalg.norm(t[-1] - t[0]), (60, 1))
+                             for t in twigs],
+                           rng.normal(size=(300, 3))])
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    expected = _straight_runs_by_definition(pts, axes, longest)
+    assert expected[: len(wire)].mean() > 0.9  # the case holds a wire to find
+    assert np.array_equal(_straight_runs(pts, axes, longest), expected)
