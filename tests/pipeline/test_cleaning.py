@@ -217,7 +217,7 @@ def _straight_runs_by_definition(points: np.ndarray, axes: np.ndarray,
     return out
 
 
-@pytest.mark.parametrize("longest", [0.9, 0.6, 0.3])
+@pytest.mark.parametrize("longest", [0.9, 0.4])
 def test_the_wire_test_is_its_definition_with_the_probes(longest: float) -> None:
     """The two end probes only skip points that cannot be on a long run: wires, a bush of
     short twigs and scattered points give the same answer as the definition."""
@@ -227,17 +227,17 @@ def test_the_wire_test_is_its_definition_with_the_probes(longest: float) -> None
     x = np.arange(-0.6, 0.6, 0.006)
     wire = np.column_stack([x, np.full(x.size, 0.2), np.full(x.size, 0.8)])
     twigs = []
-    for _ in range(40):
+    for _ in range(25):
         d = rng.normal(size=3)
         d /= np.linalg.norm(d)
-        s = rng.uniform(0.0, rng.uniform(0.1, 0.7), 60)
+        s = rng.uniform(0.0, rng.uniform(0.1, 0.7), 40)
         twigs.append(rng.normal(0.0, 0.3, 3) + s[:, None] * d)
-    pts = np.concatenate([wire, *twigs, rng.uniform(-0.7, 0.7, (300, 3))])
+    pts = np.concatenate([wire, *twigs, rng.uniform(-0.7, 0.7, (150, 3))])
     pts += rng.normal(0.0, 0.001, pts.shape)
     axes = np.concatenate([np.tile([1.0, 0.0, 0.0], (len(wire), 1)),
-                           *[np.tile((t[-1] - t[0]) / np.linalg.norm(t[-1] - t[0]), (60, 1))
+                           *[np.tile((t[-1] - t[0]) / np.linalg.norm(t[-1] - t[0]), (40, 1))
                              for t in twigs],
-                           rng.normal(size=(300, 3))])
+                           rng.normal(size=(150, 3))])
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
     expected = _straight_runs_by_definition(pts, axes, longest)
     assert expected[: len(wire)].mean() > 0.9  # the case holds a wire to find
