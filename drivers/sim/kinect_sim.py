@@ -27,6 +27,7 @@ from drivers.errors import CameraError
 from drivers.kinect.frames import TIMESTAMP_TICK_S, Burst, Frame, RawFrame, normalise_raw
 from drivers.protocols import DeviceIdentity
 from drivers.sim import tof_noise
+from drivers.sim.open3d_import import import_open3d
 from drivers.sim.rig import SimRig
 from drivers.sim.scene_model import SimScene
 from drivers.sim.tof_noise import ToFNoiseSettings
@@ -156,7 +157,7 @@ class _SceneRaycaster:
     CHUNK = 65536  # rays per call: small result buffers are reused, not page-faulted anew
 
     def __init__(self, scene: SimScene) -> None:
-        import open3d as o3d  # heavy: only when a simulated camera opens
+        o3d = import_open3d()  # heavy: only when a simulated camera opens
 
         self._o3d = o3d
         self._scene = o3d.t.geometry.RaycastingScene()

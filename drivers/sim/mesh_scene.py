@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from drivers.sim.errors import SceneError
+from drivers.sim.open3d_import import import_open3d
 from drivers.sim.orchard_scene import REFLECTIVITY
 from drivers.sim.scene_model import ScenePart, SimScene
 
@@ -26,7 +27,7 @@ def load_mesh_scene(path: str | Path) -> SimScene:
         raise SceneError(f"scene file {p} must be a PLY or OBJ triangle mesh")
     if not p.is_file():
         raise SceneError(f"scene file {p} does not exist")
-    import open3d as o3d  # heavy: only when a scene file is actually read
+    o3d = import_open3d()  # heavy: only when a scene file is actually read
 
     try:
         # Open3D only logs a warning on a bad file; the checks below turn it into an error.

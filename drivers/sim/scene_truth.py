@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from drivers.sim.open3d_import import import_open3d
 from drivers.sim.tree_model import PRUNING_FRACTION, TreeModel, point_at_arc_length
 
 if TYPE_CHECKING:
@@ -52,7 +53,7 @@ class SceneRays:
     """The scene's triangles in an Open3D ray-casting scene (first hit distances)."""
 
     def __init__(self, scene: SimScene) -> None:
-        import open3d as o3d  # heavy: only when a scene's truth is built
+        o3d = import_open3d()  # heavy: only when a scene's truth is built
 
         self._o3d = o3d
         self._scene = o3d.t.geometry.RaycastingScene()
