@@ -10,9 +10,9 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-FAST = ["--set", "sim.max_rate_deg_per_min=60000", "--set", "sim.accel_deg_per_s2=5000",
-        "--set", "scan.settle_s=0", "--set", "scan.burst_frames=2",
-        "--set", "sim.pace_frames=false", "--set", "platform.response_timeout_s=0.5"]
+from tests.sim_speed import quick_scan_options
+
+FAST = [*quick_scan_options(2), "--set", "platform.response_timeout_s=0.5"]
 
 
 @dataclass

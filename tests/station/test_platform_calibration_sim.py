@@ -19,9 +19,9 @@ from station.cli.calibrate_cmd import calibrate_app
 from station.cli.sim_wiring import rig_seed
 from station.config import load_config
 from station.platform_calibration import calibrate_platform_from_session
+from tests.sim_speed import quick_scan_keys
 
-FAST = ["scan.burst_frames=2", "sim.max_rate_deg_per_min=100000", "sim.accel_deg_per_s2=20000",
-        "scan.settle_s=0", "sim.pace_frames=false"]
+FAST = quick_scan_keys(2)
 
 
 def _run(*args: str) -> Any:

@@ -14,10 +14,11 @@ from station.cli import exit_codes
 from station.cli.app import app
 from station.session_loader import load_session
 from tests.drivers.fake_pylibfreenect2 import make_module
+from tests.sim_speed import QUICK_PLATFORM
 
 runner = CliRunner()
-FAST = ["--set", "sim.max_rate_deg_per_min=60000", "--set", "sim.accel_deg_per_s2=5000",
-        "--set", "scan.settle_s=0", "--set", "scan.burst_frames=3"]
+FAST = [arg for key in (*QUICK_PLATFORM, "scan.settle_s=0", "scan.burst_frames=3")
+        for arg in ("--set", key)]
 
 
 def test_scan_with_the_kinect_chosen_by_serial(tmp_path: Path,
@@ -51,7 +52,7 @@ def test_no_kinect_is_exit_3_with_one_line(command: list[str], tmp_path: Path,
                                            monkeypatch: pytest.MonkeyPatch) -> None:
     module = make_module(serials=())
     monkeypatch.setattr(freenect2_camera, "load_module", lambda: module)
-    with GrblEmulator(max_rate_deg_per_min=60000, accel_deg_per_s2=5000) as board:
+    with GrblEmulator(max_rate_deg_per_min=360000, accel_deg_per_s2=100000) as board:
         result = runner.invoke(app, [*command, "--sessions", str(tmp_path), *FAST,
                                      "--set", f"platform.port={json.dumps(board.port)}"])
     assert result.exit_code == exit_codes.DEVICE, result.output

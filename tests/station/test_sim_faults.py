@@ -14,9 +14,9 @@ from station.config import load_config
 from station.scan_controller import ScanPlan, run_scan
 from station.session_loader import load_session
 from station.session_writer import SessionWriter
+from tests.sim_speed import quick_scan_keys
 
-FAST = ["sim.max_rate_deg_per_min=60000", "sim.accel_deg_per_s2=5000", "scan.settle_s=0",
-        "scan.burst_frames=2", "sim.pace_frames=false"]
+FAST = quick_scan_keys(2)
 
 
 def _scan_with_fault(root: Path, fault: Fault | DisconnectAfter) -> tuple[Path, str]:

@@ -17,7 +17,7 @@ FAST = ["--set", "scan.settle_s=0", "--set", "scan.burst_frames=2", "--set",
 
 
 def test_simulated_camera_with_a_real_platform_port(tmp_path: Path) -> None:
-    with GrblEmulator(max_rate_deg_per_min=60000, accel_deg_per_s2=5000) as board:
+    with GrblEmulator(max_rate_deg_per_min=360000, accel_deg_per_s2=100000) as board:
         result = runner.invoke(app, [
             "scan", "--tree", "6", "--sim-camera", "--no-process", "--sessions", str(tmp_path),
             "--set", f"platform.port={board.port}", *FAST])

@@ -12,10 +12,9 @@ from typer.testing import CliRunner
 from station.cli import exit_codes
 from station.cli.app import app
 from station.session_loader import load_session
+from tests.sim_speed import quick_scan_options
 
-FAST = ["--set", "sim.max_rate_deg_per_min=60000", "--set", "sim.accel_deg_per_s2=5000",
-        "--set", "scan.settle_s=0", "--set", "scan.burst_frames=3", "--set",
-        "sim.pace_frames=false"]
+FAST = quick_scan_options(3)
 runner = CliRunner()
 
 
