@@ -12,7 +12,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from drivers.sim.errors import SceneError
-from drivers.sim.orchard_scene import _clearance, _placement_score
+from drivers.sim.orchard_scene import _clearance, _placement_score, first_acceptable
 
 NEAR_ISOSCELES_DIFF_M = (0.006, 0.020)  # two sides this much apart: under a 2 cm gap
 _RHO_M = (0.4, 1.2)
@@ -49,12 +49,11 @@ def place_hard_balls(
             cand = _candidates(rng, sides[j], 400)
             if placement == "near_isosceles" and j == 2:
                 cand = _onto_difference(cand, placed[0], placed[1], delta)
-            margin = _placement_score(cand, obstacles, obstacle_r, cams, ball_radius, placed,
-                                      clearance=0.03, sight_clearance=0.6, spacing=0.3)
-            ok = np.flatnonzero(margin >= 0.0)
-            if ok.size == 0:
+            first = first_acceptable(cand, obstacles, obstacle_r, cams, ball_radius, placed,
+                                     clearance=0.03, sight_clearance=0.6, spacing=0.3)
+            if first is None:
                 break
-            placed.append(cand[ok[0]])
+            placed.append(cand[first])
         if len(placed) < n_regular:
             continue
         hidden_view = None

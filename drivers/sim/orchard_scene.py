@@ -96,12 +96,10 @@ def place_balls(
         placed: list[np.ndarray] = []
         for side in sides:
             cand = _ball_candidates(rng, side, n_candidates)
-            ok = np.flatnonzero(
-                _placement_score(cand, obstacles, axis_r, cams, ball_radius, placed) >= 0.0
-            )
-            if ok.size == 0:
+            first = first_acceptable(cand, obstacles, axis_r, cams, ball_radius, placed)
+            if first is None:
                 break
-            placed.append(cand[ok[0]])  # candidates are random: the first acceptable one
+            placed.append(cand[first])  # candidates are random: the first acceptable one
         if len(placed) == 3 and _clearly_scalene(np.asarray(placed)):
             return np.asarray(placed)
     raise SceneError("could not place three visible target balls around the tree")
@@ -135,6 +133,20 @@ def _placement_score(
     margin[keep] = _sight_margin(cand[keep], obstacles, axis_r, cams, ball_radius, placed,
                                  sight_clearance)
     return margin
+
+
+def first_acceptable(cand: np.ndarray, obstacles: cKDTree, axis_r: np.ndarray,
+                     cams: np.ndarray, ball_radius: float, placed: list[np.ndarray],
+                     chunk: int = 32, **limits: float) -> int | None:
+    """Index of the first candidate whose `_placement_score` is >= 0, or None. Scored a
+    chunk at a time (the sight lines of hundreds of candidates were most of a scene's
+    build time, to keep one): the same candidate as scoring them all."""
+    for start in range(0, len(cand), chunk):
+        ok = np.flatnonzero(_placement_score(cand[start:start + chunk], obstacles, axis_r,
+                                             cams, ball_radius, placed, **limits) >= 0.0)
+        if ok.size:
+            return start + int(ok[0])
+    return None
 
 
 def _cheap_margin(cand: np.ndarray, cams: np.ndarray, placed: list[np.ndarray],
