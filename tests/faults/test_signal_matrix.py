@@ -4,6 +4,8 @@ Each case asserts: the exit status (128 + the signal; a KILL is the kernel's), o
 line on stderr and no traceback, the board left stopped, the session's state as
 `station sessions` lists it, every view captured before the signal kept and valid, the
 way forward printed (resume, or process) and the session path as the last stdout line.
+A scan killed during a move or on the way back is then resumed to a complete, processed
+session.
 The whole matrix runs by default (CI); the cases beyond a representative diagonal are
 marked slow, so that `-m 'not slow'` is a quick partial run.
 """
@@ -25,6 +27,9 @@ FAST_CASES = {("connect", "HUP"), ("move", "TERM"), ("write", "KILL"), ("return"
 # Views stored before the phase's fault (the fault comes on view 180's way).
 STORED_BEFORE = {"connect": 0, "camera": 0, "move": 1, "capture": 1, "write": 1,
                  "return": 2, "processing": 2}
+# A scan killed there is then resumed to a complete, processed session (one view missing,
+# none missing); test_session_truth repairs a killed session in the quick run.
+RESUMED_AFTER_KILL = {"move", "return"}
 
 
 def _cases() -> list[object]:
@@ -50,6 +55,8 @@ def test_signal_at_phase(phase: str, sig: str, tmp_path: Path) -> None:
             assert status == "complete"
         else:
             assert status == "killed" and m["runs"][-1]["outcome"] is None
+        if phase in RESUMED_AFTER_KILL:
+            _resume_completes_and_processes(root, session, tmp_path)
         return
     signum = getattr(signal, f"SIG{sig}")
     assert run.code == 128 + signum, run.stderr
@@ -72,14 +79,8 @@ def test_signal_at_phase(phase: str, sig: str, tmp_path: Path) -> None:
         assert f"station scan --resume {session} --sim" in line
 
 
-@pytest.mark.slow  # a quick run keeps test_session_truth's repair of a killed session
-@pytest.mark.parametrize("phase", ["move", "return"])
-def test_a_killed_scan_resumes_to_a_complete_processed_session(phase: str,
-                                                               tmp_path: Path) -> None:
-    root = tmp_path / "sessions"
-    station(["scan", "--tree", "4", "--sim", "--no-process", "--sessions", str(root), *FAST],
-            tmp_path, fault=f"{phase}:KILL")
-    [session] = [p.parent for p in root.glob("tree-0004/*/manifest.json")]
+def _resume_completes_and_processes(root: Path, session: Path, tmp_path: Path) -> None:
+    """`station scan --resume` of a killed session: the missing views, then processing."""
     assert status_in_table(root, session, tmp_path) == "killed"
     run = station(["scan", "--resume", str(session), "--sim", *FAST], tmp_path)
     assert run.code in (0, 5), run.stderr  # 5: processed, the verdict asks for a check
