@@ -1,7 +1,7 @@
 """Registration, skeleton, primaries and pruning points against the simulator's truth.
 
     .venv/bin/python -m benchmarks.pruning [--set standard|hard] [--trees N] [--first ID]
-        [--jobs J] [--sessions DIR]
+        [--jobs J] [--sessions DIR] [--form configured|orchard] [--override KEY=VALUE ...]
 
 Each tree is scanned on the simulated station (`sim.scene_set`), processed with
 `station.processing.process_session` (the function `station process` runs; its time is
@@ -56,7 +56,7 @@ OFF_CUT_M = 0.10
 
 
 def evaluate_tree(tree_id: int, scene_set: str, root: Path, frames: int,
-                  form: str = "configured") -> dict[str, Any]:
+                  form: str = "configured", extra: tuple[str, ...] = ()) -> dict[str, Any]:
     """Scan (or reuse), process and score one tree; a JSON-ready row."""
     from benchmarks.sim_sessions import session_for
     from benchmarks.truth_metrics import (
@@ -78,6 +78,7 @@ def evaluate_tree(tree_id: int, scene_set: str, root: Path, frames: int,
         overrides = ["calibration.use=false"]
         if form == "orchard" and truth.get("form"):
             overrides.append(f"analysis.form={str(truth['form']).replace('_', '-')}")
+        overrides.extend(extra)
         outcome = process_session(session, overrides=overrides)
     except Exception as exc:  # a benchmark records the failure and goes on
         row.update(verdict="error", error=f"{type(exc).__name__}: {exc}",
@@ -236,6 +237,10 @@ def main() -> None:
     parser.add_argument("--form", choices=("configured", "orchard"), default="configured",
                         help="analysis.form: the station default, or each scene's training "
                              "form as its orchard's operator sets it")
+    parser.add_argument("--override", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE",
+                        help="a processing override for every tree (repeatable), as "
+                             "`station process --set`")
     args = parser.parse_args()
     n = args.trees or (50 if args.scene_set == "hard" else 30)
     ids = list(range(args.first, args.first + n))
@@ -245,9 +250,11 @@ def main() -> None:
         if args.jobs > 1:
             with ProcessPoolExecutor(args.jobs) as pool:
                 rows = list(pool.map(evaluate_tree, ids, [args.scene_set] * n, [root] * n,
-                                     [args.frames] * n, [args.form] * n))
+                                     [args.frames] * n, [args.form] * n,
+                                     [tuple(args.overrides)] * n))
         else:
-            rows = [evaluate_tree(i, args.scene_set, root, args.frames, args.form) for i in ids]
+            rows = [evaluate_tree(i, args.scene_set, root, args.frames, args.form,
+                                  tuple(args.overrides)) for i in ids]
     for r in rows:
         regs = " ".join(f"{v['method']}:{v['mean'] * 100:.2f}" for v in r.get("registration", []))
         along = " ".join(f"{c[1] * 100:.1f}" for c in r.get("cuts", []) if c[1] is not None)

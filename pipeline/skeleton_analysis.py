@@ -325,7 +325,7 @@ def _continuation_scores(nodes: np.ndarray, children: list[np.ndarray], reach: n
     change of direction from the path's incoming chord (in units of pi)."""
     cur = path[-1]
     kids = children[cur]
-    incoming = nodes[cur] - nodes[path[max(0, len(path) - 1 - cfg.turn_window)]]
+    incoming = nodes[cur] - nodes[_back_node(nodes, path, cfg)]
     lead = np.array([reach[k] + float(np.linalg.norm(nodes[k] - nodes[cur])) for k in kids])
     if float(np.linalg.norm(incoming)) < 1e-9:
         return lead / max(float(lead.max()), 1e-12), lead
@@ -336,6 +336,19 @@ def _continuation_scores(nodes: np.ndarray, children: list[np.ndarray], reach: n
                       for k in kids])
     score = lead / max(float(lead.max()), 1e-12) - cfg.continuation_turn_weight * turns / math.pi
     return score, lead
+
+
+def _back_node(nodes: np.ndarray, path: list[int], cfg: AnalysisConfig) -> int:
+    """The node the incoming chord at the path's last node starts from: turn_window edges
+    back, and farther until the chord spans continuation_back_length of arc."""
+    i = max(0, len(path) - 1 - cfg.turn_window)
+    if cfg.continuation_back_length <= 0.0:
+        return path[i]
+    arc = float(np.linalg.norm(np.diff(nodes[path[i:]], axis=0), axis=1).sum())
+    while i > 0 and arc < cfg.continuation_back_length:
+        arc += float(np.linalg.norm(nodes[path[i]] - nodes[path[i - 1]]))
+        i -= 1
+    return path[i]
 
 
 def _continuation_path(nodes: np.ndarray, children: list[np.ndarray], reach: np.ndarray,
@@ -423,11 +436,12 @@ def point_along(polyline: np.ndarray, s: float) -> tuple[np.ndarray, int, float]
 
 
 def _onto_local_axis(polyline: np.ndarray, s: float, pos: np.ndarray,
-                     half_window: float) -> np.ndarray:
+                     half_window: float, cum: np.ndarray | None = None) -> np.ndarray:
     """`pos` projected onto the line fitted to the polyline's nodes within half_window of
     arc length s: one node pulled 2-3 cm sideways toward a lateral's junction would
-    otherwise carry the cut off the branch."""
-    cum = arc_lengths(polyline)
+    otherwise carry the cut off the branch. `cum`: the nodes' arc lengths along the
+    whole branch (when fork nodes were left out of `polyline`)."""
+    cum = arc_lengths(polyline) if cum is None else cum
     near = polyline[np.abs(cum - s) <= half_window]
     if len(near) < 4:
         return pos
@@ -436,15 +450,43 @@ def _onto_local_axis(polyline: np.ndarray, s: float, pos: np.ndarray,
     return centre + float(np.dot(pos - centre, axis)) * axis
 
 
-def _pruning_point(pid: int, branch: Branch, cfg: AnalysisConfig) -> PruningPoint:
-    s = cfg.pruning_fraction * branch.length
+def _clear_of_forks(s: float, fork_arcs: np.ndarray, length: float,
+                    cfg: AnalysisConfig) -> float:
+    """The arc length nearest s (within cut_max_shift, inside the branch) at least
+    cut_fork_clearance from every fork on the branch; s itself when it is clear or no
+    such place exists. Where a lateral leaves, the skeleton's nodes are pulled toward
+    its points (the cut went into the crotch, 2-5 cm off the primary's axis), and a cut
+    belongs on the primary's own wood between its laterals."""
+    clearance = cfg.cut_fork_clearance - 1e-9  # a place exactly that far is clear
+    if cfg.cut_fork_clearance <= 0.0 or len(fork_arcs) == 0:
+        return s
+    if float(np.abs(fork_arcs - s).min()) >= clearance:
+        return s
+    offsets = np.arange(0.0, cfg.cut_max_shift + 1e-9, 0.005)
+    for off in offsets[1:]:
+        for cand in (s - off, s + off):  # inward first: the shorter cut at equal shift
+            if 0.0 < cand < length and float(np.abs(fork_arcs - cand).min()) >= clearance:
+                return float(cand)
+    return s
+
+
+def _pruning_point(pid: int, branch: Branch, cfg: AnalysisConfig,
+                   forks: frozenset[int] = frozenset()) -> PruningPoint:
+    """`forks`: skeleton nodes with more than one child (the cut keeps clear of them on
+    the branch, and they are left out of the local axis fit)."""
+    cum = arc_lengths(branch.polyline)
+    on_fork = np.array([v in forks for v in branch.nodes])
+    on_fork[0] = on_fork[-1] = False  # the beginning point and the tip are no side forks
+    s = _clear_of_forks(cfg.pruning_fraction * branch.length, cum[on_fork], branch.length,
+                        cfg)
     pos, i, t = point_along(branch.polyline, s)
     lo, _, _ = point_along(branch.polyline, s - cfg.tangent_half_window)
     hi, _, _ = point_along(branch.polyline, s + cfg.tangent_half_window)
     direction = hi - lo
     if np.linalg.norm(direction) < 1e-9:
         direction = branch.polyline[i + 1] - branch.polyline[i]
-    pos = _onto_local_axis(branch.polyline, s, pos, 2.0 * cfg.tangent_half_window)
+    pos = _onto_local_axis(branch.polyline[~on_fork], s, pos,
+                           2.0 * cfg.tangent_half_window, cum[~on_fork])
     return PruningPoint(id=pid, branch_id=branch.id, position=pos, direction=_unit(direction),
                         distance_from_branch_start=float(s), branch_length=branch.length,
                         branch_radius=None, edge=(branch.nodes[i], branch.nodes[i + 1]),
@@ -509,7 +551,8 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
     if cfg.junction_reach > 0:
         _promote_junction_primaries(skeleton, children, depth, branches, labels, cfg, reach,
                                     longest)
-    points = tuple(_pruning_point(i, b, cfg)
+    forks = frozenset(int(v) for v in range(skeleton.size) if len(children[v]) > 1)
+    points = tuple(_pruning_point(i, b, cfg, forks)
                    for i, b in enumerate(b for b in branches if b.kind == "primary"))
     structure = TreeStructure(tuple(labels), tuple(trunk), tuple(beginnings), tuple(branches),
                               points, tuple(rejected))

@@ -91,6 +91,12 @@ class AnalysisConfig:
         "to the longest child) minus this times its turn (in units of pi)",
         min=0.0
     )
+    continuation_back_length: float = opt(
+        0.25, "continuation selection: the incoming direction at a fork is the chord from "
+        "at least this far back along the path (and at least turn_window edges), m; 0: "
+        "turn_window edges only",
+        min=0.0
+    )
     fork_ambiguity_margin: float = opt(
         0.10, "a fork on a primary where another continuation scores within this of the one "
         "taken is ambiguous (flag fork_ambiguous)",
@@ -156,6 +162,17 @@ class AnalysisConfig:
     flag_shared_base_length: float = opt(
         0.15, "shared_base: a primary running beside another for more than this from their "
         "start is flagged (its start, and the cut by a third of this, unsure), m",
+        min=0.0
+    )
+    cut_fork_clearance: float = opt(
+        0.03, "a pruning point closer than this (along the primary) to a fork on it, where "
+        "a lateral leaves and the skeleton's nodes are pulled toward the lateral, moves "
+        "along the primary to the nearest place this clear of every fork; 0: the 2/3 point "
+        "as it falls, m",
+        min=0.0
+    )
+    cut_max_shift: float = opt(
+        0.06, "the farthest a pruning point moves along the primary to clear a fork, m",
         min=0.0
     )
     tangent_half_window: float = opt(

@@ -70,10 +70,51 @@ def test_longest_path_runs_into_the_lateral_continuation_does_not() -> None:
     assert branch.length == pytest.approx(0.72, abs=1e-6)
     assert cont.labels[lateral[-1]] == "lateral"
     cut = next(p for p in cont.pruning_points if p.branch_id == branch.id)
-    assert cut.distance_from_branch_start == pytest.approx(0.48, abs=1e-6)
-    want = skel.nodes[branch.nodes[0]] + 0.48 * np.asarray(direction(0, 45))
+    # 2/3 of 0.72 m is the lateral's fork: the cut keeps cut_fork_clearance (3 cm) inward.
+    assert cut.distance_from_branch_start == pytest.approx(0.45, abs=1e-6)
+    want = skel.nodes[branch.nodes[0]] + 0.45 * np.asarray(direction(0, 45))
     assert np.linalg.norm(cut.position - want) < 1e-6
     assert cut.flags == () and not branch.ambiguous_forks  # a clear fork
+
+
+def test_a_cut_falling_on_a_fork_moves_clear_of_it_along_the_primary() -> None:
+    skel, primary, _ = _open_center_with_lateral()
+    at_fork = analyse_skeleton(skel, AnalysisConfig(cut_fork_clearance=0.0))
+    moved = analyse_skeleton(skel)
+    fork = skel.nodes[primary[11]]  # the lateral leaves 0.48 m out, at 2/3 of 0.72 m
+    before = next(p for p in at_fork.pruning_points if p.branch_id == 1)
+    after = next(p for p in moved.pruning_points if p.branch_id == 1)
+    assert np.linalg.norm(before.position - fork) < 1e-6  # the paper's 2/3: in the crotch
+    assert np.linalg.norm(after.position - fork) == pytest.approx(0.03, abs=1e-6)
+    assert after.edge[1] == primary[11]  # on the primary's edge just before the fork
+    # A fork out of reach leaves the 2/3 point where it is.
+    far = analyse_skeleton(skel, AnalysisConfig(cut_max_shift=0.02))
+    assert next(p for p in far.pruning_points if p.branch_id == 1).distance_from_branch_start \
+        == pytest.approx(0.48, abs=1e-6)
+
+
+def test_nodes_pulled_toward_a_lateral_before_its_fork_do_not_turn_the_primary() -> None:
+    """Where a lateral leaves, space colonization pulls the last nodes before the fork
+    toward the lateral's points (hard trees 16, 23, 38, 40: the fork node sits on the
+    lateral). The chord over the last two edges then points along the lateral, and the
+    primary's own continuation seems to turn 40 deg; over 25 cm it does not."""
+    b = _Builder()
+    top = b.run(0, (0, 0, 1), 0.40)[-1]
+    u, w = np.asarray(direction(0, 30)), np.asarray(direction(50, 35))
+    base = b.run(top, tuple(u), 0.40)
+    pulled = b.run(base[-1], tuple(u + w), STEP)  # half way toward the lateral
+    fork = b.run(pulled[-1], tuple(w), STEP)  # the fork node, on the lateral
+    lateral = b.run(fork[-1], tuple(w), 0.34)
+    rest = b.run(fork[-1], tuple(u), 0.40)
+    b.run(top, direction(180, 45), 0.80)
+    skel = b.skeleton()
+    short = analyse_skeleton(skel, AnalysisConfig(continuation_back_length=0.0))
+    assert _primary_on(short, base[0]).nodes[-1] == lateral[-1]  # the scene warrants it
+    st = analyse_skeleton(skel)
+    branch = _primary_on(st, base[0])
+    assert branch.nodes[-1] == rest[-1]
+    assert st.labels[lateral[-1]] == "lateral"
+    assert not branch.ambiguous_forks
 
 
 def test_continuation_is_the_default() -> None:

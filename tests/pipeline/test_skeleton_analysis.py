@@ -103,7 +103,10 @@ def test_pruning_points_sit_at_two_thirds_of_the_true_primaries(
         tangent = true.point_at(min(s + 0.02, true.length)) - true.point_at(max(s - 0.02, 0))
         assert float(pp.direction @ tangent) / np.linalg.norm(tangent) > 0.9
         assert math.isclose(np.linalg.norm(pp.direction), 1.0)
-        assert math.isclose(pp.distance_from_branch_start, 2.0 / 3.0 * pp.branch_length)
+        # At 2/3 of the found length, or moved at most cut_max_shift to clear a fork.
+        cfg = AnalysisConfig()
+        assert abs(pp.distance_from_branch_start - 2.0 / 3.0 * pp.branch_length) <= (
+            cfg.cut_max_shift + 1e-9)
 
 
 def test_scored_selection_finds_the_same_primaries(
