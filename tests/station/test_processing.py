@@ -86,8 +86,8 @@ def test_skeleton_and_pruning_points_match_the_truth(processed: tuple[Path, dict
         assert set(p) >= {"id", "branch_id", "position", "direction", "branch_radius",
                           "distance_from_branch_start", "branch_length"}
         assert abs(np.linalg.norm(p["direction"]) - 1.0) < 1e-3
-        assert p["distance_from_branch_start"] == pytest.approx(2 / 3 * p["branch_length"],
-                                                                rel=1e-3)
+        # At 2/3 of the branch, or moved at most cut_max_shift (6 cm) to clear a fork.
+        assert abs(p["distance_from_branch_start"] - 2 / 3 * p["branch_length"]) <= 0.06 + 1e-6
         assert 0.002 < p["branch_radius"] < 0.05
     assert {b["kind"] for b in pruning["branches"]} == {"trunk", "primary"}
     truth = json.loads((session / "ground_truth.json").read_text())
