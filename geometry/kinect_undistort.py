@@ -15,6 +15,7 @@ from geometry.kinect_params import IR_HEIGHT, IR_WIDTH, IrParams
 
 MAX_NEWTON_STEPS = 8
 NEWTON_TOLERANCE_PX = 1e-9
+NEWTON_BLOCK = 16384  # pixels a block: 128 kB a float64 array, cache-sized
 
 
 class KinectImageError(GeometryError):
@@ -67,28 +68,43 @@ def raw_pixel_coordinates(ir: IrParams) -> tuple[np.ndarray, np.ndarray]:
     (the model is smooth and close to the identity over the frame, so a few suffice).
     Nearest-neighbour undistortion instead moves each depth sample by up to half a pixel
     (about 3 mm at 2 m), which biases fitted ball centres by a millimetre or two."""
-    rows, cols = np.mgrid[0:IR_HEIGHT, 0:IR_WIDTH].astype(np.float64)
+    rows, cols = (g.ravel() for g in np.mgrid[0:IR_HEIGHT, 0:IR_WIDTH].astype(np.float64))
     x, y = cols.copy(), rows.copy()
-    h = 1e-3
     for _ in range(MAX_NEWTON_STEPS):
-        xd, yd = distort(x, y, ir)
-        ex, ey = xd - cols, yd - rows
-        # Numerical 2x2 Jacobian of distort at (x, y).
-        ax, ay = distort(x + h, y, ir)
-        bx, by = distort(x, y + h, ir)
-        j11, j21 = (ax - xd) / h, (ay - yd) / h
-        j12, j22 = (bx - xd) / h, (by - yd) / h
-        det = j11 * j22 - j12 * j21
-        step_x, step_y = (j22 * ex - j12 * ey) / det, (-j21 * ex + j11 * ey) / det
-        x -= step_x
-        y -= step_y
+        # Element-wise, so block by block gives the same bits as the whole frame at once;
+        # blocks that stay in the cache take about half the time (a one-off per process).
+        largest = 0.0
+        for start in range(0, x.size, NEWTON_BLOCK):
+            block = slice(start, start + NEWTON_BLOCK)
+            largest = max(largest, _newton_step(x[block], y[block], cols[block],
+                                                rows[block], ir))
         # Quadratic convergence: on the Kinect's model the 5th step is at rounding level
         # already (1e-13 px); the rest would only repeat it.
-        if max(np.abs(step_x).max(), np.abs(step_y).max()) < NEWTON_TOLERANCE_PX:
+        if largest < NEWTON_TOLERANCE_PX:
             break
+    x, y = x.reshape(IR_HEIGHT, IR_WIDTH), y.reshape(IR_HEIGHT, IR_WIDTH)
     x.setflags(write=False)
     y.setflags(write=False)
     return x, y
+
+
+def _newton_step(x: np.ndarray, y: np.ndarray, cols: np.ndarray, rows: np.ndarray,
+                 ir: IrParams) -> float:
+    """One Newton step of distort(x, y) = (cols, rows) in place on x and y; returns the
+    step's largest component (px)."""
+    h = 1e-3
+    xd, yd = distort(x, y, ir)
+    ex, ey = xd - cols, yd - rows
+    # Numerical 2x2 Jacobian of distort at (x, y).
+    ax, ay = distort(x + h, y, ir)
+    bx, by = distort(x, y + h, ir)
+    j11, j21 = (ax - xd) / h, (ay - yd) / h
+    j12, j22 = (bx - xd) / h, (by - yd) / h
+    det = j11 * j22 - j12 * j21
+    step_x, step_y = (j22 * ex - j12 * ey) / det, (-j21 * ex + j11 * ey) / det
+    x -= step_x
+    y -= step_y
+    return float(max(np.abs(step_x).max(), np.abs(step_y).max()))
 
 
 def undistort_depth(depth_mm: np.ndarray, ir: IrParams) -> np.ndarray:

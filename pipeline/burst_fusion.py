@@ -9,6 +9,7 @@ and the background would otherwise get a depth in between or either one at rando
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -34,13 +35,52 @@ class FusionConfig:
     )
 
 
-def _sorted_median(sorted_values: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """Median of the first `count` entries along the last axis of an ascending-sorted
-    (pixels, F) array (invalid entries sorted to the end as +inf); garbage where count == 0."""
-    lo = np.maximum((count - 1) // 2, 0)[:, None]
-    hi = np.maximum(count // 2, 0)[:, None]
-    a = np.take_along_axis(sorted_values, lo, axis=1)[:, 0]
-    b = np.take_along_axis(sorted_values, hi, axis=1)[:, 0]
+@lru_cache(maxsize=32)
+def sorting_network(n: int) -> tuple[tuple[int, int], ...]:
+    """Comparators (i < j) of Batcher's odd-even merge sort for n inputs (32 for a
+    10-frame burst): built for the next power of two, minus the comparators that touch
+    a padding position (padding holds +inf, which every comparator leaves in place)."""
+    size = 1
+    while size < n:
+        size *= 2
+    pairs = []
+    p = 1
+    while p < size:
+        k = p
+        while k >= 1:
+            for j in range(k % p, size - k, 2 * k):
+                for i in range(min(k, size - j - k)):
+                    if (i + j) // (2 * p) == (i + j + k) // (2 * p):
+                        pairs.append((i + j, i + j + k))
+            k //= 2
+        p *= 2
+    return tuple((a, b) for a, b in pairs if b < n)
+
+
+def _sort_frames(stack: np.ndarray) -> list[np.ndarray]:
+    """The (F, pixels) array's values sorted ascending along the frames, as F rows.
+
+    A sorting network of whole-row minimum/maximum: the same order statistics as
+    np.sort (no NaN reaches here), about twice as fast as sorting F values per pixel
+    and without the transpose that sorting needs."""
+    rows = [row.copy() for row in stack]
+    spare = np.empty_like(rows[0]) if rows else None
+    for a, b in sorting_network(len(rows)):
+        low = np.minimum(rows[a], rows[b], out=spare)
+        np.maximum(rows[a], rows[b], out=rows[b])
+        spare, rows[a] = rows[a], low
+    return rows
+
+
+def _sorted_median(rows: list[np.ndarray], count: np.ndarray) -> np.ndarray:
+    """Median of the first `count` of each pixel's ascending-sorted values (`rows`, F
+    arrays of pixels; invalid entries sorted to the end as +inf); garbage where
+    count == 0."""
+    ordered = np.stack(rows)
+    lo = np.maximum((count - 1) // 2, 0)[None, :]
+    hi = np.maximum(count // 2, 0)[None, :]
+    a = np.take_along_axis(ordered, lo, axis=0)[0]
+    b = np.take_along_axis(ordered, hi, axis=0)[0]
     return 0.5 * (a + b)
 
 
@@ -51,26 +91,21 @@ def fuse_depth_burst(depths: np.ndarray, config: FusionConfig) -> np.ndarray:
     if depths.ndim != 3 or depths.shape[0] == 0:
         raise KinectImageError(f"depth burst must be (F, H, W) with F >= 1, got {depths.shape}")
     frames, height, width = depths.shape
-    # One row of F samples per pixel: sorting along a contiguous last axis is about 1.5x
-    # faster than along the frames axis of the (F, H, W) stack.
-    stack = np.ascontiguousarray(np.asarray(depths, dtype=np.float32).reshape(frames, -1).T)
+    stack = np.asarray(depths, dtype=np.float32).reshape(frames, -1)
     valid = np.isfinite(stack) & (stack > 0.0)
-    count = np.count_nonzero(valid, axis=1)
+    count = np.count_nonzero(valid, axis=0)
     inf = np.float32(np.inf)
     # Sorting with invalid = +inf puts the valid values first: the median is then an
     # index lookup, several times faster than np.nanmedian.
-    ordered = np.where(valid, stack, inf)
-    ordered.sort(axis=1)
-    median = _sorted_median(ordered, count)
+    median = _sorted_median(_sort_frames(np.where(valid, stack, inf)), count)
     needed = max(1, int(np.ceil(config.min_valid_fraction * frames - 1e-9)))
     keep = count >= needed
     if config.max_spread_mm > 0.0:
         # Invalid samples (NaN, inf) and empty pixels are masked out right here; their
         # arithmetic is meaningless, so its warnings are too.
         with np.errstate(invalid="ignore"):
-            deviation = np.where(valid, np.abs(stack - median[:, None]), inf)
-        deviation.sort(axis=1)
-        mad = _sorted_median(deviation, count)
+            deviation = np.where(valid, np.abs(stack - median[None, :]), inf)
+        mad = _sorted_median(_sort_frames(deviation), count)
         keep &= mad <= config.max_spread_mm
     fused = np.where(keep, median, np.float32(0.0)).astype(np.float32, copy=False)
     return fused.reshape(height, width)

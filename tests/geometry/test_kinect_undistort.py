@@ -108,3 +108,38 @@ def test_raw_pixel_coordinates_invert_the_distortion_exactly() -> None:
         rows, cols = np.mgrid[0:424, 0:512]
         assert np.abs(xd - cols).max() < 1e-6 and np.abs(yd - rows).max() < 1e-6
         assert not x.flags.writeable
+
+
+def _whole_frame_newton(ir: IrParams) -> tuple[np.ndarray, np.ndarray]:
+    """The inverse as one whole-frame Newton iteration (what the blocked one replaces)."""
+    from geometry.kinect_undistort import MAX_NEWTON_STEPS, NEWTON_TOLERANCE_PX
+
+    rows, cols = np.mgrid[0:424, 0:512].astype(np.float64)
+    x, y = cols.copy(), rows.copy()
+    h = 1e-3
+    for _ in range(MAX_NEWTON_STEPS):
+        xd, yd = distort(x, y, ir)
+        ex, ey = xd - cols, yd - rows
+        ax, ay = distort(x + h, y, ir)
+        bx, by = distort(x, y + h, ir)
+        j11, j21 = (ax - xd) / h, (ay - yd) / h
+        j12, j22 = (bx - xd) / h, (by - yd) / h
+        det = j11 * j22 - j12 * j21
+        step_x, step_y = (j22 * ex - j12 * ey) / det, (-j21 * ex + j11 * ey) / det
+        x -= step_x
+        y -= step_y
+        if max(np.abs(step_x).max(), np.abs(step_y).max()) < NEWTON_TOLERANCE_PX:
+            break
+    return x, y
+
+
+def test_blocked_newton_gives_the_whole_frame_bits() -> None:
+    from geometry.kinect_undistort import raw_pixel_coordinates
+
+    # The factory model, a strongly distorted one and one that needs every step.
+    for ir in (IrParams(), IrParams(p1=0.002, p2=-0.0015, k1=0.11, cx=250.0),
+               IrParams(k1=0.3, k2=-0.6, k3=0.4)):
+        x, y = raw_pixel_coordinates(ir)
+        wx, wy = _whole_frame_newton(ir)
+        assert np.array_equal(x, wx, equal_nan=True) and np.array_equal(y, wy, equal_nan=True)
+        assert x.shape == (424, 512)

@@ -118,3 +118,22 @@ def test_config_fields_are_documented_and_bounded() -> None:
         else:
             assert f.default in f.metadata["choices"]
     assert FusionConfig().min_valid_fraction == 0.5
+
+
+@pytest.mark.parametrize("n", range(1, 25))
+def test_sorting_network_sorts_like_numpy(n: int) -> None:
+    from pipeline.burst_fusion import _sort_frames, sorting_network
+
+    rng = np.random.default_rng(n)
+    values = rng.choice(np.array([1.0, 2.0, 2.5, np.inf], np.float32), (n, 300))
+    values[:, :150] = rng.random((n, 150))  # distinct values, and ties and +inf above
+    assert np.array_equal(np.stack(_sort_frames(values)), np.sort(values, axis=0))
+    assert all(0 <= a < b < n for a, b in sorting_network(n))
+
+
+@pytest.mark.parametrize("frames", [1, 2, 3, 5, 8, 9, 16])
+def test_any_burst_length_matches_the_reference(frames: int) -> None:
+    depths = _burst(100 + frames, frames)
+    for config in (FusionConfig(), FusionConfig(min_valid_fraction=0.0, max_spread_mm=3.0)):
+        np.testing.assert_allclose(fuse_depth_burst(depths, config),
+                                   reference_fusion(depths, config), rtol=1e-6, atol=0)
