@@ -229,6 +229,15 @@ def test_output_is_deterministic(data: ReportData, page: str) -> None:
 
 # ---- the static PNG ----
 
+def test_png_holds_the_drawn_picture_losslessly(data: ReportData) -> None:
+    from station.report.static_views import render_static_image
+
+    png = render_static_png(data)
+    decoded = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_UNCHANGED)
+    assert np.array_equal(decoded, render_static_image(data))
+
+
+
 def test_png_has_the_size_and_shows_the_tree(data: ReportData) -> None:
     img = cv2.imdecode(np.frombuffer(render_static_png(data), np.uint8), cv2.IMREAD_COLOR)
     assert img is not None and img.shape == (800, 1400, 3)
