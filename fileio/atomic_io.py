@@ -5,7 +5,9 @@ where that is enough: a file written into a temporary (staging) directory is not
 visible under its final name until that directory is renamed into place, and its
 writer syncs the directory once before the rename; a batch of frames syncs its
 directory once before the manifest that names them is saved (`sync_dir=False`, then
-`fsync_dir`). A file's own fsync is never skipped.
+`fsync_dir`). A file's own fsync is never skipped; inside a staging directory it may
+be deferred to the end of the batch (`deferred_file_syncs`), where all the files are
+fsynced at once on several threads before the directory is synced and renamed.
 
 A reader never sees a half-written file under the final name: a process killed
 mid-write leaves at most a hidden `.NAME.tmp-<pid>-*` file, which no loader looks at and
@@ -21,7 +23,10 @@ import json
 import os
 import re
 import shutil
+import threading
 import uuid
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +34,67 @@ from fileio.errors import StorageError
 
 TMP_MARKER = ".tmp-"
 _TMP_PID = re.compile(r"\.tmp-(\d+)-[0-9a-f]+$")
+_SYNC_THREADS = 8
+# Staging directories whose files' fsyncs wait for the end of their batch, and the files
+# written there so far (deferred_file_syncs).
+_deferred: dict[Path, list[Path]] = {}
+_deferred_lock = threading.Lock()
+
+
+@contextlib.contextmanager
+def deferred_file_syncs(directory: Path) -> Iterator[None]:
+    """Files written atomically into the staging `directory` inside this block are
+    fsynced together when it ends without an error, on several threads, instead of each
+    right after its write: the kernel then commits one journal transaction for many
+    files (12 result files: about 55 against 90 ms on this machine's ext4). Only for a
+    temporary directory (`is_temporary`): no one sees its files under their final names
+    until its writer syncs and renames it into place, so until then a crash can only
+    leave a temporary that the next run removes. StorageError if a sync fails."""
+    directory = Path(directory)
+    if not is_temporary(directory):
+        raise ValueError(f"{directory} is not a temporary (staging) directory")
+    with _deferred_lock:
+        _deferred[directory] = []
+    try:
+        yield
+        with _deferred_lock:
+            files = list(_deferred[directory])
+        sync_files(files)
+    finally:
+        with _deferred_lock:
+            _deferred.pop(directory, None)
+
+
+def _defers(directory: Path) -> bool:
+    with _deferred_lock:
+        return directory in _deferred
+
+
+def _deferred_written(path: Path) -> None:
+    with _deferred_lock:
+        files = _deferred.get(path.parent)
+        if files is not None:
+            files.append(path)
+
+
+def sync_files(paths: list[Path]) -> None:
+    """fsync every file of `paths`, on several threads (fsync releases the GIL)."""
+    def sync(path: Path) -> None:
+        try:
+            fd = os.open(path, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        except OSError as exc:
+            raise storage_error(path, exc) from None
+
+    if len(paths) <= 1:
+        for path in paths:
+            sync(path)
+        return
+    with ThreadPoolExecutor(max_workers=min(_SYNC_THREADS, len(paths))) as pool:
+        list(pool.map(sync, paths))
 
 
 def fsync_dir(directory: Path) -> None:
@@ -62,7 +128,8 @@ def _write_file(tmp: Path, data: bytes) -> None:
     with open(tmp, "xb") as fh:
         fh.write(data)
         fh.flush()
-        os.fsync(fh.fileno())
+        if not _defers(tmp.parent):  # else synced at the end of its batch, by its final name
+            os.fsync(fh.fileno())
 
 
 def write_bytes_atomic(path: Path, data: bytes, sync_dir: bool = True) -> None:
@@ -74,6 +141,7 @@ def write_bytes_atomic(path: Path, data: bytes, sync_dir: bool = True) -> None:
     try:
         _write_file(tmp, data)
         os.replace(tmp, path)
+        _deferred_written(path)
         if sync_dir and not is_temporary(path.parent):
             fsync_dir(path.parent)
     except BaseException as exc:

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from fileio.atomic_io import (
+    deferred_file_syncs,
     fsync_dir,
     remove_stale_temporaries,
     storage_error,
@@ -78,7 +79,9 @@ def process_session(
 
     t0 = time.perf_counter()
     progress("load session")
-    session = load_session(session_dir, verify_checksums=True)
+    # Every frame file is checksummed, once: the views processed as they are read (and
+    # decoded), the others right after; load_session checks that they exist.
+    session = load_session(session_dir, verify_checksums=False)
     cfg = load_config(config_file, list(overrides),
                       base=capture_part(session.manifest["config"]))
     cfg = keep_session_capture(cfg, session.manifest["config"])  # what the capture used
@@ -88,8 +91,9 @@ def process_session(
     incomplete = _incompleteness(session.manifest, labels)
     views = []
     for label in labels:
-        vf = session.read_view(label, ir=False)
+        vf = session.read_view(label, ir=False, verify_all=True)
         views.append(ViewInput(label, math.radians(vf.angle_deg), vf.depth_mm, vf.color_bgr))
+    session.verify_views([label for label in session.manifest["views"] if label not in labels])
     params = session.camera_params()
     timings = {"load": time.perf_counter() - t0}
 
@@ -259,21 +263,24 @@ def _finish(
     t = time.perf_counter()
     staging = _staging_dir(out)
     try:
-        if rec is not None:
-            write_reconstruction(staging, rec)
-        else:
-            from station.ply_io import write_cloud_ply
+        # Every file's fsync at the end, all at once (fileio.atomic_io.deferred_file_syncs).
+        with deferred_file_syncs(staging):
+            if rec is not None:
+                write_reconstruction(staging, rec)
+            else:
+                from station.ply_io import write_cloud_ply
 
-            write_cloud_ply(staging / "merged.ply", points, colors)
-        write_tree(staging, tree)
-        _write_report(staging, outcome, points, colors, tree, cfg, source)
-        timings["write"] = time.perf_counter() - t
-        outcome.timings_s = {k: round(v, 4) for k, v in timings.items()}
-        write_json_atomic(staging / RESULT_NAME, {
-            "schema_version": 1, "software": {"name": "jujube-station", "version": __version__},
-            "source": source, "outcome": outcome.to_dict(), "tree": tree_record(tree),
-            "config": cfg.to_dict(),
-        })
+                write_cloud_ply(staging / "merged.ply", points, colors)
+            write_tree(staging, tree)
+            _write_report(staging, outcome, points, colors, tree, cfg, source)
+            timings["write"] = time.perf_counter() - t
+            outcome.timings_s = {k: round(v, 4) for k, v in timings.items()}
+            write_json_atomic(staging / RESULT_NAME, {
+                "schema_version": 1,
+                "software": {"name": "jujube-station", "version": __version__},
+                "source": source, "outcome": outcome.to_dict(), "tree": tree_record(tree),
+                "config": cfg.to_dict(),
+            })
         _replace_dir(staging, out)
     except BaseException as exc:
         shutil.rmtree(staging, ignore_errors=True)

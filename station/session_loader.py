@@ -6,6 +6,7 @@ import hashlib
 import json
 import math
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, TypeVar
@@ -18,6 +19,7 @@ from station.errors import SessionCorruptError, SessionError
 from station.session_manifest import FRAME_KINDS, MANIFEST_NAME, validate_manifest
 
 _T = TypeVar("_T")
+_READ_THREADS = 2
 
 
 @dataclass(frozen=True)
@@ -69,10 +71,15 @@ class Session:
             )
         return camera
 
-    def read_view(self, label: str, ir: bool = True) -> ViewFrames:
+    def read_view(self, label: str, ir: bool = True, verify_all: bool = False) -> ViewFrames:
         """The view's frames decoded. ir=False (processing, which never uses IR) reads
         and checks the IR files (checksum, header) without decoding them: 20 PNG
-        decodes fewer for a 10-frame two-view session."""
+        decodes fewer for a 10-frame two-view session. verify_all: the colour frames
+        that are not decoded are read and checksummed too, so that after
+        `load_session(verify_checksums=False)` every file of the view is read and
+        checked once (processing) instead of twice. Files are read, checked and decoded
+        on two threads (hashing and OpenCV's decoders release the GIL); a damaged file
+        is named in the order of the manifest either way."""
         view = self.manifest["views"].get(label)
         if view is None:
             raise SessionError(f"session {self.directory} has no view {label}")
@@ -80,24 +87,45 @@ class Session:
             raise SessionCorruptError(
                 f"{self.directory / MANIFEST_NAME}: view {label} lists no frames"
             )
-        depth, irs = [], []
-        for frame in view["frames"]:
-            depth.append(self._decode(frame["depth"], frame_codec.decode_depth))
-            if ir:
-                irs.append(self._decode(frame["ir"], frame_codec.decode_ir))
-            else:
-                self._decode(frame["ir"], frame_codec.check_ir)
-        middle = view["frames"][len(view["frames"]) // 2]
-        color = self._decode(middle["color"], frame_codec.decode_color)
+        middle = len(view["frames"]) // 2
+        decoders: dict[str, Callable[[bytes], Any] | None] = {
+            "depth": frame_codec.decode_depth,
+            "ir": frame_codec.decode_ir if ir else frame_codec.check_ir,
+        }
+        jobs = []
+        for i, frame in enumerate(view["frames"]):
+            for kind in FRAME_KINDS:
+                decode = frame_codec.decode_color if (kind == "color" and i == middle) else (
+                    decoders.get(kind))
+                if decode is not None or verify_all:
+                    jobs.append((kind, i, frame[kind], decode))
+        with ThreadPoolExecutor(max_workers=_READ_THREADS) as pool:
+            decoded = list(pool.map(lambda job: self._decode(job[2], job[3]), jobs))
+        out: dict[str, list[Any]] = {"color": [], "depth": [], "ir": []}
+        for (kind, _, _, decode), value in zip(jobs, decoded, strict=True):
+            if decode is not None:
+                out[kind].append(value)
         return ViewFrames(
-            label=label, angle_deg=float(view["angle_deg"]), depth_mm=np.stack(depth),
-            color_bgr=color, ir=np.stack(irs) if ir else None,
+            label=label, angle_deg=float(view["angle_deg"]), depth_mm=np.stack(out["depth"]),
+            color_bgr=out["color"][0], ir=np.stack(out["ir"]) if ir else None,
         )
 
-    def _decode(self, entry: dict[str, Any], decode: Callable[[bytes], _T]) -> _T:
-        """`decode` (or check) the entry's bytes; a damaged file is SessionCorruptError."""
+    def verify_views(self, labels: list[str]) -> None:
+        """Checksums of every frame file of the views `labels` (SessionCorruptError names
+        the first bad one)."""
+        for label in labels:
+            for frame in self.manifest["views"][label]["frames"]:
+                for kind in FRAME_KINDS:
+                    self._read(frame[kind])
+
+    def _decode(self, entry: dict[str, Any], decode: Callable[[bytes], _T] | None) -> _T | None:
+        """`decode` (or check, or with None only verify) the entry's bytes; a damaged
+        file is SessionCorruptError."""
+        data = self._read(entry)
+        if decode is None:
+            return None
         try:
-            return decode(self._read(entry))
+            return decode(data)
         except frame_codec.FrameDecodeError as exc:
             raise SessionCorruptError(
                 f"frame file {self.directory / entry['file']} is damaged: {exc}"

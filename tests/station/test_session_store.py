@@ -87,6 +87,49 @@ def test_a_view_read_without_ir_is_the_same_and_still_checks_the_ir_files(
         load_session(writer.directory, verify_checksums=False).read_view("000", ir=False)
 
 
+def _flip_byte(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    data[200] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+def test_verify_all_checks_the_colour_frames_it_does_not_decode(tmp_path: Path) -> None:
+    writer = _writer(tmp_path)
+    record = _store_view(writer, 0.0)  # 3 frames: frame 1's colour is decoded
+    writer.close()
+    _flip_byte(writer.directory / record["frames"][0]["color"]["file"])
+    session = load_session(writer.directory, verify_checksums=False)
+    session.read_view("000", ir=False)  # frame 0's colour is not read at all
+    with pytest.raises(SessionCorruptError, match="a1_f00_color.jpg is damaged"):
+        session.read_view("000", ir=False, verify_all=True)
+
+
+def test_processing_checks_every_frame_file_once(tmp_path: Path,
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    from station import session_loader
+    from station.processing import process_session
+
+    writer = _writer(tmp_path)
+    _store_view(writer, 0.0)
+    other = _store_view(writer, 180.0)
+    writer.close()
+    manifest_path = writer.directory / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    manifest["views"]["180"]["accepted"] = False  # not processed, still checked
+    manifest_path.write_text(json.dumps(manifest))
+    hashed: list[int] = []
+    real = session_loader.hashlib.sha256
+    monkeypatch.setattr(session_loader.hashlib, "sha256",
+                        lambda data: hashed.append(len(data)) or real(data))
+    # The fake session has no camera parameters: processing stops right after reading.
+    with pytest.raises(SessionCorruptError, match="no camera parameters"):
+        process_session(writer.directory, tmp_path / "out")
+    assert len(hashed) == 18  # 2 views x 3 frames x 3 files, each once
+    _flip_byte(writer.directory / other["frames"][2]["depth"]["file"])
+    with pytest.raises(SessionCorruptError, match="a1_f02_depth.png is damaged"):
+        process_session(writer.directory, tmp_path / "out")
+
+
 def test_sessions_are_never_overwritten(tmp_path: Path) -> None:
     a = new_session_dir(tmp_path, 5)
     b = new_session_dir(tmp_path, 5)
