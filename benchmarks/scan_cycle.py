@@ -4,7 +4,10 @@
 
 Motion = time inside Platform.move_to/home plus the configured settle time. Overhead per
 view = capture (sensor pacing at 30 Hz + rendering) + checks + writing, from the
-manifest's per-view timings. Targets (issue 2): overhead <= 1.0 s per view for a
+manifest's per-view timings; the frames are encoded and written while the burst is
+captured (station/burst_store.py), so "write" is what is left after the capture. Its
+CPU time (every thread) is printed too: on a machine shared with other work the wall
+figures say little. Targets (issue 2): overhead <= 1.0 s per view for a
 10-frame burst; session < 40 MB; issue 11 tightened the overhead to <= 0.5 s a view.
 """
 
@@ -31,21 +34,28 @@ SIZE_TARGET_MB = 40.0
 
 
 class TimedPlatform:
-    """Delegates to a Platform, adding up the time spent in motion calls."""
+    """Delegates to a Platform, adding up the time spent in motion calls, and the
+    process's CPU time (all threads) between the end of one move and the start of the
+    next: a view's capture, checks and writing (settling sleeps)."""
 
     def __init__(self, inner: Any) -> None:
         self.inner = inner
         self.motion_s = 0.0
+        self.view_cpu_s: list[float] = []
+        self._cpu_after_move: float | None = None
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.inner, name)
 
     def move_to(self, angle_rad: float) -> None:
+        if self._cpu_after_move is not None:
+            self.view_cpu_s.append(time.process_time() - self._cpu_after_move)
         t = time.perf_counter()
         try:
             self.inner.move_to(angle_rad)
         finally:
             self.motion_s += time.perf_counter() - t
+            self._cpu_after_move = time.process_time()
 
     def home(self) -> None:
         t = time.perf_counter()
@@ -87,6 +97,9 @@ def one_scan(tree: int, frames: int, root: Path) -> dict[str, float]:
         "overhead_per_view_s": max(per_view),
         "capture_s": max(v["timing_s"]["capture"] for v in views),
         "write_s": max(v["timing_s"]["write"] for v in views),
+        # CPU time (user + system, every thread) of the worst view's capture, checks and
+        # writing: what a loaded machine's wall figures cannot show.
+        "overhead_cpu_per_view_s": max(platform.view_cpu_s),
         "size_mb": size / 1e6,
     }
 

@@ -7,11 +7,14 @@ pseudo-terminal are interchangeable.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
-from drivers.kinect.frames import Burst
+from drivers.kinect.frames import Burst, Frame
 from geometry.kinect_params import CameraParams
+
+FrameSink = Callable[[int, Frame], None]
 
 
 @dataclass(frozen=True)
@@ -39,8 +42,10 @@ class Camera(Protocol):
         """The IR and colour parameter sets (valid only after `open`)."""
         ...
 
-    def capture_burst(self, n_frames: int) -> Burst:
-        """Capture `n_frames` consecutive synchronized frames, normalised."""
+    def capture_burst(self, n_frames: int, on_frame: FrameSink | None = None) -> Burst:
+        """Capture `n_frames` consecutive synchronized frames, normalised. `on_frame(k,
+        frame)` is called with each frame once it is normalised, as early as the driver
+        can (the station encodes and writes it while the next one is captured)."""
         ...
 
     def close(self) -> None:

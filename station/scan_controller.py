@@ -165,19 +165,28 @@ class _Scan:
         self.observer.step_done(f"view {label}: platform at {reported:.3f}° ({t_move:.1f} s)")
         for _ in range(1 + self.plan.capture_retries):
             self._step(f"view {label}: capture {self.plan.burst_frames} frames")
-            t1 = time.perf_counter()
-            burst = self.camera.capture_burst(self.plan.burst_frames)
-            t2 = time.perf_counter()
-            results = [self._position_check(angle_deg, reported), *check_burst(
-                burst, self.plan.burst_frames, self.plan.min_valid_depth_fraction,
-                self.plan.min_color_std,
-            )]
-            t3 = time.perf_counter()
-            self._step(f"view {label}: store frames")
+            # Each frame is encoded and written as soon as the camera hands it over (on
+            # the store's threads): the writing overlaps the burst's capture. The view
+            # is stored only when write_view has recorded it in the manifest.
+            store = self.writer.begin_burst(angle_deg)
+            try:
+                t1 = time.perf_counter()
+                burst = self.camera.capture_burst(self.plan.burst_frames, on_frame=store.add)
+                t2 = time.perf_counter()
+                results = [self._position_check(angle_deg, reported), *check_burst(
+                    burst, self.plan.burst_frames, self.plan.min_valid_depth_fraction,
+                    self.plan.min_color_std,
+                )]
+                t3 = time.perf_counter()
+                self._step(f"view {label}: store frames")
+            except BaseException:
+                self.writer.abandon_burst(store)
+                raise
             record = self.writer.write_view(
                 angle_deg, angle_deg, reported, burst, results,
                 {"move": t_move, "settle": self.plan.settle_s, "capture": t2 - t1,
                  "checks": t3 - t2},
+                store=store,
             )
             self.observer.checks(label, record["attempt"], results)
             if record["accepted"]:

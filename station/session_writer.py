@@ -10,12 +10,10 @@ from __future__ import annotations
 import contextlib
 import copy
 import datetime as dt
-import hashlib
 import json
 import os
 import shutil
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -23,13 +21,12 @@ from typing import Any
 from drivers.kinect.frames import Burst
 from drivers.protocols import DeviceIdentity
 from fileio.atomic_io import (
-    fsync_dir,
     remove_stale_temporaries,
-    write_bytes_atomic,
     write_json_atomic,
 )
 from station import __version__, frame_codec
 from station.burst_checks import CheckResult
+from station.burst_store import FIELDS, BurstStore
 from station.errors import SessionError, StorageError
 from station.session_lock import LOCK_NAME, take_lock
 from station.session_manifest import (
@@ -49,13 +46,7 @@ __all__ = ["LOCK_NAME", "SessionWriter", "new_session_dir"]
 # run ended: a manifest is ~10-60 kB; this file is deleted to make room when a save fails.
 RESERVE_NAME = ".space-reserve"
 RESERVE_BYTES = 512 * 1024
-_WRITER_THREADS = 2
-_FIELDS = {"color": "color_bgr", "depth": "depth_mm", "ir": "ir"}
-_ENCODERS = {
-    "color": (frame_codec.encode_color, "jpg"),
-    "depth": (frame_codec.encode_depth, "png"),
-    "ir": (frame_codec.encode_ir, "png"),
-}
+_FIELDS = FIELDS
 
 
 def new_session_dir(root: Path, tree_id: int, now: dt.datetime | None = None) -> Path:
@@ -249,6 +240,18 @@ class SessionWriter:
             self.manifest["camera_params"] = camera_params
         self.save()
 
+    def begin_burst(self, angle_deg: float) -> BurstStore:
+        """A store for the next attempt of the view at `angle_deg`: its frames are
+        encoded and written as the camera hands them over (station/burst_store.py);
+        `write_view(..., store=...)` then records them, or `abandon_burst` drops them."""
+        label = view_label(angle_deg)
+        return BurstStore(self.directory, label, self._next_attempt(label))
+
+    def abandon_burst(self, store: BurstStore) -> None:
+        """A burst that will not be recorded: stop writing it and remove its files."""
+        store.abandon()
+        self._remove_unnamed_frames()
+
     def write_view(
         self,
         angle_deg: float,
@@ -257,40 +260,32 @@ class SessionWriter:
         burst: Burst,
         checks: list[CheckResult],
         timing_s: dict[str, float],
+        store: BurstStore | None = None,
     ) -> dict[str, Any]:
-        """Store one burst and its record; the manifest is updated last.
+        """Store one burst and its record; the manifest is updated last. With `store`
+        (begin_burst) the frames written during the capture are kept; the rest are
+        written now.
 
         Each burst of a view is a new attempt with its own file names, so nothing
         stored is ever overwritten.
         """
         label = view_label(angle_deg)
-        attempt = self._next_attempt(label)
-        view_dir = self.directory / "views" / label
-        view_dir.mkdir(parents=True, exist_ok=True)
         started = time.perf_counter()
-
-        def store(i: int, kind: str) -> tuple[int, str, dict[str, Any]]:
-            frame = burst.frames[i]
-            encode, ext = _ENCODERS[kind]
-            data = encode(getattr(frame, _FIELDS[kind]))
-            name = f"a{attempt}_f{i:02d}_{kind}.{ext}"
-            write_bytes_atomic(view_dir / name, data, sync_dir=False)  # synced once below
-            return i, kind, {"file": f"views/{label}/{name}",
-                             "sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
-
-        # Encoding (OpenCV) and hashing release the GIL: two threads halve the time.
-        jobs = [(i, kind) for i in range(len(burst.frames)) for kind in _FIELDS]
+        if store is None:
+            store = self.begin_burst(angle_deg)
+        if store.label != label or store.attempt != self._next_attempt(label):
+            raise ValueError(f"store for view {store.label} attempt {store.attempt} given "
+                             f"for view {label}")
+        attempt = store.attempt
         try:
-            with ThreadPoolExecutor(max_workers=_WRITER_THREADS) as pool:
-                stored = list(pool.map(lambda job: store(*job), jobs))
-            fsync_dir(view_dir)  # every frame's rename durable before the manifest names it
+            stored = store.finish(burst)
         except BaseException:
-            self._remove_unnamed_frames()  # this attempt's files: no record names them
+            self.abandon_burst(store)  # this attempt's files: no record names them
             raise
         frames = [{"index": i, "sequence": f.sequence, "timestamp": f.timestamp}
                   for i, f in enumerate(burst.frames)]
-        for i, kind, entry in stored:
-            frames[i][kind] = entry
+        for i, entries in enumerate(stored):
+            frames[i].update(entries)
         timing_s = {**timing_s, "write": time.perf_counter() - started}
         accepted = all(c.passed for c in checks)
         record: dict[str, Any] = {

@@ -38,7 +38,7 @@ from config_field import opt
 from drivers.errors import CameraError, CameraUnavailableError, DeviceTimeoutError
 from drivers.kinect.frames import Burst, Frame, FrameFormatError, RawFrame, normalise_raw
 from drivers.kinect.library_logging import configure_library_logging
-from drivers.protocols import DeviceIdentity
+from drivers.protocols import DeviceIdentity, FrameSink
 from geometry.kinect_params import (
     COLOR_WIDTH,
     IR_WIDTH,
@@ -366,7 +366,7 @@ class Freenect2Camera:
         assert self._params is not None
         return self._params
 
-    def capture_burst(self, n_frames: int) -> Burst:
+    def capture_burst(self, n_frames: int, on_frame: FrameSink | None = None) -> Burst:
         self._require_open()
         if n_frames < 1:
             raise CameraError(f"a burst needs at least one frame, got n_frames={n_frames}")
@@ -374,7 +374,11 @@ class Freenect2Camera:
         # listener keeps just the newest frame set, so a loop slower than 30 Hz would
         # skip frames and break the burst's sequence.
         raws = [self._next_raw() for _ in range(n_frames)]
-        frames = [_normalise(raw) for raw in raws]
+        frames = []
+        for k, raw in enumerate(raws):
+            frames.append(_normalise(raw))
+            if on_frame is not None:  # after the streaming loop: it must keep up with 30 Hz
+                on_frame(k, frames[-1])
         self.last_frame_checks = _frame_checks(frames)
         return Burst(tuple(frames))
 

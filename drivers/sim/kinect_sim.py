@@ -25,7 +25,7 @@ import numpy as np
 from config_field import opt
 from drivers.errors import CameraError
 from drivers.kinect.frames import TIMESTAMP_TICK_S, Burst, Frame, RawFrame, normalise_raw
-from drivers.protocols import DeviceIdentity
+from drivers.protocols import DeviceIdentity, FrameSink
 from drivers.sim import tof_noise
 from drivers.sim.open3d_import import import_open3d
 from drivers.sim.rig import SimRig
@@ -313,7 +313,7 @@ class SimulatedKinect:
         self._require_open()
         return self.settings.params
 
-    def capture_burst(self, n_frames: int) -> Burst:
+    def capture_burst(self, n_frames: int, on_frame: FrameSink | None = None) -> Burst:
         self._require_open()
         if n_frames < 1:
             raise CameraError(f"a burst needs at least one frame, got n_frames={n_frames}")
@@ -342,6 +342,8 @@ class SimulatedKinect:
                 if ahead > 0.0:
                     time.sleep(ahead)
             frames.append(normalise_raw(raw))
+            if on_frame is not None:
+                on_frame(k, frames[-1])
         return Burst(tuple(frames))
 
     def close(self) -> None:

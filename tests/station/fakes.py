@@ -8,7 +8,7 @@ import numpy as np
 
 from drivers.errors import PlatformError
 from drivers.kinect.frames import Burst, Frame
-from drivers.protocols import DeviceIdentity
+from drivers.protocols import DeviceIdentity, FrameSink
 from geometry.kinect_params import CameraParams, default_camera_params
 
 
@@ -73,7 +73,7 @@ class FakeCamera:
     def camera_params(self) -> CameraParams:
         return default_camera_params()
 
-    def capture_burst(self, n_frames: int) -> Burst:
+    def capture_burst(self, n_frames: int, on_frame: FrameSink | None = None) -> Burst:
         blank = self.bursts < self.blank_bursts
         self.bursts += 1
         frames = []
@@ -88,6 +88,8 @@ class FakeCamera:
             frames.append(Frame(color, depth.astype(np.float32),
                                 np.full((424, 512), 900.0, np.float32),
                                 self.sequence * 267, self.sequence))
+            if on_frame is not None:
+                on_frame(len(frames) - 1, frames[-1])
         return Burst(tuple(frames))
 
     def close(self) -> None:

@@ -6,7 +6,7 @@ import pytest
 from calibration.errors import CalibrationError
 from calibration.intrinsics import PatternSpec
 from drivers.kinect.frames import Burst, Frame
-from drivers.protocols import Camera, DeviceIdentity
+from drivers.protocols import Camera, DeviceIdentity, FrameSink
 from geometry.kinect_params import CameraParams
 from station.live_capture import collect_views
 from tests.calibration.synthetic_boards import IR_CAMERA, as_ir, render_views
@@ -27,7 +27,7 @@ class ScriptedCamera:
     def camera_params(self) -> CameraParams:
         raise NotImplementedError("collect_views does not need them")
 
-    def capture_burst(self, n_frames: int) -> Burst:
+    def capture_burst(self, n_frames: int, on_frame: FrameSink | None = None) -> Burst:
         assert n_frames == 1
         ir = self.script[self.grabs % len(self.script)]
         self.grabs += 1
