@@ -58,12 +58,13 @@ def sorting_network(n: int) -> tuple[tuple[int, int], ...]:
 
 
 def _sort_frames(stack: np.ndarray) -> list[np.ndarray]:
-    """The (F, pixels) array's values sorted ascending along the frames, as F rows.
+    """The (F, pixels) array's values sorted ascending along the frames, as F rows;
+    `stack` (a fresh array of the caller's) is sorted in place.
 
     A sorting network of whole-row minimum/maximum: the same order statistics as
     np.sort (no NaN reaches here), about twice as fast as sorting F values per pixel
     and without the transpose that sorting needs."""
-    rows = [row.copy() for row in stack]
+    rows = list(stack)
     spare = np.empty_like(rows[0]) if rows else None
     for a, b in sorting_network(len(rows)):
         low = np.minimum(rows[a], rows[b], out=spare)
@@ -76,11 +77,13 @@ def _sorted_median(rows: list[np.ndarray], count: np.ndarray) -> np.ndarray:
     """Median of the first `count` of each pixel's ascending-sorted values (`rows`, F
     arrays of pixels; invalid entries sorted to the end as +inf); garbage where
     count == 0."""
-    ordered = np.stack(rows)
-    lo = np.maximum((count - 1) // 2, 0)[None, :]
-    hi = np.maximum(count // 2, 0)[None, :]
-    a = np.take_along_axis(ordered, lo, axis=0)[0]
-    b = np.take_along_axis(ordered, hi, axis=0)[0]
+    lo = np.maximum((count - 1) // 2, 0)
+    hi = np.maximum(count // 2, 0)
+    a = rows[0].copy()
+    b = rows[0].copy()
+    for i, row in enumerate(rows[1:], start=1):
+        np.copyto(a, row, where=lo == i)
+        np.copyto(b, row, where=hi == i)
     return 0.5 * (a + b)
 
 

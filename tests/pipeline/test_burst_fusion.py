@@ -127,7 +127,7 @@ def test_sorting_network_sorts_like_numpy(n: int) -> None:
     rng = np.random.default_rng(n)
     values = rng.choice(np.array([1.0, 2.0, 2.5, np.inf], np.float32), (n, 300))
     values[:, :150] = rng.random((n, 150))  # distinct values, and ties and +inf above
-    assert np.array_equal(np.stack(_sort_frames(values)), np.sort(values, axis=0))
+    assert np.array_equal(np.stack(_sort_frames(values.copy())), np.sort(values, axis=0))
     assert all(0 <= a < b < n for a, b in sorting_network(n))
 
 
