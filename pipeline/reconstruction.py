@@ -2,14 +2,17 @@
 
 Per view: fuse the burst, undistort, back-project and colour (view_cloud), map through
 the view-0 camera pose, clean (pass-through box, ground, SOR) with the target balls still
-in. Each view other than the reference (0 deg) is registered to it (balls, fine stage
-kept only where it helps, platform fallback). The balls and their stands are then cut
+in; the views are independent there (each seeded on its own), so with `threads` > 1
+they run at once (numpy and the KD-trees release the GIL; the results are the same).
+Each view other than the reference (0 deg) is registered to it (balls, fine stage kept
+only where it helps, platform fallback). The balls and their stands are then cut
 out of each view and the views merged in the station frame. Pure computation.
 """
 
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,7 +23,7 @@ from pipeline.burst_fusion import FusionConfig
 from pipeline.cleaning import CleaningConfig, clean_view, target_mask
 from pipeline.errors import ReconstructionError
 from pipeline.registration import RegistrationConfig, RegistrationResult, register_two_views
-from pipeline.view_cloud import build_view_cloud
+from pipeline.view_cloud import build_view_cloud, prepare_camera
 
 
 @dataclass(frozen=True)
@@ -63,6 +66,7 @@ def reconstruct(
     registration: RegistrationConfig,
     seed: int = 0,
     color_model: PinholeColor | None = None,
+    threads: int = 1,
 ) -> Reconstruction:
     timings: dict[str, float] = {}
 
@@ -76,20 +80,21 @@ def reconstruct(
         raise ReconstructionError(
             f"no view at 0 deg among {sorted(by_label)}: the 0 deg view is the reference"
         )
-    clouds: dict[str, tuple[np.ndarray, np.ndarray, dict[str, int]]] = {}
-    for view in views:
-        t = time.perf_counter()
+
+    def one_view(view: ViewInput) -> tuple[np.ndarray, np.ndarray, dict[str, int],
+                                           dict[str, float]]:
+        t0 = time.perf_counter()
         # NaN / inf depths are no data: the burst fusion drops them.
         vc = build_view_cloud(view.depth_frames_mm, view.color_bgr, params, fusion,
                               view0_pose, fusion.undistortion, color_model)
-        t = tick("view_cloud", t)
+        t1 = time.perf_counter()
         if len(vc) == 0:
             raise ReconstructionError(
                 f"view {view.label} has no valid depth in any frame: nothing in 0.5-4.5 m, "
                 "or the camera was covered"
             )
         cr = clean_view(vc.points, vc.colors, cleaning, seed=seed)
-        tick("cleaning", t)
+        spent = {"view_cloud": t1 - t0, "cleaning": time.perf_counter() - t1}
         kept = cr.kept_indices
         counts = {"valid_depth": len(vc), "after_cleaning": int(kept.size), **{
             f"removed_{k}": v for k, v in cr.removed.items()}}
@@ -99,7 +104,19 @@ def reconstruct(
                 f"view {view.label} keeps only {kept.size} points inside the pass-through box "
                 f"{box} m: is the tree on the platform axis? (cleaning.box_min/box_max)"
             )
-        clouds[view.label] = (vc.points[kept], vc.colors[kept], counts)
+        return vc.points[kept], vc.colors[kept], counts, spent
+
+    if threads > 1 and len(views) > 1:
+        prepare_camera(params, fusion.undistortion)  # the per-camera tables, computed once
+        with ThreadPoolExecutor(max_workers=min(threads, len(views))) as pool:
+            done = list(pool.map(one_view, views))  # the first view's error first, as in turn
+    else:
+        done = [one_view(view) for view in views]
+    clouds: dict[str, tuple[np.ndarray, np.ndarray, dict[str, int]]] = {}
+    for view, (points, colors, counts, spent) in zip(views, done, strict=True):
+        clouds[view.label] = (points, colors, counts)
+        for name, seconds in spent.items():  # each view's own time, summed over the views
+            timings[name] = timings.get(name, 0.0) + seconds
 
     ref_points = clouds[REFERENCE_LABEL][0]
     transforms = {REFERENCE_LABEL: np.eye(4)}

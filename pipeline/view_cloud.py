@@ -20,7 +20,12 @@ from geometry.kinect_color_map import (
     sample_colors,
 )
 from geometry.kinect_params import CameraParams
-from geometry.kinect_undistort import KinectImageError, undistort_depth
+from geometry.kinect_undistort import (
+    KinectImageError,
+    raw_pixel_coordinates,
+    undistort_depth,
+    undistortion_map,
+)
 from geometry.pinhole_color import PinholeColor
 from pipeline.burst_fusion import FusionConfig, fuse_depth_burst
 from pipeline.depth_points import depth_to_points, raw_depth_to_points
@@ -46,6 +51,15 @@ def _check_pose(camera_to_station: np.ndarray) -> np.ndarray:
             f"camera_to_station must be a finite 4x4 matrix, got shape {pose.shape}"
         )
     return pose
+
+
+def prepare_camera(params: CameraParams, undistortion: str = "exact") -> None:
+    """Compute (and cache) the camera's tables that build_view_cloud uses, once, before
+    views are built on several threads (each would otherwise compute them)."""
+    if undistortion == "nearest":
+        undistortion_map(params.ir)
+    else:
+        raw_pixel_coordinates(params.ir)
 
 
 def build_view_cloud(

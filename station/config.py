@@ -166,6 +166,12 @@ class ProcessingConfig:
         2_000_000, "a --cloud file with more points is thinned while it is read (every k-th "
         "point kept), bounding time and memory", min=1000, max=100_000_000
     )
+    threads: int = opt(
+        2, "threads for a session's per-view stages (burst fusion, cloud, cleaning of its "
+        "views at once) and for reading its frames; the results are the same with any "
+        "number; 1 suits a batch that already runs one worker process per core",
+        min=1, max=64
+    )
     min_primaries_ok: int = opt(2, "fewer primaries than this makes the verdict 'check'", min=0)
     max_ball_residual_ok: float = opt(
         0.005, "ball residual (m) above which the verdict is 'check'", min=0.0

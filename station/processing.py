@@ -91,7 +91,8 @@ def process_session(
     incomplete = _incompleteness(session.manifest, labels)
     views = []
     for label in labels:
-        vf = session.read_view(label, ir=False, verify_all=True)
+        vf = session.read_view(label, ir=False, verify_all=True,
+                               threads=cfg.processing.threads)
         views.append(ViewInput(label, math.radians(vf.angle_deg), vf.depth_mm, vf.color_bgr))
     session.verify_views([label for label in session.manifest["views"] if label not in labels])
     params = session.camera_params()
@@ -103,7 +104,8 @@ def process_session(
     params, color_model, params_source = resolve_camera_params(cfg, serial, params)
     try:
         rec = reconstruct(views, params, pose, cfg.targets.ball_radius, cfg.fusion, cfg.cleaning,
-                          cfg.registration, seed=cfg.processing.seed, color_model=color_model)
+                          cfg.registration, seed=cfg.processing.seed, color_model=color_model,
+                          threads=cfg.processing.threads)
     except (PipelineError, GeometryError) as exc:
         raise ProcessingError(f"session {session_dir}: {exc}") from None
     timings.update({f"reconstruction.{k}": v for k, v in rec.timings_s.items()})

@@ -19,7 +19,7 @@ from station.errors import SessionCorruptError, SessionError
 from station.session_manifest import FRAME_KINDS, MANIFEST_NAME, validate_manifest
 
 _T = TypeVar("_T")
-_READ_THREADS = 2
+READ_THREADS = 2
 
 
 @dataclass(frozen=True)
@@ -71,15 +71,16 @@ class Session:
             )
         return camera
 
-    def read_view(self, label: str, ir: bool = True, verify_all: bool = False) -> ViewFrames:
+    def read_view(self, label: str, ir: bool = True, verify_all: bool = False,
+                  threads: int = READ_THREADS) -> ViewFrames:
         """The view's frames decoded. ir=False (processing, which never uses IR) reads
         and checks the IR files (checksum, header) without decoding them: 20 PNG
         decodes fewer for a 10-frame two-view session. verify_all: the colour frames
         that are not decoded are read and checksummed too, so that after
         `load_session(verify_checksums=False)` every file of the view is read and
         checked once (processing) instead of twice. Files are read, checked and decoded
-        on two threads (hashing and OpenCV's decoders release the GIL); a damaged file
-        is named in the order of the manifest either way."""
+        on `threads` threads (hashing and OpenCV's decoders release the GIL); a damaged
+        file is named in the order of the manifest either way."""
         view = self.manifest["views"].get(label)
         if view is None:
             raise SessionError(f"session {self.directory} has no view {label}")
@@ -99,7 +100,7 @@ class Session:
                     decoders.get(kind))
                 if decode is not None or verify_all:
                     jobs.append((kind, i, frame[kind], decode))
-        with ThreadPoolExecutor(max_workers=_READ_THREADS) as pool:
+        with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
             decoded = list(pool.map(lambda job: self._decode(job[2], job[3]), jobs))
         out: dict[str, list[Any]] = {"color": [], "depth": [], "ir": []}
         for (kind, _, _, decode), value in zip(jobs, decoded, strict=True):

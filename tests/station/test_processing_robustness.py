@@ -82,3 +82,24 @@ def test_missing_and_damaged_frame_files(sim_session_12: Path, tmp_path: Path) -
     assert result.exit_code == exit_codes.BAD_INPUT
     assert "a1_f01_depth.png is missing" in result.stderr
     assert not (broken / "results").exists()
+
+
+def test_views_built_on_two_threads_give_the_same_reconstruction(sim_session_12: Path) -> None:
+    views, params = _views(sim_session_12)
+    pose = view0_camera_pose((0.0, -2.0, 0.9), 0.0)
+    one, two = (reconstruct(views, params, pose, 0.08, FusionConfig(), CleaningConfig(),
+                            RegistrationConfig(), threads=n) for n in (1, 2))
+    assert np.array_equal(one.points, two.points) and np.array_equal(one.colors, two.colors)
+    for label in ("000", "180"):
+        assert one.views[label].counts == two.views[label].counts
+        assert np.array_equal(one.views[label].transform, two.views[label].transform)
+    assert set(two.timings_s) == set(one.timings_s)
+
+
+def test_on_two_threads_the_first_failing_view_is_named(sim_session_12: Path) -> None:
+    views, params = _views(sim_session_12)
+    views[0].depth_frames_mm[:] = 0.0
+    views[1].depth_frames_mm[:] = 0.0
+    with pytest.raises(ReconstructionError, match="view 000 has no valid depth"):
+        reconstruct(views, params, view0_camera_pose((0.0, -2.0, 0.9), 0.0), 0.08,
+                    FusionConfig(), CleaningConfig(), RegistrationConfig(), threads=2)
