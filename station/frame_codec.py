@@ -97,7 +97,7 @@ def _decode(data: bytes, what: str, shape: tuple[int, ...], dtype: type) -> np.n
 
 def decode_depth(data: bytes) -> np.ndarray:
     counts = _decode(data, "depth", (IR_HEIGHT, IR_WIDTH), np.uint16)
-    return (counts.astype(np.float32) / np.float32(DEPTH_COUNTS_PER_MM)).astype(np.float32)
+    return counts.astype(np.float32) / np.float32(DEPTH_COUNTS_PER_MM)  # float32 already
 
 
 def decode_ir(data: bytes) -> np.ndarray:
