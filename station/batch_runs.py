@@ -94,7 +94,11 @@ def run_key(spec: TaskSpec) -> str:
     cal_dir = cfg.calibration.root_path() / str(serial)
     if cfg.calibration.use and serial and cal_dir.is_dir():
         calibration = {p.name: _sha256_file(p) for p in sorted(cal_dir.rglob("*")) if p.is_file()}
-    payload = {"config": cfg.to_dict(), "software": __version__,
+    config = cfg.to_dict()
+    # How many threads ran the stages does not change a result (tested): --jobs 1 and
+    # --jobs N (one thread per worker) find each other's results current.
+    config["processing"].pop("threads", None)
+    payload = {"config": config, "software": __version__,
                "manifest": hashlib.sha256(manifest_bytes).hexdigest(),
                "calibration": calibration}
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()

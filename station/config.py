@@ -169,7 +169,8 @@ class ProcessingConfig:
     threads: int = opt(
         2, "threads for a session's per-view stages (burst fusion, cloud, cleaning of its "
         "views at once) and for reading its frames; the results are the same with any "
-        "number; 1 suits a batch that already runs one worker process per core",
+        "number; `--jobs N` > 1 runs its N single-thread workers with 1 unless this key is "
+        "given with --set",
         min=1, max=64
     )
     min_primaries_ok: int = opt(2, "fewer primaries than this makes the verdict 'check'", min=0)

@@ -78,8 +78,12 @@ def test_local_cluster_of_two_workers_matches_jobs_1(root: Path, serial: dict[st
     assert "a1_f00_depth.png" in result.stderr  # the summary says why
     assert _results(copy) == serial  # the good ones still processed, identically
     assert not list((copy / "tree-0013").glob("*/results"))
+    # One thread per worker: two workers already use the two cores.
+    for saved in copy.glob("tree-*/*/results/result.json"):
+        assert json.loads(saved.read_text())["config"]["processing"]["threads"] == 1
 
-    # A rerun with the same configuration skips both good sessions...
+    # A rerun with the same configuration skips both good sessions (processing.threads,
+    # which does not change a result, is not part of what makes a result current)...
     stamps = {p: p.stat().st_mtime_ns for p in copy.glob("tree-*/*/results/result.json")}
     again = _process(str(copy), "--jobs", "1")
     assert "2 current, not rerun" in again.stderr
