@@ -30,10 +30,11 @@ from pipeline.axis_refinement_config import (
 )
 from pipeline.ball_registration import transform_points
 from pipeline.crown_segments import crown_segments
-from pipeline.two_ball_registration import point_sigma, rms_lever
+from pipeline.two_ball_registration import point_sigma
 from pipeline.two_ball_registration import turn_about_axis as _turn
 
 MAX_DROPS = 3  # cylinders dropped one by one at most (each costs a refit: ~20-50 ms)
+_STEP = float(np.sqrt(np.finfo(float).eps))  # relative forward-difference step (scipy's)
 
 
 @dataclass(frozen=True)
@@ -195,6 +196,30 @@ class _JointFit:
         d = np.linalg.norm(rel - along[:, None] * u[ids], axis=1)
         return d - per[ids, 4], ids
 
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Forward-difference Jacobian (scipy's '2-point' steps), with one evaluation per
+        global parameter and one per cylinder parameter *for all cylinders at once*: a
+        cylinder's parameters move only its own points' residuals, so 5 + 4 evaluations
+        replace 5 per cylinder (30 branch pieces: 9 instead of ~155)."""
+        r0 = self.residuals(q)
+        n_g = self.n_global()
+        jac = np.zeros((r0.size, q.size))
+        steps = _STEP * np.maximum(1.0, np.abs(q))
+        for j in range(n_g):
+            dq = q.copy()
+            dq[j] += steps[j]
+            jac[:, j] = (self.residuals(dq) - r0) / (dq[j] - q[j])
+        ids = np.concatenate([self.id_f, self.id_m])
+        rows = np.arange(ids.size)
+        for k in range(5):
+            cols = n_g + 5 * np.arange(self.n_cyl) + k
+            dq = q.copy()
+            dq[cols] += steps[cols]
+            h = dq[cols] - q[cols]
+            col = n_g + 5 * ids + k  # cylinder points only: the anchors ignore cylinders
+            jac[rows, col] = (self.residuals(dq)[:ids.size] - r0[:ids.size]) / h[ids]
+        return jac
+
     def cylinder_residuals(self, q: np.ndarray) -> list[np.ndarray]:
         r, ids = self._distances(q)
         return [r[ids == k] for k in range(self.n_cyl)]
@@ -260,8 +285,8 @@ def _fit(cylinders: list[_Cylinder], delta: float, shift: np.ndarray, axis: np.n
         try:
             res = least_squares(fit.residuals, fit.initial(delta if with_angle else 0.0,
                                                            shift),
-                                loss="cauchy", f_scale=cfg.fit_scale, x_scale="jac",
-                                max_nfev=100)
+                                jac=fit.jacobian, loss="cauchy", f_scale=cfg.fit_scale,
+                                x_scale="jac", max_nfev=100)
         except (ValueError, np.linalg.LinAlgError):
             return None
         q = res.x[:fit.n_global()]
@@ -304,7 +329,8 @@ def _shift_from_axis_cylinders(cylinders: list[_Cylinder], delta: float,
     near = [_Cylinder(c.fixed, transform_points(turn, c.moving), c.direction) for c in near]
     fit = _JointFit(near, axis, (np.zeros((0, 3)), np.zeros((0, 3))), False, cfg)
     try:
-        res = least_squares(fit.residuals, fit.initial(0.0, shift), loss="cauchy",
+        res = least_squares(fit.residuals, fit.initial(0.0, shift), jac=fit.jacobian,
+                            loss="cauchy",
                             f_scale=cfg.fit_scale, x_scale="jac", max_nfev=100)
     except (ValueError, np.linalg.LinAlgError):
         return shift
@@ -332,6 +358,31 @@ def _angle_observable(cylinders: list[_Cylinder], axis: np.ndarray, far_anchors:
     view = centre - np.asarray(camera_xy, dtype=float)
     view /= np.linalg.norm(view)
     return bool(abs(float((centre - axis) @ view)) >= cfg.min_lever), True
+
+
+def _error_bound(cov: np.ndarray, placed: np.ndarray, cylinders: list[_Cylinder],
+                 axis: np.ndarray, cfg: AxisRefinementConfig) -> float:
+    """A bound on the worst tree point's error, metres: `error_sigmas` standard errors at
+    the farthest point from the axis plus the along-view error the fit cannot
+    see (`systematic_error`: the two halves of a trunk fit 2.5-3 mm apart along the view
+    on the simulator's worst trees, with nothing in the fit's statistics saying so).
+    Without a cylinder near the axis the shift comes from thin ones whose depth bias was
+    taken up, or not, by the bias term: up to `max_depth_bias` more."""
+    lever = float(np.linalg.norm(placed[:, :2] - axis, axis=1).max()) if placed.size else 0.0
+    along = cfg.systematic_error
+    if not any(lv < cfg.min_lever for lv in _levers(cylinders, axis)):
+        along = float(np.hypot(along, cfg.max_depth_bias))
+    # Added, not in quadrature: the along-view error and the angle's arc can point the
+    # same way at the farthest point.
+    return float(along + cfg.error_sigmas * point_sigma(cov, lever))
+
+
+def _implausible(fitted: _Fitted | None, cfg: AxisRefinementConfig) -> bool:
+    """A depth bias or angle beyond what the platform and the sensor can do: something
+    that is no cylinder took the bias term's freedom."""
+    return fitted is not None and bool(fitted.n_bias) and (
+        abs(fitted.bias) > cfg.max_depth_bias
+        or abs(fitted.delta) > np.radians(cfg.max_angle_deg))
 
 
 def _levers(cylinders: list[_Cylinder], axis: np.ndarray) -> list[float]:
@@ -382,9 +433,7 @@ def refine_about_axis(
                               "both views")
     fitted = _fit(cylinders, 0.0, np.zeros(2), axis, (src_a, dst_a), far_anchors, cfg,
                   camera_xy)
-    if fitted is not None and fitted.n_bias and (
-            abs(fitted.bias) > cfg.max_depth_bias
-            or abs(fitted.delta) > np.radians(cfg.max_angle_deg)):
+    if _implausible(fitted, cfg):
         # An implausible bias: a cylinder that is no cylinder (a post, a weed) took the
         # freedom; fit without it.
         fitted = _fit(cylinders, 0.0, np.zeros(2), axis, (src_a, dst_a), far_anchors, cfg,
@@ -393,13 +442,18 @@ def refine_about_axis(
         return AxisRefinement(nominal, 0.0, (0.0, 0.0), len(cylinders), n_anchor,
                               float("nan"), False, False, "the cylinder fit failed")
     crown = 0
-    if not fitted.with_angle and cfg.crown_segments:
-        # Nothing in the low band fixes the angle: the branches both views see may.
+    band_angle = fitted.with_angle  # the low band alone fixed the angle
+    if (cfg.crown_always or not band_angle) and cfg.crown_segments:
+        # The branches both views see away from the axis add levers for the angle (or
+        # give it at all when nothing in the low band does).
         pieces = [_Cylinder(f, m, d) for f, m, d in crown_segments(
             target, placed, axis, cfg, rng)]
         if len(pieces) >= cfg.min_crown_segments:
             with_crown = _fit(fitted.cylinders + pieces, 0.0, np.zeros(2), axis,
                               (src_a, dst_a), far_anchors, cfg, camera_xy, drop_all=True)
+            if _implausible(with_crown, cfg):  # the same rule as for the low band
+                with_crown = _fit(fitted.cylinders + pieces, 0.0, np.zeros(2), axis,
+                                  (src_a, dst_a), far_anchors, cfg, None, drop_all=True)
             kept = 0 if with_crown is None else sum(
                 any(c is p for p in pieces) for c in with_crown.cylinders)
             if with_crown is not None and with_crown.with_angle \
@@ -430,9 +484,9 @@ def refine_about_axis(
              "angle not observable (fewer than two cylinders or balls away from the axis): "
              "shift only")
     if with_angle:
-        sigma = point_sigma(cov, rms_lever(source, nominal, axis))
-        estimated = float(np.hypot(sigma, cfg.systematic_error))
-        confidence = "branches" if crown else "weak angle" if weak else "refined"
+        estimated = _error_bound(cov, placed, cylinders, axis, cfg)
+        confidence = ("branches" if crown and not band_angle else "weak angle" if weak
+                      else "refined")
     else:  # the angle error is what it was: not known
         estimated, confidence = float("nan"), "shift only"
     bias_note = "" if np.isnan(bias) else f", depth bias {bias * 1000:+.2f} mm"

@@ -70,10 +70,16 @@ class AxisRefinementConfig:
         min=0.0, max=0.05
     )
     systematic_error: float = opt(
-        0.001, "error the refinement leaves beyond its statistics (the trunk's own depth "
-        "error: 1 mm RMS along the view on the benchmark's standard set), metres; enters "
+        0.003, "along-view error of the shift the fit cannot see (the joint fit of a trunk's "
+        "two opposite halves: up to 3.2 mm on the benchmark's hard set, 2.4 mm on its "
+        "standard set, with fit residuals as good as elsewhere), metres; enters "
         "estimated_error",
         min=0.0, max=0.05
+    )
+    error_sigmas: float = opt(
+        3.0, "estimated_error (a bound on the worst tree point) adds this many standard "
+        "errors of the fit at the farthest point from the axis to systematic_error (2 left "
+        "hard tree 17 under its true 3.6 mm)", min=0.0, max=10.0
     )
     shift_from_axis: bool = opt(
         True, "after the joint fit, refit the shift on the cylinders near the axis alone "
@@ -84,8 +90,14 @@ class AxisRefinementConfig:
         "axis (their radius fits small: lost grazing edges)"
     )
     crown_segments: bool = opt(
-        True, "when the low band leaves the angle unobservable, add straight branch pieces "
-        "both views see away from the axis (pipeline/crown_segments.py) to the cylinder fit"
+        True, "add straight branch pieces both views see away from the axis "
+        "(pipeline/crown_segments.py) to the cylinder fit (always, or with crown_always "
+        "false only when the low band leaves the angle unobservable)"
+    )
+    crown_always: bool = opt(
+        True, "add the branch pieces to every refinement, not only when the low band leaves "
+        "the angle unobservable (forced fallback, worst tree max: hard set 0.58 -> 0.49 cm, "
+        "standard set 0.40 -> 0.25 cm; ~1 s more CPU per fallback)"
     )
     crown_high: float = opt(2.0, "highest branch piece used, metres", min=0.0, max=5.0)
     segment_spacing: float = opt(

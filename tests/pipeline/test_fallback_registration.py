@@ -118,6 +118,7 @@ def test_balls_missing_the_stands_and_trunk_refine_the_fallback(
 
 
 NO_BRANCHES = RegistrationConfig(fallback=AxisRefinementConfig(crown_segments=False))
+BAND_ONLY = RegistrationConfig(fallback=AxisRefinementConfig(crown_always=False))
 
 
 def test_with_only_the_trunk_the_branches_give_the_angle() -> None:
@@ -130,7 +131,9 @@ def test_with_only_the_trunk_the_branches_give_the_angle() -> None:
     assert abs(np.degrees(ref.angle_correction_rad) - 0.8) < 0.1
     err = _tree_error(tv, res)
     assert err.mean() <= 0.002 and err.max() <= 0.003
-    assert 0.0 < ref.estimated_error < 0.003
+    # A bound on the worst point: the along-view error it cannot see is in it.
+    assert err.max() <= ref.estimated_error
+    assert ref.estimated_error >= AxisRefinementConfig().systematic_error
     assert any("branch pieces" in n for n in res.notes)
     assert res.as_record()["refinement"]["branch_pieces"] == ref.branch_pieces
 
@@ -188,9 +191,10 @@ def test_the_stands_depth_bias_is_taken_up_and_the_shift_comes_from_the_trunk() 
     assert err_before.mean() > 0.0018  # the stands' bias went into the shift
     assert err.mean() <= 0.001 and err.max() <= 0.0015
     assert before.refinement is not None and np.isnan(before.refinement.depth_bias)
-    # The result says how good it thinks it is, and the truth is within reach of it.
-    assert ref.confidence == "refined" and 0.0 < ref.estimated_error < 0.003
-    assert err.mean() < 2.0 * ref.estimated_error
+    # The result says how good it thinks it is: a bound the truth stays under (the band
+    # gave the angle, so the branch pieces that joined do not make it "branches").
+    assert ref.confidence == "refined" and ref.branch_pieces >= 3
+    assert err.max() <= ref.estimated_error
     record = res.as_record()["refinement"]
     assert record["estimated_error_m"] == pytest.approx(ref.estimated_error)
     assert record["depth_bias_m"] == pytest.approx(ref.depth_bias)
@@ -243,8 +247,8 @@ def test_a_square_post_off_the_axis_is_dropped_and_does_not_turn_the_angle() -> 
     tv = _square_post(sv.two_views(38, true_transform=truth, with_balls=False),
                       (0.45, -0.35), half=0.05)
     loose = _register(tv, RegistrationConfig(fallback=AxisRefinementConfig(
-        max_off_axis_fit_rms=0.004)))  # the post kept, as before
-    res = _register(tv)
+        max_off_axis_fit_rms=0.004, crown_always=False)))  # the post kept, as before
+    res = _register(tv, BAND_ONLY)  # the low band's cylinders alone
     ref = res.refinement
     assert ref is not None and ref.used and ref.angle_estimated
     assert ref.cylinders == 4  # trunk and three stands; the post went
