@@ -57,6 +57,7 @@ def main() -> None:
     fb_maxes: list[float] = []
     fb_times: list[float] = []
     fb_by_confidence: dict[str, list[tuple[float, float, float]]] = {}
+    fb_ok_limit: list[float] = []  # processing.max_registration_error_ok per tree
     fallbacks: list[str] = []
     by_placement: dict[str, list[tuple[float, float]]] = {}
     by_path: dict[str, list[tuple[float, float]]] = {}
@@ -110,6 +111,7 @@ def main() -> None:
                     fb_means.append(mean)
                     fb_maxes.append(worst)
                     ref = reg.refinement
+                    fb_ok_limit.append(cfg.processing.max_registration_error_ok)
                     fb_by_confidence.setdefault(
                         "not refined" if ref is None or not ref.used else ref.confidence, []
                     ).append((mean, worst, float("nan") if ref is None else ref.estimated_error))
@@ -142,10 +144,28 @@ def main() -> None:
         print(f"    refinement {confidence}: {len(rows)} views, error mean of means "
               f"{statistics.mean(r[0] for r in rows) * 100:.3f} cm, max "
               f"{max(r[1] for r in rows) * 100:.3f} cm{within}")
+    if fb_means:
+        _print_promise(fb_by_confidence, fb_ok_limit[0])
     print("  stage time per session (median, s): " + ", ".join(
         f"{k} {statistics.median(v):.3f}" for k, v in stage_times.items()))
     print(f"  reconstruction median {statistics.median(times):.3f} s, max {max(times):.3f} s "
           f"(target <= 0.5 s, one core); session loading median {statistics.median(loads):.3f} s")
+
+
+def _print_promise(by_confidence: dict[str, list[tuple[float, float, float]]],
+                   limit: float) -> None:
+    """Would the fallback's own error figure have let a verdict say OK, and was it right:
+    an estimated error under `limit` must mean a true max error under it too."""
+    rows = [r for v in by_confidence.values() for r in v]
+    ok = [(worst, est) for _, worst, est in rows if math.isfinite(est) and est <= limit]
+    under = sum(math.isfinite(est) and est < worst for _, worst, est in rows)
+    over = [(worst, est) for _, worst, est in rows if worst > limit]
+    print(f"    estimated error under the {limit * 1000:.1f} mm CHECK limit (would be OK) in "
+          f"{len(ok)} of {len(rows)} views, of which {sum(w > limit for w, _ in ok)} exceed it "
+          f"in truth (must be 0); estimated error below the true max error in {under} views; "
+          f"{len(over)} views over the limit in truth, estimated "
+          + ("-" if not over else f"{min(e for _, e in over) * 1000:.2f}-"
+             f"{max(e for _, e in over) * 1000:.2f} mm"))
 
 
 def _accuracy(reg: RegistrationResult) -> str:

@@ -461,7 +461,9 @@ def refine_about_axis(
                 crown, fitted = kept, with_crown
     delta, shift, with_angle = fitted.delta, fitted.shift, fitted.with_angle
     weak = fitted.weak
-    if with_angle and cfg.shift_from_axis:
+    if with_angle and cfg.shift_from_axis and not crown:
+        # With branch pieces the joint fit's shift is kept: their common depth bias
+        # against the trunk measured better than the trunk's two halves alone.
         shift = _shift_from_axis_cylinders(fitted.cylinders, delta, shift, axis, cfg)
     cylinders, rms, cov = fitted.cylinders, fitted.rms, fitted.cov
     bias = fitted.bias if fitted.n_bias else float("nan")

@@ -77,9 +77,10 @@ class AxisRefinementConfig:
         min=0.0, max=0.05
     )
     error_sigmas: float = opt(
-        3.0, "estimated_error (a bound on the worst tree point) adds this many standard "
-        "errors of the fit at the farthest point from the axis to systematic_error (2 left "
-        "hard tree 17 under its true 3.6 mm)", min=0.0, max=10.0
+        4.0, "estimated_error (a bound on the worst tree point) adds this many standard "
+        "errors of the fit at the farthest point from the axis to systematic_error (the "
+        "points of a piece are not independent: 3 left hard tree 32 just under its true "
+        "3.7 mm)", min=0.0, max=10.0
     )
     shift_from_axis: bool = opt(
         True, "after the joint fit, refit the shift on the cylinders near the axis alone "

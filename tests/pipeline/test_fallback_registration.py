@@ -179,8 +179,8 @@ def test_the_stands_depth_bias_is_taken_up_and_the_shift_comes_from_the_trunk() 
     tv = _stands_pulled_toward_the_camera(
         sv.two_views(37, true_transform=truth, with_balls=False), 0.0015)
     before = _register(tv, RegistrationConfig(fallback=AxisRefinementConfig(
-        depth_bias=False, shift_from_axis=False)))  # the refinement as it was
-    res = _register(tv)
+        depth_bias=False, shift_from_axis=False, crown_always=False)))  # as it was
+    res = _register(tv, BAND_ONLY)  # the shift from the trunk: no branch pieces
     ref = res.refinement
     assert ref is not None and ref.used and ref.angle_estimated
     assert abs(np.degrees(ref.angle_correction_rad) - 0.7) < 0.05
@@ -191,10 +191,15 @@ def test_the_stands_depth_bias_is_taken_up_and_the_shift_comes_from_the_trunk() 
     assert err_before.mean() > 0.0018  # the stands' bias went into the shift
     assert err.mean() <= 0.001 and err.max() <= 0.0015
     assert before.refinement is not None and np.isnan(before.refinement.depth_bias)
-    # The result says how good it thinks it is: a bound the truth stays under (the band
-    # gave the angle, so the branch pieces that joined do not make it "branches").
-    assert ref.confidence == "refined" and ref.branch_pieces >= 3
-    assert err.max() <= ref.estimated_error
+    # The result says how good it thinks it is: a bound the truth stays under.
+    assert ref.confidence == "refined" and err.max() <= ref.estimated_error
+    # With the branch pieces (the default) the shift is the joint fit's: these synthetic
+    # pieces lack the stands' bias, so it is worse here (1.7 mm mean), but within its
+    # bound; the band gave the angle, so the pieces do not make it "branches".
+    default = _register(tv)
+    full = default.refinement
+    assert full is not None and full.confidence == "refined" and full.branch_pieces >= 3
+    assert _tree_error(tv, default).max() <= full.estimated_error
     record = res.as_record()["refinement"]
     assert record["estimated_error_m"] == pytest.approx(ref.estimated_error)
     assert record["depth_bias_m"] == pytest.approx(ref.depth_bias)
