@@ -9,12 +9,15 @@ each view sees one side of each. One joint fit puts both views' halves of every 
 cylinder on a common cylinder (own centre, lean and radius) under one turn and shift,
 plus one common depth bias of the halves away from the axis (a thin cylinder's radius
 fits small, which pulls its halves together); the cylinders away from the axis fix the
-angle, and the shift is then refitted on the trunk (near the axis) alone with the angle
-held. Cylinders that fit badly (square posts, weeds, clutter) are dropped one by one and
-the fit repeated; the angle is estimated only while enough stays away from the axis. A
-single ball paired by the nominal rotation enters the fit as a point term (two balls are
-the registration's own path: pipeline/two_ball_registration.py). The result says how
-sure it is (confidence, estimated error). Measured: docs/pipeline-registration.md.
+angle. Straight branch pieces both views see join the fit as cylinders of their own
+direction (pipeline/crown_segments.py); without them the shift is refitted on the trunk
+(near the axis) alone with the angle held. Cylinders that fit badly (square posts,
+weeds, clutter) are dropped one by one and the fit repeated; the angle is estimated
+only while enough stays away from the axis. A single ball paired by the nominal
+rotation enters the fit as a point term (two balls are the registration's own path:
+pipeline/two_ball_registration.py). The result says how sure it is (confidence, and an
+estimated error that bounds the worst tree point).
+Measured: docs/pipeline-registration.md.
 """
 
 from __future__ import annotations
@@ -364,8 +367,8 @@ def _error_bound(cov: np.ndarray, placed: np.ndarray, cylinders: list[_Cylinder]
                  axis: np.ndarray, cfg: AxisRefinementConfig) -> float:
     """A bound on the worst tree point's error, metres: `error_sigmas` standard errors at
     the farthest point from the axis plus the along-view error the fit cannot
-    see (`systematic_error`: the two halves of a trunk fit 2.5-3 mm apart along the view
-    on the simulator's worst trees, with nothing in the fit's statistics saying so).
+    see (`systematic_error`: the shift was 2.5-3 mm off along the view on the
+    simulator's worst trees, with nothing in the fit's statistics saying so).
     Without a cylinder near the axis the shift comes from thin ones whose depth bias was
     taken up, or not, by the bias term: up to `max_depth_bias` more."""
     lever = float(np.linalg.norm(placed[:, :2] - axis, axis=1).max()) if placed.size else 0.0

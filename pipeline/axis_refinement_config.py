@@ -70,10 +70,10 @@ class AxisRefinementConfig:
         min=0.0, max=0.05
     )
     systematic_error: float = opt(
-        0.003, "along-view error of the shift the fit cannot see (the joint fit of a trunk's "
-        "two opposite halves: up to 3.2 mm on the benchmark's hard set, 2.4 mm on its "
-        "standard set, with fit residuals as good as elsewhere), metres; enters "
-        "estimated_error",
+        0.003, "along-view error of the shift the fit cannot see (two opposite halves of "
+        "each cylinder; forced fallback on the benchmark's hard set: up to 3.2 mm from the "
+        "trunk alone, 2.8 mm with the branch pieces, with fit residuals as good as "
+        "elsewhere), metres; enters estimated_error",
         min=0.0, max=0.05
     )
     error_sigmas: float = opt(

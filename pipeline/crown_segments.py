@@ -1,8 +1,8 @@
 """Straight pieces of branch that both views see away from the platform axis: cylinders
-for the fallback refinement when the low band has too little away from the axis to fix
-the angle (a stand hidden, a post dropped). Each view sees one side of a branch, as of a
-stand; a piece is a ball of points around a seed whose two views' points together are
-line-like (PCA), with enough points from each view.
+for the fallback refinement, levers for its angle (and the only ones when the low band
+has too little away from the axis: a stand hidden, a post dropped). Each view sees one
+side of a branch, as of a stand; a piece is a ball of points around a seed whose two
+views' points together are line-like (PCA), with enough points from each view.
 """
 
 from __future__ import annotations
