@@ -58,11 +58,13 @@ def steady_state(root: Path, jobs: int) -> tuple[float, float, float]:
     warmed LocalCluster of `jobs` workers. Task seconds over jobs x elapsed is how busy
     the workers were (the rest: waiting for the last task); CPU per session shows
     whether a second worker slowed each session down (shared cores, memory)."""
-    from station.batch_runs import TaskSpec, Variant, run_task
+    from station.batch_runs import TaskSpec, Variant, one_thread_per_worker, run_task
     from station.local_cluster import local_client
     from station.session_index import find_session_dirs
 
-    specs = [TaskSpec(str(s), Variant(), None, (), True) for s in find_session_dirs(root)]
+    # The tasks `--jobs N` sends (one thread each), on the cluster it starts.
+    specs = [TaskSpec(str(s), Variant(), None, one_thread_per_worker(()), True)
+             for s in find_session_dirs(root)]
     with local_client(jobs) as client:  # the cluster --jobs N starts
         client.run(lambda: __import__("station.processing"))
         cpu = sum(client.run(_cpu_seconds).values())

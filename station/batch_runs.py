@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -67,6 +68,15 @@ def sweep_variants(sweeps: list[str]) -> list[Variant]:
         name = "results-" + "+".join(f"{k}={v}" for k, v in combo)
         variants.append(Variant(name, tuple(f"{k}={v}" for k, v in combo), dict(combo)))
     return variants
+
+
+def one_thread_per_worker(overrides: Sequence[str]) -> tuple[str, ...]:
+    """The overrides of a task on a LocalCluster's workers (one per core): its stages on
+    one thread (`processing.threads=1`) unless the overrides set the key themselves; a
+    second thread per worker would only contend for the cores the other workers use."""
+    if any(o.strip().startswith("processing.threads") for o in overrides):
+        return tuple(overrides)
+    return (*overrides, "processing.threads=1")
 
 
 def _sha256_file(path: Path) -> str:

@@ -19,7 +19,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from fileio.atomic_io import write_bytes_atomic
-from station.batch_runs import TaskSpec, Variant, run_task
+from station.batch_runs import TaskSpec, Variant, one_thread_per_worker, run_task
 from station.cli import exit_codes
 from station.cli.common import err_console
 
@@ -108,11 +108,8 @@ def run_batch(sessions: list[Path], config: Path | None, overrides: list[str], j
               variants: list[Variant] | None = None, sweep_table: Path | None = None,
               *, connect_timeout_s: float) -> int:
     variants = variants or [Variant()]
-    if scheduler is None and jobs > 1 and not any(
-            o.strip().startswith("processing.threads") for o in overrides):
-        # One worker process per core already uses the cores: a second thread per worker
-        # would only contend (processing.threads).
-        overrides = [*overrides, "processing.threads=1"]
+    if scheduler is None and jobs > 1:
+        overrides = list(one_thread_per_worker(overrides))
     specs = [TaskSpec(str(s), v, str(config) if config else None, tuple(overrides), force)
              for s in sessions for v in variants]
     results = _run(specs, scheduler, jobs, connect_timeout_s)
