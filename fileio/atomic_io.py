@@ -79,34 +79,29 @@ def _deferred_written(path: Path) -> None:
 
 def sync_files(paths: list[Path]) -> None:
     """fsync every file of `paths`, on several threads (fsync releases the GIL)."""
-    def sync(path: Path) -> None:
-        try:
-            fd = os.open(path, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
-        except OSError as exc:
-            raise storage_error(path, exc) from None
-
     if len(paths) <= 1:
         for path in paths:
-            sync(path)
+            _fsync_path(path)
         return
     with ThreadPoolExecutor(max_workers=min(_SYNC_THREADS, len(paths))) as pool:
-        list(pool.map(sync, paths))
+        list(pool.map(_fsync_path, paths))
 
 
 def fsync_dir(directory: Path) -> None:
     """Make the renames into `directory` durable (StorageError if the OS refuses)."""
+    _fsync_path(directory)
+
+
+def _fsync_path(path: Path) -> None:
+    """fsync a file or a directory by path (StorageError if the OS refuses)."""
     try:
-        fd = os.open(directory, os.O_RDONLY)
+        fd = os.open(path, os.O_RDONLY)
         try:
             os.fsync(fd)
         finally:
             os.close(fd)
     except OSError as exc:
-        raise storage_error(directory, exc) from None
+        raise storage_error(path, exc) from None
 
 
 def storage_error(path: Path, exc: OSError) -> StorageError:

@@ -112,23 +112,12 @@ def test_raw_pixel_coordinates_invert_the_distortion_exactly() -> None:
 
 def _whole_frame_newton(ir: IrParams) -> tuple[np.ndarray, np.ndarray]:
     """The inverse as one whole-frame Newton iteration (what the blocked one replaces)."""
-    from geometry.kinect_undistort import MAX_NEWTON_STEPS, NEWTON_TOLERANCE_PX
+    from geometry.kinect_undistort import MAX_NEWTON_STEPS, NEWTON_TOLERANCE_PX, _newton_step
 
     rows, cols = np.mgrid[0:424, 0:512].astype(np.float64)
     x, y = cols.copy(), rows.copy()
-    h = 1e-3
     for _ in range(MAX_NEWTON_STEPS):
-        xd, yd = distort(x, y, ir)
-        ex, ey = xd - cols, yd - rows
-        ax, ay = distort(x + h, y, ir)
-        bx, by = distort(x, y + h, ir)
-        j11, j21 = (ax - xd) / h, (ay - yd) / h
-        j12, j22 = (bx - xd) / h, (by - yd) / h
-        det = j11 * j22 - j12 * j21
-        step_x, step_y = (j22 * ex - j12 * ey) / det, (-j21 * ex + j11 * ey) / det
-        x -= step_x
-        y -= step_y
-        if max(np.abs(step_x).max(), np.abs(step_y).max()) < NEWTON_TOLERANCE_PX:
+        if _newton_step(x, y, cols, rows, ir) < NEWTON_TOLERANCE_PX:
             break
     return x, y
 
