@@ -10,8 +10,9 @@
 - `fork_ambiguous`: at a fork on the branch two continuations scored close.
 - `shared_base`: from its start the primary runs beside another for more than
   `flag_shared_base_length` (pipeline.shared_base), or its skeleton ran beside the trunk
-  and that part was taken as trunk (`Branch.trunk_run`): the trunk top, and so where the
-  primary starts and where it is cut, is unsure.
+  and that part was taken as trunk (`Branch.trunk_run`), or the trunk's top below it is
+  branch-thin (`thin_trunk_top`): the trunk top, and so where the primary starts and
+  where it is cut, is unsure.
 - `clutter_cut`: a member running down to the ground (a trellis post, weeds) was cut away
   from the skeleton at a node of this branch (pipeline.clutter_members): the branch
   touches clutter there, so where it goes on is unsure.
@@ -136,12 +137,38 @@ def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
     return reasons
 
 
+def thin_trunk_top(branch: Branch, structure: TreeStructure, skeleton: Skeleton,
+                   fit: SkeletonFit, cfg: AnalysisConfig) -> float:
+    """Length (m) of the trunk's top, up to where `branch` begins, whose measured radius is
+    under `flag_thin_trunk_ratio` of the trunk radius; 0 unless the branch begins at the
+    trunk's top. Such a top is a primary the trunk path ran into (it grew up beside the
+    trunk): the primary began lower, so its length and its cut are unsure (hard tree 20:
+    the trunk went 34 cm up a primary, whose cut came out 11 cm off, unflagged)."""
+    radius = float(skeleton.parameters.get("trunk_radius", float("nan")))
+    trunk = np.asarray(structure.trunk, dtype=np.int64)
+    if len(trunk) < 2 or not np.isfinite(radius) or branch.nodes[0] != trunk[-1]:
+        return 0.0
+    thin = fit.node_radius[trunk] < cfg.flag_thin_trunk_ratio * radius  # NaN: not thin
+    k = len(trunk)
+    while k > 0 and thin[k - 1]:
+        k -= 1
+    if k == len(trunk):
+        return 0.0
+    top = np.asarray(skeleton.nodes)[trunk[max(k - 1, 0):]]
+    return float(np.linalg.norm(np.diff(top, axis=0), axis=1).sum())
+
+
 def _shared_base_reason(branch: Branch, structure: TreeStructure, skeleton: Skeleton,
                         fit: SkeletonFit, cfg: AnalysisConfig) -> str | None:
     if branch.trunk_run > 0:
         return (f"its skeleton ran {branch.trunk_run * 100:.0f} cm beside the trunk (a chain "
                 "on the trunk's surface, taken as trunk): where it leaves the trunk is "
                 "unsure")
+    thin = thin_trunk_top(branch, structure, skeleton, fit, cfg)
+    if thin > cfg.flag_thin_trunk_length:
+        return (f"the trunk's last {thin * 100:.0f} cm below it are branch-thin (under "
+                f"{cfg.flag_thin_trunk_ratio:.0%} of the trunk's radius): the trunk ran up "
+                "this primary, which starts lower; its length and cut are unsure")
     radius = float(skeleton.parameters.get("trunk_radius", float("nan")))
     if not np.isfinite(radius):  # no trunk ring: the radius measured at the primary's base
         base = fit.node_radius[np.asarray(branch.nodes[:6])]

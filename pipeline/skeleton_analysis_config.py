@@ -164,6 +164,16 @@ class AnalysisConfig:
         "start is flagged (its start, and the cut by a third of this, unsure), m",
         min=0.0
     )
+    flag_thin_trunk_ratio: float = opt(
+        0.6, "shared_base: trunk nodes whose measured radius is under this fraction of the "
+        "trunk radius are a branch the trunk path ran into, not trunk",
+        min=0.0, max=1.0
+    )
+    flag_thin_trunk_length: float = opt(
+        0.10, "shared_base: a primary that begins at the trunk's top after more than this "
+        "of such thin trunk is flagged (it started lower: its length and cut unsure), m",
+        min=0.0
+    )
     cut_fork_clearance: float = opt(
         0.03, "a pruning point closer than this (along the primary) to a fork on it, where "
         "a lateral leaves and the skeleton's nodes are pulled toward the lateral, moves "

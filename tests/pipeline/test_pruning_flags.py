@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -203,3 +204,32 @@ def test_primaries_parting_at_the_trunk_top_are_not_shared_base() -> None:
     paths = [[(0.8, 0.0, 1.2)], [(-0.5, 0.6, 1.1)], [(-0.4, -0.7, 1.0)]]
     flags = _shared_flags(_chain_skeleton(paths, 0.6))
     assert len(flags) == 3 and all("shared_base" not in f for f in flags)
+
+
+def _trunk_then_primary(top_radius: float) -> tuple[Skeleton, TreeStructure, SimpleNamespace]:
+    """A 60 cm trunk of 6 cm radius (nodes every 6 cm), its last four nodes measured at
+    `top_radius`, and a primary beginning at its top."""
+    from pipeline.skeleton_analysis import Branch
+
+    trunk_nodes = np.column_stack([np.zeros(11), np.zeros(11), np.linspace(0.0, 0.6, 11)])
+    tip = np.array([[0.0, 0.1, 0.8], [0.0, 0.2, 1.0]])
+    skel = Skeleton(np.vstack([trunk_nodes, tip]), np.array([-1, *range(10), 10, 11]),
+                    parameters={"trunk_radius": 0.06})
+    radius = np.r_[np.full(7, 0.06), np.full(4, top_radius), 0.02, 0.01]
+    primary = Branch(1, "primary", (10, 11, 12), 0.45, skel.nodes[[10, 11, 12]])
+    trunk = Branch(0, "trunk", tuple(range(11)), 0.6, trunk_nodes)
+    st = TreeStructure(("trunk",) * 11 + ("primary",) * 2, tuple(range(11)), (10,),
+                       (trunk, primary), (), ())
+    return skel, st, SimpleNamespace(node_radius=radius)
+
+
+@pytest.mark.parametrize(("top_radius", "thin_m"), [(0.025, 0.24), (0.05, 0.0)])
+def test_a_trunk_top_as_thin_as_a_branch_is_measured(top_radius: float, thin_m: float) -> None:
+    # The trunk path ran 24 cm up a primary (4 edges of 6 cm at 2.5 cm radius); a trunk
+    # tapering to 5 cm is still trunk.
+    from pipeline.pruning_flags import thin_trunk_top
+    from pipeline.skeleton_analysis import AnalysisConfig
+
+    skel, st, fit = _trunk_then_primary(top_radius)
+    got = thin_trunk_top(st.branches[1], st, skel, fit, AnalysisConfig())  # type: ignore[arg-type]
+    assert got == pytest.approx(thin_m)
