@@ -31,7 +31,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from pipeline.polyline import arc_lengths
+from pipeline.polyline import arc_lengths, polyline_length
 from pipeline.shared_base import shared_run
 from pipeline.skeleton_analysis import AnalysisConfig, Branch, PruningPoint, TreeStructure
 from pipeline.skeleton_fit import SkeletonFit
@@ -155,7 +155,7 @@ def thin_trunk_top(branch: Branch, structure: TreeStructure, skeleton: Skeleton,
     if k == len(trunk):
         return 0.0
     top = np.asarray(skeleton.nodes)[trunk[max(k - 1, 0):]]
-    return float(np.linalg.norm(np.diff(top, axis=0), axis=1).sum())
+    return polyline_length(top)
 
 
 def _shared_base_reason(branch: Branch, structure: TreeStructure, skeleton: Skeleton,

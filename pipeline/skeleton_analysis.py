@@ -344,7 +344,7 @@ def _back_node(nodes: np.ndarray, path: list[int], cfg: AnalysisConfig) -> int:
     i = max(0, len(path) - 1 - cfg.turn_window)
     if cfg.continuation_back_length <= 0.0:
         return path[i]
-    arc = float(np.linalg.norm(np.diff(nodes[path[i:]], axis=0), axis=1).sum())
+    arc = polyline_length(nodes[path[i:]])
     while i > 0 and arc < cfg.continuation_back_length:
         arc += float(np.linalg.norm(nodes[path[i]] - nodes[path[i - 1]]))
         i -= 1

@@ -46,7 +46,6 @@ __all__ = ["LOCK_NAME", "SessionWriter", "new_session_dir"]
 # run ended: a manifest is ~10-60 kB; this file is deleted to make room when a save fails.
 RESERVE_NAME = ".space-reserve"
 RESERVE_BYTES = 512 * 1024
-_FIELDS = FIELDS
 
 
 def new_session_dir(root: Path, tree_id: int, now: dt.datetime | None = None) -> Path:
@@ -200,7 +199,7 @@ class SessionWriter:
             attempts = [view, *view.get("earlier_attempts", [])]
             for attempt in attempts:
                 for frame in attempt.get("frames", []):
-                    for kind in _FIELDS:
+                    for kind in FIELDS:
                         entry = frame.get(kind)
                         if isinstance(entry, dict) and isinstance(entry.get("file"), str):
                             names.add(entry["file"])

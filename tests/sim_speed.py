@@ -5,6 +5,8 @@ on it (a Ctrl-C during a move) set their own slow platform."""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 QUICK_PLATFORM = ("sim.max_rate_deg_per_min=360000", "sim.accel_deg_per_s2=100000")
 QUICK_SCAN = (*QUICK_PLATFORM, "scan.settle_s=0", "sim.pace_frames=false")
 
@@ -16,4 +18,9 @@ def quick_scan_keys(burst_frames: int) -> list[str]:
 
 def quick_scan_options(burst_frames: int) -> list[str]:
     """The same as command-line options: `--set KEY=VALUE` pairs."""
-    return [arg for key in quick_scan_keys(burst_frames) for arg in ("--set", key)]
+    return set_options(quick_scan_keys(burst_frames))
+
+
+def set_options(keys: Iterable[str]) -> list[str]:
+    """`KEY=VALUE` settings as command-line options: `--set KEY=VALUE` pairs."""
+    return [arg for key in keys for arg in ("--set", key)]

@@ -14,11 +14,10 @@ from station.cli import exit_codes
 from station.cli.app import app
 from station.session_loader import load_session
 from tests.drivers.fake_pylibfreenect2 import make_module
-from tests.sim_speed import QUICK_PLATFORM
+from tests.sim_speed import QUICK_PLATFORM, set_options
 
 runner = CliRunner()
-FAST = [arg for key in (*QUICK_PLATFORM, "scan.settle_s=0", "scan.burst_frames=3")
-        for arg in ("--set", key)]
+FAST = set_options((*QUICK_PLATFORM, "scan.settle_s=0", "scan.burst_frames=3"))
 
 
 def test_scan_with_the_kinect_chosen_by_serial(tmp_path: Path,
