@@ -1,16 +1,17 @@
 """Helpers of the fault matrix: run the real `station` command on the simulated station,
-with a fault delivered at an exact phase (JUJUBE_SIM_FAULT_AT), and read what it left."""
+with a fault delivered at an exact phase (JUJUBE_SIM_FAULT_AT), and read what it left.
+Each run is a process of its own, forked from one that has the station's modules
+imported (tests/station_fork.py); `fresh=True` starts a new interpreter instead."""
 
 from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from tests.sim_speed import quick_scan_options
+from tests.station_fork import run_fresh, run_station
 
 FAST = [*quick_scan_options(2), "--set", "platform.response_timeout_s=0.5"]
 
@@ -32,15 +33,15 @@ class Run:
         return lines[-1] if lines else ""
 
 
-def station(args: list[str], tmp: Path, fault: str | None = None, timeout: float = 90) -> Run:
+def station(args: list[str], tmp: Path, fault: str | None = None, timeout: float = 90,
+            fresh: bool = False) -> Run:
     board = tmp / "board.json"
     board.unlink(missing_ok=True)
     env = {**os.environ, "COLUMNS": "100", "JUJUBE_SIM_BOARD_LOG": str(board)}
     env.pop("JUJUBE_SIM_FAULT_AT", None)
     if fault:
         env["JUJUBE_SIM_FAULT_AT"] = fault
-    proc = subprocess.run([sys.executable, "-m", "station.cli.app", *args], env=env,
-                          capture_output=True, text=True, timeout=timeout, cwd=tmp)
+    proc = (run_fresh if fresh else run_station)(args, env, tmp, timeout)
     state = json.loads(board.read_text()) if board.is_file() else None
     return Run(proc.returncode, proc.stdout, proc.stderr, state)
 

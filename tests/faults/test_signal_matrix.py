@@ -27,6 +27,10 @@ FAST_CASES = {("connect", "HUP"), ("move", "TERM"), ("write", "KILL"), ("return"
 # Views stored before the phase's fault (the fault comes on view 180's way).
 STORED_BEFORE = {"connect": 0, "camera": 0, "move": 1, "capture": 1, "write": 1,
                  "return": 2, "processing": 2}
+# Each run is forked from a process with the station's modules imported (a process of its
+# own: its signals, exit status and stdio are real); this case runs the installed `station`
+# script in a fresh interpreter, end to end.
+FRESH_INTERPRETER = ("return", "INT")
 # A scan killed there is then resumed to a complete, processed session (one view missing,
 # none missing); test_session_truth repairs a killed session in the quick run.
 RESUMED_AFTER_KILL = {"move", "return"}
@@ -42,7 +46,7 @@ def test_signal_at_phase(phase: str, sig: str, tmp_path: Path) -> None:
     root = tmp_path / "sessions"
     process = ["--process"] if phase == "processing" else ["--no-process"]
     run = station(["scan", "--tree", "4", "--sim", *process, "--sessions", str(root), *FAST],
-                  tmp_path, fault=f"{phase}:{sig}")
+                  tmp_path, fault=f"{phase}:{sig}", fresh=(phase, sig) == FRESH_INTERPRETER)
     [session] = [p.parent for p in root.glob("tree-0004/*/manifest.json")]
     m = load_session(session, verify_checksums=True).manifest  # nothing captured is lost
     stored = [lbl for lbl, v in m["views"].items() if v["accepted"]]

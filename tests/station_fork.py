@@ -1,0 +1,221 @@
+"""The real `station` command in a process of its own, without paying for its imports.
+
+A fault-matrix case runs `station scan --sim` as a separate process (its signals, exit
+status and stdio are what a shell sees), and about half of such a run's CPU was the
+fresh interpreter importing numpy, scipy, Open3D, typer and the station (1.0-1.3 s of
+2.2-2.6 s). Here a server process imports those once; each run is a child forked from it
+that calls the same entry point as the installed script (`station.cli.app:main`) with
+its own argv, environment, working directory and stdio, and exits as an interpreter
+would (non-daemon threads joined, atexit run, streams flushed; a signal that kills it is
+reported as `-signum`, as `subprocess` does). The child is a real process: it signals
+itself, installs its own handlers, is killed by SIGKILL. What is not exercised is a
+fresh interpreter's start-up, which one matrix case (`run_fresh`: the installed script)
+and tests/station/test_cli_reliability.py (`python -m station.cli.app`) still cover.
+
+The server is started on first use, one per test process (xdist worker), with the
+environment of that first call: a console's width is fixed when rich creates it at
+import (`station.cli.common`), so a run asking for another `COLUMNS` than the server's,
+or any run when the server cannot start, takes a fresh interpreter instead.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+# What `station scan --sim [--process]` and `station sessions` import: loaded once in the
+# server, not in each run.
+PRELOAD = ("station.cli.commands", "station.cli.scan_cmd", "station.cli.scan_runner",
+           "station.cli.sim_wiring", "station.processing", "station.session_index",
+           "drivers.sim.open3d_import")
+
+
+@dataclass
+class Completed:
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def run_fresh(args: list[str], env: dict[str, str], cwd: Path, timeout: float) -> Completed:
+    """The installed `station` script (the venv's, beside this interpreter) in a new
+    interpreter."""
+    script = Path(sys.executable).parent / "station"
+    proc = subprocess.run([str(script), *args], env=env,
+                          capture_output=True, text=True, timeout=timeout, cwd=cwd)
+    return Completed(proc.returncode, proc.stdout, proc.stderr)
+
+
+def run_station(args: list[str], env: dict[str, str], cwd: Path,
+                timeout: float) -> Completed:
+    """`station ARGS` in a child of the preloaded server (a fresh interpreter if the
+    server is unavailable or was started with another console width)."""
+    server = _server(env)
+    if server is None or server.columns != env.get("COLUMNS"):
+        return run_fresh(args, env, cwd, timeout)
+    return server.run(args, env, cwd, timeout)
+
+
+class _Server:
+    def __init__(self, env: dict[str, str]) -> None:
+        self.dir = Path(tempfile.mkdtemp(prefix="station-fork-"))
+        self.address = str(self.dir / "sock")
+        self.columns = env.get("COLUMNS")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "tests.station_fork", self.address], env=env,
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            stderr=(self.dir / "server.log").open("w"), cwd=Path(__file__).parent.parent)
+        deadline = time.monotonic() + 60
+        while not (self.dir / "ready").exists():
+            if self.proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError("the station fork server did not start: "
+                                   + (self.dir / "server.log").read_text())
+            time.sleep(0.02)
+
+    def run(self, args: list[str], env: dict[str, str], cwd: Path,
+            timeout: float) -> Completed:
+        out, err = self.dir / "stdout", self.dir / "stderr"
+        request = {"args": args, "env": env, "cwd": str(cwd), "stdout": str(out),
+                   "stderr": str(err)}
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
+            conn.connect(self.address)
+            conn.sendall(json.dumps(request).encode() + b"\n")
+            replies = conn.makefile("r")
+            pid = json.loads(replies.readline())["pid"]
+            conn.settimeout(timeout)
+            try:
+                line = replies.readline()
+            except TimeoutError:
+                os.kill(pid, signal.SIGKILL)
+                raise subprocess.TimeoutExpired(["station", *args], timeout) from None
+            code = json.loads(line)["returncode"]
+        return Completed(code, out.read_text(), err.read_text())
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        self.proc.wait(10)
+
+
+_servers: list[_Server | None] = []
+
+
+def _server(env: dict[str, str]) -> _Server | None:
+    if not _servers:
+        try:
+            server: _Server | None = _Server(env)
+        except (OSError, RuntimeError) as exc:
+            sys.stderr.write(f"station fork server unavailable, fresh interpreters: {exc}\n")
+            server = None
+        _servers.append(server)
+        if server is not None:
+            atexit.register(server.stop)
+    return _servers[0]
+
+
+# The server side (python -m tests.station_fork ADDRESS).
+
+def _serve(address: str) -> None:
+    import importlib
+
+    for name in PRELOAD:
+        importlib.import_module(name)
+    from drivers.sim.open3d_import import import_open3d
+
+    import_open3d()
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    listener.bind(address)
+    listener.listen(1)
+    listener.settimeout(1.0)
+    parent = os.getppid()
+    Path(address).with_name("ready").touch()
+    while os.getppid() == parent:  # the test process is gone: so is the server
+        try:
+            conn, _ = listener.accept()
+        except TimeoutError:
+            continue
+        with conn:
+            conn.settimeout(None)
+            request = json.loads(conn.makefile("r").readline())
+            pid = os.fork()
+            if pid == 0:
+                listener.close()
+                _child(request, conn)
+            conn.sendall(json.dumps({"pid": pid}).encode() + b"\n")
+            _, status = os.waitpid(pid, 0)
+            conn.sendall(json.dumps({"returncode": _returncode(status)}).encode() + b"\n")
+
+
+def _returncode(status: int) -> int:
+    return -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
+
+
+def _child(request: dict, conn: socket.socket) -> None:
+    """Become `station ARGS` and exit as the interpreter would at its end."""
+    code = 1
+    try:
+        conn.close()
+        os.chdir(request["cwd"])
+        os.environ.clear()
+        os.environ.update(request["env"])
+        flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC
+        os.dup2(os.open(os.devnull, os.O_RDONLY), 0)
+        os.dup2(os.open(request["stdout"], flags, 0o644), 1)
+        os.dup2(os.open(request["stderr"], flags, 0o644), 2)
+        # A fresh interpreter's signal dispositions (the server's are the same, but say so).
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            signal.signal(sig, signal.SIG_DFL)
+        sys.argv = ["station", *request["args"]]
+        from station.cli.app import main
+
+        try:
+            main()  # as the installed script calls it: the arguments from sys.argv
+            code = 0
+        except SystemExit as exc:
+            code = _exit_status(exc.code)
+        except KeyboardInterrupt:
+            # An uncaught Ctrl-C: the interpreter prints it and dies of SIGINT.
+            traceback.print_exc()
+            _finish()
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+            os.kill(os.getpid(), signal.SIGINT)
+        except BaseException:
+            traceback.print_exc()
+            code = 1
+        _finish()
+    finally:
+        os._exit(code)
+
+
+def _exit_status(code: object) -> int:
+    if code is None:
+        return 0
+    if isinstance(code, int):
+        return code & 0xFF
+    sys.stderr.write(f"{code}\n")
+    return 1
+
+
+def _finish() -> None:
+    """What the interpreter does at its end: join non-daemon threads, run atexit, flush."""
+    threading._shutdown()  # type: ignore[attr-defined]
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):
+            stream.flush()
+
+
+if __name__ == "__main__":
+    _serve(sys.argv[1])
