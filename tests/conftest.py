@@ -6,6 +6,7 @@ from __future__ import annotations
 import fcntl
 import os
 import shutil
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -26,6 +27,12 @@ TEST_COLUMNS = "80"
 # the summation order, so results do not depend on the machine's core count.
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
+# Test modules are cached compiled (pytest's assertion-rewritten .pyc in tests/**/__pycache__,
+# ignored by git) even where PYTHONDONTWRITEBYTECODE is set, as on the station's machine
+# class: otherwise each xdist worker parses, rewrites and compiles all ~100 test modules
+# on every run (collection 8.5 s of CPU per worker instead of 3.6 s). Only this process;
+# the subprocesses the tests start keep the environment's setting.
+sys.dont_write_bytecode = False
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
