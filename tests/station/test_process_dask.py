@@ -11,6 +11,8 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +20,7 @@ import pytest
 from click.testing import Result
 from typer.testing import CliRunner
 
+from station import local_cluster
 from station.cli import exit_codes
 from station.cli.app import app
 
@@ -71,16 +74,36 @@ def serial(root: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, st
 
 @pytest.mark.slow
 def test_local_cluster_of_two_workers_matches_jobs_1(root: Path, serial: dict[str, str],
-                                                     tmp_path: Path) -> None:
+                                                     tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    # The workers of the cluster the command starts are looked at as it starts them (one
+    # cluster for both claims: a second LocalCluster costs 2-3 s of CPU).
+    workers: list[dict[str, Any]] = []
+    tasks: list[dict[str, Any]] = []
+    started = local_cluster.local_client
+
+    @contextmanager
+    def observed(jobs: int) -> Iterator[Any]:
+        with started(jobs) as client:
+            workers.extend(client.run(_worker_threads).values())
+            tasks.append(client.submit(_worker_threads, pure=False).result())
+            yield client
+
+    monkeypatch.setattr(local_cluster, "local_client", observed)
     copy = _fresh(root, tmp_path / "root")
     result = _process(str(copy), "--jobs", "2")
     assert result.exit_code == exit_codes.BAD_INPUT  # the broken session
     assert "a1_f00_depth.png" in result.stderr  # the summary says why
     assert _results(copy) == serial  # the good ones still processed, identically
     assert not list((copy / "tree-0013").glob("*/results"))
-    # One thread per worker: two workers already use the two cores.
+    # One thread per worker: two workers already use the two cores, so neither starts a
+    # multithreaded BLAS/OpenMP pool (station/local_cluster.py); tasks run on a worker
+    # thread, not the main one.
     for saved in copy.glob("tree-*/*/results/result.json"):
         assert json.loads(saved.read_text())["config"]["processing"]["threads"] == 1
+    assert len(workers) == 2
+    assert all(w["OMP_NUM_THREADS"] == "1" and w["OPENBLAS_NUM_THREADS"] == "1" for w in workers)
+    assert tasks and tasks[0]["task_thread"]
 
     # A rerun with the same configuration skips both good sessions (processing.threads,
     # which does not change a result, is not part of what makes a result current)...
@@ -189,7 +212,6 @@ def test_batch_options_that_do_not_fit_are_refused(root: Path, tmp_path: Path) -
     assert not (tmp_path / "o").exists()
 
 
-
 def _worker_threads() -> dict[str, Any]:
     import os
     import threading
@@ -197,16 +219,3 @@ def _worker_threads() -> dict[str, Any]:
     return {"OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"),
             "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
             "task_thread": threading.current_thread() is not threading.main_thread()}
-
-
-def test_local_cluster_workers_run_one_blas_thread_each() -> None:
-    # Two workers on two cores must not each start a multithreaded BLAS/OpenMP pool
-    # (station/local_cluster.py); tasks run on a worker thread, not the main one.
-    from station.local_cluster import local_client
-
-    with local_client(2) as client:
-        workers = list(client.run(_worker_threads).values())
-        task = client.submit(_worker_threads, pure=False).result()
-    assert len(workers) == 2
-    assert all(w["OMP_NUM_THREADS"] == "1" and w["OPENBLAS_NUM_THREADS"] == "1" for w in workers)
-    assert task["task_thread"]

@@ -140,25 +140,6 @@ def test_out_dir_with_foreign_files_is_refused(session: Path, tmp_path: Path) ->
     assert (tmp_path / "notes.txt").read_text() == "mine"
 
 
-@pytest.mark.slow  # two worker processes, each importing the whole stack
-def test_batch_of_sessions_in_parallel_with_one_failing(session: Path, tmp_path: Path) -> None:
-    import shutil
-
-    root = tmp_path / "root"
-    good = root / "tree-0012" / session.name
-    shutil.copytree(session, good, ignore=shutil.ignore_patterns("results"))
-    bad = root / "tree-0013" / "20260101T000000Z"
-    shutil.copytree(session, bad, ignore=shutil.ignore_patterns("results"))
-    victim = next((bad / "views" / "180").glob("a1_f00_depth.png"))
-    victim.write_bytes(b"broken")
-    # A wide console: the table folds long cells, and tmp paths vary in length.
-    result = runner.invoke(app, ["process", str(root), "--jobs", "2"], env={"COLUMNS": "400"})
-    assert result.exit_code == exit_codes.BAD_INPUT
-    assert "a1_f00_depth.png" in result.stderr  # the summary says why
-    assert (good / "results" / "pruning_points.json").is_file()
-    assert not (bad / "results").exists()
-
-
 def test_reprocessing_takes_todays_processing_defaults(session: Path, tmp_path: Path) -> None:
     """The session's capture sections are the base; a processing value saved at capture
     time does not pin later reprocessing (methods improve), an override does."""
