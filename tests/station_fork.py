@@ -73,8 +73,11 @@ class _Server:
         self.dir = Path(tempfile.mkdtemp(prefix="station-fork-"))
         self.address = str(self.dir / "sock")
         self.columns = env.get("COLUMNS")
+        # The per-run settings (a fault to deliver, where to log the board) are the
+        # child's, from its own environment; the server itself runs no scan.
+        server_env = {k: v for k, v in env.items() if not k.startswith("JUJUBE_SIM_")}
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "tests.station_fork", self.address], env=env,
+            [sys.executable, "-m", "tests.station_fork", self.address], env=server_env,
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
             stderr=(self.dir / "server.log").open("w"), cwd=Path(__file__).parent.parent)
         deadline = time.monotonic() + 60
