@@ -35,10 +35,17 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
-# What `station scan --sim [--process]` and `station sessions` import: loaded once in the
-# server, not in each run.
+# What `station scan --sim [--process]`, its resume and `station sessions` import: loaded
+# once in the server, not in each run (a run that imports more still works, only slower).
 PRELOAD = ("station.cli.commands", "station.cli.scan_cmd", "station.cli.scan_runner",
            "station.cli.sim_wiring", "station.processing", "station.session_index",
+           "station.scan_controller", "station.session_loader", "station.report",
+           "station.calibration_usage", "station.interrupts", "calibration.store",
+           "calibration.intrinsics", "pipeline.registration", "pipeline.reconstruction",
+           "pipeline.view_cloud", "pipeline.depth_points", "pipeline.fine_registration",
+           "pipeline.sphere_detection", "pipeline.two_ball_registration",
+           "geometry.kinect_color_map", "rich.live", "rich.table", "rich.panel",
+           "rich.logging", "rich.status", "typer._adapters", "zoneinfo",
            "drivers.sim.open3d_import")
 
 
@@ -47,6 +54,7 @@ class Completed:
     returncode: int
     stdout: str
     stderr: str
+    cpu_s: float | None = None  # user + sys of the run (a forked one), for measuring
 
 
 def run_fresh(args: list[str], env: dict[str, str], cwd: Path, timeout: float) -> Completed:
@@ -103,8 +111,8 @@ class _Server:
             except TimeoutError:
                 os.kill(pid, signal.SIGKILL)
                 raise subprocess.TimeoutExpired(["station", *args], timeout) from None
-            code = json.loads(line)["returncode"]
-        return Completed(code, out.read_text(), err.read_text())
+            reply = json.loads(line)
+        return Completed(reply["returncode"], out.read_text(), err.read_text(), reply["cpu_s"])
 
     def stop(self) -> None:
         self.proc.terminate()
@@ -134,9 +142,21 @@ def _serve(address: str) -> None:
 
     for name in PRELOAD:
         importlib.import_module(name)
+    from drivers.sim import kinect_sim
     from drivers.sim.open3d_import import import_open3d
+    from geometry.kinect_color_map import color_rays
+    from geometry.kinect_params import default_camera_params
+    from geometry.kinect_undistort import raw_pixel_coordinates, undistortion_map
 
     import_open3d()
+    # The read-only per-pixel tables of the simulated camera's parameters (pure functions,
+    # cached per process): 0.3 s of every run's CPU otherwise. Nothing that starts a
+    # thread or an Open3D ray-casting scene runs here: a fork copies only this thread.
+    params = default_camera_params()
+    kinect_sim._raw_order_rays(params)
+    undistortion_map(params.ir)
+    raw_pixel_coordinates(params.ir)
+    color_rays(params.ir, params.color)
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     listener.bind(address)
     listener.listen(1)
@@ -156,8 +176,10 @@ def _serve(address: str) -> None:
                 listener.close()
                 _child(request, conn)
             conn.sendall(json.dumps({"pid": pid}).encode() + b"\n")
-            _, status = os.waitpid(pid, 0)
-            conn.sendall(json.dumps({"returncode": _returncode(status)}).encode() + b"\n")
+            _, status, usage = os.wait4(pid, 0)
+            conn.sendall(json.dumps({"returncode": _returncode(status),
+                                     "cpu_s": usage.ru_utime + usage.ru_stime}).encode()
+                         + b"\n")
 
 
 def _returncode(status: int) -> int:
