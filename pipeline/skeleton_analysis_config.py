@@ -30,7 +30,7 @@ class AnalysisConfig:
         min=0.0
     )
     junction_reach: float = opt(
-        0.20, "beyond the trunk top, a fork this close (path length) where two "
+        0.25, "beyond the trunk top, a fork this close (path length) where two "
         "primary-length branches part, in the trunk's direction, continues the trunk "
         "there (space colonization pulls nodes sideways at crowded junctions), m; 0: "
         "off (paper)",
