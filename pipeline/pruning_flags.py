@@ -146,7 +146,7 @@ def thin_trunk_top(branch: Branch, structure: TreeStructure, skeleton: Skeleton,
     the trunk went 34 cm up a primary, whose cut came out 11 cm off, unflagged)."""
     radius = float(skeleton.parameters.get("trunk_radius", float("nan")))
     trunk = np.asarray(structure.trunk, dtype=np.int64)
-    if len(trunk) < 2 or not np.isfinite(radius) or branch.nodes[0] != trunk[-1]:
+    if len(trunk) < 2 or not np.isfinite(radius) or branch.fork != trunk[-1]:
         return 0.0
     thin = fit.node_radius[trunk] < cfg.flag_thin_trunk_ratio * radius  # NaN: not thin
     k = len(trunk)
@@ -176,8 +176,13 @@ def _shared_base_reason(branch: Branch, structure: TreeStructure, skeleton: Skel
         if len(base) == 0:
             return None
         radius = float(np.median(base))
-    others = [b for b in structure.primaries if b.id != branch.id]
-    run, other = shared_run(branch, others, cfg.flag_shared_base_width * radius)
+    # As the skeleton grew them, from their forks: two primaries whose starts were both
+    # moved down to the trunk's axis (pipeline.primary_start) run inside the trunk there.
+    nodes = np.asarray(skeleton.nodes)
+    others = [replace(b, polyline=b.grown_polyline(nodes)) for b in structure.primaries
+              if b.id != branch.id]
+    run, other = shared_run(replace(branch, polyline=branch.grown_polyline(nodes)), others,
+                            cfg.flag_shared_base_width * radius)
     if run <= cfg.flag_shared_base_length:
         return None
     return (f"its first {run * 100:.0f} cm run beside primary {other}'s (within "

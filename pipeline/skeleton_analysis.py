@@ -5,9 +5,11 @@ The skeleton's parent -> child edges form the directed graph G(C, E). The trunk 
 at the root's edge and follows, at each vertex, the out-edge that turns least, while the
 turn stays within `trunk_max_turn_rad`. Beginning points are trunk vertices with several
 out-edges, and the trunk top. Each non-trunk successor of a beginning point starts one
-candidate primary. By default (`primary_selection = "continuation"`, the paper's future
-work) the path goes on at each fork into the child with the least change of direction,
-weighed with the length that child leads on; the paper's rule ("longest") takes the
+candidate primary (beginning on the trunk's axis below the fork where its first straight
+part, extended back, meets it: pipeline.primary_start). By default
+(`primary_selection = "continuation"`, the paper's future work) the path goes on at
+each fork into the child with the least change of direction, weighed with the length
+that child leads on; the paper's rule ("longest") takes the
 longest path through the subtree. Candidates shorter than `min_primary_length` are
 rejected (spurs near forks, short dead branches) unless they are short primaries (a
 young tree's scaffolds: `short_primary_min_length`, `short_primary_ratio`), kept with
@@ -29,6 +31,7 @@ import numpy as np
 
 from pipeline.foreign_tail import foreign_tail
 from pipeline.polyline import arc_lengths, polyline_length
+from pipeline.primary_start import axis_start
 from pipeline.skeleton_analysis_config import AnalysisConfig  # re-exported: the light config module
 from pipeline.skeleton_errors import NoTrunkError
 from pipeline.space_colonization import Skeleton
@@ -45,6 +48,20 @@ class Branch:
     trunk_run: float = 0.0  # m of the candidate that ran beside the trunk (taken as trunk)
     tail_cut: float = 0.0  # m of the path's end dropped as another tree's wood (foreign_tail)
     under_length_rule: bool = False  # a short primary: under min_primary_length (flagged)
+    # The trunk node where the skeleton forks into it, when its beginning was moved down
+    # to where its axis meets the trunk's (pipeline.primary_start); None: nodes[0].
+    fork_node: int | None = None
+
+    @property
+    def fork(self) -> int:
+        """The trunk node the skeleton forks into this branch at."""
+        return self.nodes[0] if self.fork_node is None else self.fork_node
+
+    def grown_polyline(self, nodes: np.ndarray) -> np.ndarray:
+        """The polyline as the skeleton grew it: from its fork, not the inferred start."""
+        if self.fork_node is None:
+            return self.polyline
+        return np.vstack([nodes[self.fork_node], self.polyline[1:]])
 
 
 @dataclass(frozen=True, eq=False)
@@ -519,7 +536,8 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
                           nodes[trunk].copy())
     branches, rejected = [trunk_branch], []
     reach = _subtree_reach(skeleton, children)
-    side_width = cfg.trunk_side_width * _trunk_radius(skeleton, trunk, radii)
+    trunk_radius = _trunk_radius(skeleton, trunk, radii)
+    side_width = cfg.trunk_side_width * trunk_radius
     candidates = []
     for pb in beginnings:
         for start in (int(k) for k in children[pb] if int(k) not in on_trunk):
@@ -536,16 +554,22 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
                 kept = polyline_length(nodes[path[:top + 1]])
                 tail, path = length - kept, path[:top + 1]
                 length = kept
-            candidates.append((pb, start, path, length, ambiguous, run, tail))
-    longest = max((c[3] for c in candidates), default=0.0)
-    for pb, start, path, length, ambiguous, run, tail in candidates:
+            polyline, fork = nodes[path].copy(), None
+            begin = axis_start(nodes, trunk, path, trunk_radius, cfg)
+            if begin is not None:  # the fork was late: the primary begins on the axis below
+                fork, path = path[0], [trunk[begin[1]], *path[1:]]
+                polyline = np.vstack([begin[0], nodes[path[1:]]])
+                length = polyline_length(polyline)
+            candidates.append((pb, start, path, polyline, length, ambiguous, run, tail, fork))
+    longest = max((c[4] for c in candidates), default=0.0)
+    for pb, start, path, polyline, length, ambiguous, run, tail, fork in candidates:
         short = length < cfg.min_primary_length
         if short and not _short_primary(length, longest, cfg):
             rejected.append(RejectedCandidate(pb, start, length))
             continue
         branches.append(Branch(len(branches), "primary", tuple(path), length,
-                               nodes[path].copy(), tuple(ambiguous), run, tail,
-                               under_length_rule=short))
+                               polyline, tuple(ambiguous), run, tail,
+                               under_length_rule=short, fork_node=fork))
         for v in path[1:]:
             labels[v] = "primary"
     if cfg.junction_reach > 0:
@@ -631,7 +655,7 @@ def _promote_junction_primaries(skeleton: Skeleton, children: list[np.ndarray],
     queue = [b for b in branches if b.kind == "primary"]
     while queue:
         branch = queue.pop(0)
-        pb = branch.nodes[0]
+        pb = branch.fork
         for i, v in enumerate(branch.nodes[1:-1], start=1):
             if depth[v] - depth[pb] > cfg.junction_reach:
                 break
@@ -640,16 +664,19 @@ def _promote_junction_primaries(skeleton: Skeleton, children: list[np.ndarray],
                     continue
                 side, side_length, ambiguous = _best_path(skeleton, children, depth, v, k,
                                                           cfg, reach)
-                length = float(depth[side[-1]] - depth[pb])
+                # From the branch's beginning (on the axis below its fork, if moved there).
+                polyline = np.vstack([branch.polyline[:i], skeleton.nodes[side]])
+                length = (float(depth[side[-1]] - depth[pb]) if branch.fork_node is None
+                          else polyline_length(polyline))
                 # The side branch itself must be of (short) primary length: a lateral
                 # leaving 10 cm up a young primary is not one.
                 short = side_length < cfg.min_primary_length
                 if short and not _short_primary(side_length, longest, cfg):
                     continue
                 path = [*branch.nodes[:i], *side]
-                new = Branch(len(branches), "primary", tuple(path), length,
-                             skeleton.nodes[path].copy(), tuple(ambiguous),
-                             under_length_rule=length < cfg.min_primary_length)
+                new = Branch(len(branches), "primary", tuple(path), length, polyline,
+                             tuple(ambiguous), under_length_rule=length < cfg.min_primary_length,
+                             fork_node=branch.fork_node)
                 branches.append(new)
                 queue.append(new)
                 for node in side[1:]:

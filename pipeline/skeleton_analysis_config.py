@@ -57,6 +57,42 @@ class AnalysisConfig:
         "at a larger angle is out of it sooner), rad",
         min=0.0, max=math.pi / 2
     )
+    axis_start_fit_length: float = opt(
+        0.17, "a primary begins where the line fitted to this much of its first part "
+        "(past axis_start_skip) crosses the trunk's axis, when it does "
+        "(pipeline/primary_start.py: a shallow primary forks late from a thick trunk), "
+        "m; 0: at the skeleton's fork (paper)",
+        min=0.0
+    )
+    axis_start_skip: float = opt(
+        0.03, "... the fitted part starts this far along the primary (its first node "
+        "past the fork is pulled toward the junction), m",
+        min=0.0
+    )
+    axis_start_clear_radii: float = opt(
+        1.0, "... and past its last node (within axis_start_max_drop of the fork) within "
+        "this many trunk radii of the trunk's axis: the primary's own part, not a chain "
+        "along the trunk's surface",
+        min=0.0
+    )
+    axis_start_max_residual: float = opt(
+        0.01, "... only where that part is straight: its nodes' RMS distance from the "
+        "line at most this (a path that first runs up the trunk's surface and then out "
+        "bends), m",
+        min=0.0
+    )
+    axis_start_min_angle_rad: float = opt(
+        math.radians(10.0), "... only where the line crosses the trunk's axis at least at "
+        "this angle (a primary about parallel to the trunk has no crossing), rad",
+        min=0.0, max=math.pi / 2
+    )
+    axis_start_miss_radii: float = opt(
+        1.0, "... and passes within this many trunk radii of the axis", min=0.0
+    )
+    axis_start_max_drop: float = opt(
+        0.30, "... and the crossing lies at most this far below the fork along the trunk, m",
+        min=0.0
+    )
     short_primary_min_length: float = opt(
         0.20, "a candidate under min_primary_length but at least this long, and at least "
         "short_primary_ratio of the longest candidate, is a short primary (a young tree's "

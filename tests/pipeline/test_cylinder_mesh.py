@@ -71,17 +71,22 @@ def test_pruned_skeleton_ends_at_the_pruning_points(
     expect = skel.nodes[[i for i in range(skel.size) if i not in below]]
     assert np.array_equal(kept, expect)
     for pp, node in zip(st.pruning_points, range(pruned.size - 3, pruned.size), strict=True):
+        branch = st.branches[pp.branch_id]
         path = 0.0
         v = node
         while pruned.parent[v] >= 0:
-            if np.allclose(pruned.nodes[pruned.parent[v]], skel.nodes[st.branches[
-                    pp.branch_id].nodes[0]]):
+            if np.allclose(pruned.nodes[pruned.parent[v]], skel.nodes[branch.fork]):
                 path += np.linalg.norm(pruned.nodes[v] - pruned.nodes[pruned.parent[v]])
                 break
             path += np.linalg.norm(pruned.nodes[v] - pruned.nodes[pruned.parent[v]])
             v = pruned.parent[v]
+        # The skeleton's way from the fork; the branch's first segment may instead come
+        # from its beginning on the trunk's axis below (pipeline.primary_start).
+        first = branch.polyline[1]
+        expect = (pp.distance_from_branch_start - np.linalg.norm(first - branch.polyline[0])
+                  + np.linalg.norm(first - skel.nodes[branch.fork]))
         # The cut sits on the branch's local axis, within a hair of the polyline.
-        assert path == pytest.approx(pp.distance_from_branch_start, abs=0.002)
+        assert path == pytest.approx(expect, abs=0.002)
 
 
 def test_pruned_radii_keep_the_tree_thickness(tree_model: tuple[np.ndarray, Skeleton]) -> None:

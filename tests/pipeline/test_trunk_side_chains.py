@@ -92,7 +92,12 @@ def test_a_primary_reached_along_the_trunk_starts_where_it_leaves() -> None:
     assert branch.nodes[1] == off[0]  # the part beside the trunk is not in it
     assert branch.trunk_run == pytest.approx(0.56, abs=0.05)
     assert branch.length == pytest.approx(0.72 + TRUNK_RADIUS, abs=0.04)
-    assert skel.nodes[branch.nodes[0], 2] == pytest.approx(0.62, abs=0.05)  # on the trunk
+    # On the trunk's axis where the primary's line (40 deg elevation from one trunk radius
+    # out at 0.62 m) meets it (pipeline.primary_start), the skeleton's trunk node beside.
+    assert branch.polyline[0][2] == pytest.approx(0.62 - TRUNK_RADIUS * math.tan(
+        math.radians(40.0)), abs=0.03)
+    assert np.linalg.norm(branch.polyline[0][:2]) < 0.01
+    assert st.labels[branch.nodes[0]] == "trunk"
     points = skel.nodes + np.array([0.0, 0.0, 0.001])  # any cloud: only the flags matter
     flagged = flag_pruning_points(st, skel, points, fit_points(skel, points, 0.08), 0.08)
     point = next(p for p in flagged.pruning_points if p.branch_id == branch.id)
