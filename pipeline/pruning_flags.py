@@ -9,10 +9,12 @@
 - `gap_bridged`: the branch, up to its tip, crosses nodes grown across an occlusion gap.
 - `fork_ambiguous`: at a fork on the branch two continuations scored close.
 - `shared_base`: from its start the primary runs beside another for more than
-  `flag_shared_base_length` (pipeline.shared_base), or its skeleton ran beside the trunk
-  and that part was taken as trunk (`Branch.trunk_run`), or the trunk's top below it is
-  branch-thin (`thin_trunk_top`): the trunk top, and so where the primary starts and
-  where it is cut, is unsure.
+  `flag_shared_base_length` (pipeline.shared_base), or its path shares
+  `flag_shared_chain_nodes` skeleton nodes past its fork with another primary's
+  (`shared_chain`), or its skeleton ran beside the trunk and that part was taken as
+  trunk (`Branch.trunk_run`), or the trunk's top below it is branch-thin
+  (`thin_trunk_top`): the trunk top, and so where the primary starts and where it is
+  cut, is unsure.
 - `clutter_cut`: a member running down to the ground (a trellis post, weeds) was cut away
   from the skeleton at a node of this branch (pipeline.clutter_members): the branch
   touches clutter there, so where it goes on is unsure.
@@ -158,12 +160,37 @@ def thin_trunk_top(branch: Branch, structure: TreeStructure, skeleton: Skeleton,
     return polyline_length(top)
 
 
+def shared_chain(branch: Branch, primaries: Sequence[Branch]) -> tuple[int, int | None]:
+    """(how many skeleton nodes past its fork `branch` shares with another primary's
+    path, that primary's id): primaries promoted at a junction (skeleton_analysis) run
+    on one chain with the primary they part from. Hard tree 47: a 0.56 m "primary" ran
+    up another for 13 cm (3 nodes), then through a leaf cluster onto a third; its cut
+    sat on the leaves, unflagged."""
+    own = (branch.fork, *branch.nodes[1:])
+    best, best_id = 0, None
+    for other in primaries:
+        if other.id == branch.id:
+            continue
+        theirs = (other.fork, *other.nodes[1:])
+        n = 0
+        while n < min(len(own), len(theirs)) and own[n] == theirs[n]:
+            n += 1
+        if n - 1 > best:
+            best, best_id = n - 1, other.id
+    return best, best_id
+
+
 def _shared_base_reason(branch: Branch, structure: TreeStructure, skeleton: Skeleton,
                         fit: SkeletonFit, cfg: AnalysisConfig) -> str | None:
     if branch.trunk_run > 0:
         return (f"its skeleton ran {branch.trunk_run * 100:.0f} cm beside the trunk (a chain "
                 "on the trunk's surface, taken as trunk): where it leaves the trunk is "
                 "unsure")
+    chain, other_id = shared_chain(branch, structure.primaries)
+    if cfg.flag_shared_chain_nodes > 0 and chain >= cfg.flag_shared_chain_nodes:
+        return (f"its first {chain} skeleton nodes are primary {other_id}'s too (one chain "
+                "for both, parting above the trunk): where it begins, and whether it is a "
+                f"primary or a branch of primary {other_id}, is unsure")
     thin = thin_trunk_top(branch, structure, skeleton, fit, cfg)
     if thin > cfg.flag_thin_trunk_length:
         return (f"the trunk's last {thin * 100:.0f} cm below it are branch-thin (under "

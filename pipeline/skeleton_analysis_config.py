@@ -200,6 +200,12 @@ class AnalysisConfig:
         "start is flagged (its start, and the cut by a third of this, unsure), m",
         min=0.0
     )
+    flag_shared_chain_nodes: int = opt(
+        2, "shared_base: a primary whose path shares this many skeleton nodes or more past "
+        "its fork with another primary's (one chain for both: they part above the trunk) "
+        "is flagged; 0: off",
+        min=0
+    )
     flag_thin_trunk_ratio: float = opt(
         0.6, "shared_base: trunk nodes whose measured radius is under this fraction of the "
         "trunk radius are a branch the trunk path ran into, not trunk",
