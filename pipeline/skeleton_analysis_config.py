@@ -30,7 +30,7 @@ class AnalysisConfig:
         min=0.0
     )
     junction_reach: float = opt(
-        0.20, "beyond the trunk top, a fork this close (path length) where two "
+        0.25, "beyond the trunk top, a fork this close (path length) where two "
         "primary-length branches part, in the trunk's direction, continues the trunk "
         "there (space colonization pulls nodes sideways at crowded junctions), m; 0: "
         "off (paper)",
@@ -56,6 +56,42 @@ class AnalysisConfig:
         "longer than that width over the sine of this angle (a primary leaving the trunk "
         "at a larger angle is out of it sooner), rad",
         min=0.0, max=math.pi / 2
+    )
+    axis_start_fit_length: float = opt(
+        0.17, "a primary begins where the line fitted to this much of its first part "
+        "(past axis_start_skip) crosses the trunk's axis, when it does "
+        "(pipeline/primary_start.py: a shallow primary forks late from a thick trunk), "
+        "m; 0: at the skeleton's fork (paper)",
+        min=0.0
+    )
+    axis_start_skip: float = opt(
+        0.03, "... the fitted part starts this far along the primary (its first node "
+        "past the fork is pulled toward the junction), m",
+        min=0.0
+    )
+    axis_start_clear_radii: float = opt(
+        1.0, "... and past its last node (within axis_start_max_drop of the fork) within "
+        "this many trunk radii of the trunk's axis: the primary's own part, not a chain "
+        "along the trunk's surface",
+        min=0.0
+    )
+    axis_start_max_residual: float = opt(
+        0.01, "... only where that part is straight: its nodes' RMS distance from the "
+        "line at most this (a path that first runs up the trunk's surface and then out "
+        "bends), m",
+        min=0.0
+    )
+    axis_start_min_angle_rad: float = opt(
+        math.radians(10.0), "... only where the line crosses the trunk's axis at least at "
+        "this angle (a primary about parallel to the trunk has no crossing), rad",
+        min=0.0, max=math.pi / 2
+    )
+    axis_start_miss_radii: float = opt(
+        1.0, "... and passes within this many trunk radii of the axis", min=0.0
+    )
+    axis_start_max_drop: float = opt(
+        0.30, "... and the crossing lies at most this far below the fork along the trunk, m",
+        min=0.0
     )
     short_primary_min_length: float = opt(
         0.20, "a candidate under min_primary_length but at least this long, and at least "
@@ -163,6 +199,12 @@ class AnalysisConfig:
         0.15, "shared_base: a primary running beside another for more than this from their "
         "start is flagged (its start, and the cut by a third of this, unsure), m",
         min=0.0
+    )
+    flag_shared_chain_nodes: int = opt(
+        2, "shared_base: a primary whose path shares this many skeleton nodes or more past "
+        "its fork with another primary's (one chain for both: they part above the trunk) "
+        "is flagged; 0: off",
+        min=0
     )
     flag_thin_trunk_ratio: float = opt(
         0.6, "shared_base: trunk nodes whose measured radius is under this fraction of the "
