@@ -106,11 +106,13 @@ def fit_ground_plane(
 
 def statistical_outlier_mask(points: np.ndarray, k: int = 40, std_ratio: float = 0.5,
                              curves: CurveRule | None = None,
-                             curve_eligible: np.ndarray | None = None) -> np.ndarray:
+                             curve_eligible: np.ndarray | None = None,
+                             workers: int = 1) -> np.ndarray:
     """Mask of inliers by Statistical Outlier Removal: a point is an outlier when its mean
     distance to its k nearest neighbours exceeds mean + std_ratio * std over the cloud.
     With `curves`, outliers lying on a well-sampled curve are kept (`curve_mask`), among
-    the points `curve_eligible` allows (all when None)."""
+    the points `curve_eligible` allows (all when None). `workers` threads run the k-NN
+    query (each point's neighbours are its own: the same result with any number)."""
     pts = as_points(points)
     n = pts.shape[0]
     if n <= 1:
@@ -119,7 +121,7 @@ def statistical_outlier_mask(points: np.ndarray, k: int = 40, std_ratio: float =
     # Sliding-midpoint splits (balanced_tree=False) build and query about 25 % faster here;
     # the k-NN distances are exact either way (only distances are used).
     tree = cKDTree(pts, balanced_tree=False)
-    dist, _ = tree.query(pts, k=k_eff + 1)
+    dist, _ = tree.query(pts, k=k_eff + 1, workers=workers)
     mean_d = dist[:, 1:].mean(axis=1)  # column 0 is the point itself
     keep = mean_d <= mean_d.mean() + std_ratio * mean_d.std()
     if curves is not None and not keep.all():
@@ -313,12 +315,14 @@ def clean_view(
     target_centres: Sequence[Sequence[float]] | np.ndarray = (),
     target_radius: float = 0.0,
     seed: int = 0,
+    workers: int = 1,
 ) -> CleanResult:
     """Pass-through, ground removal, targets (if centres are given), SOR, voxel grid.
 
     With keep_mask_for_balls the result also holds the indices after pass-through and
     ground removal only: the cloud to search for target balls in. Colours are only
-    checked for length here (the caller indexes them with kept_indices)."""
+    checked for length here (the caller indexes them with kept_indices). `workers`:
+    threads for SOR's k-NN query (statistical_outlier_mask)."""
     pts = as_points(points)
     if colors is not None and len(colors) != pts.shape[0]:
         raise InvalidPointsError(
@@ -362,7 +366,8 @@ def clean_view(
     if idx.size:
         rule = CurveRule.of(config)
         keep = statistical_outlier_mask(pts[idx], config.sor_k, config.sor_std_ratio, rule,
-                                        None if rule is None else height >= rule.min_height)
+                                        None if rule is None else height >= rule.min_height,
+                                        workers)
         removed["sor"] = int(idx.size - keep.sum())
         idx = idx[keep]
     else:

@@ -64,9 +64,11 @@ def analyse_tree(
     likeness_cfg: TreeLikenessConfig | None = None,
     crop_box: Box | None = None,
     seed: int = 0,
+    workers: int = 1,
 ) -> TreeResult:
     """`crop_box`: the pass-through box the cloud was cut to (tips at its faces are
-    flagged far_end_unseen), None when the cloud was not cut."""
+    flagged far_end_unseen), None when the cloud was not cut. `workers`: threads for the
+    local-dimension queries (the same result with any number)."""
     timings: dict[str, float] = {}
     notes: list[str] = []
     t = time.perf_counter()
@@ -78,7 +80,7 @@ def analyse_tree(
         t = now
 
     likeness_cfg = likeness_cfg or TreeLikenessConfig()
-    dimension = cloud_dimension(points, likeness_cfg, seed)  # NotATreeError for noise
+    dimension = cloud_dimension(points, likeness_cfg, seed, workers)  # NotATreeError: noise
     skeleton = grow_skeleton(points, skeleton_cfg)
     tick("skeleton")
     if skeleton.stop_reason != "converged":

@@ -69,10 +69,11 @@ class TreeLikeness:
 
 
 def local_dimension(points: np.ndarray, neighbours: int = 16, min_scale: float = 0.02,
-                    samples: int = 4000, seed: int = 0) -> float:
+                    samples: int = 4000, seed: int = 0, workers: int = 1) -> float:
     """Median over sampled points of log2(N(2r) / N(r)), N the neighbour count within a
     radius and r = max(distance to the `neighbours`-th neighbour, min_scale): about 1 on
-    a twig, 2 on a surface, 3 in a volume (docs/pipeline-skeleton.md)."""
+    a twig, 2 on a surface, 3 in a volume (docs/pipeline-skeleton.md). `workers` threads
+    run the queries (each sample's counts are its own: the same with any number)."""
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     k = min(neighbours, len(pts) - 1)
     if k < 2:
@@ -80,10 +81,12 @@ def local_dimension(points: np.ndarray, neighbours: int = 16, min_scale: float =
     rng = np.random.default_rng(seed)
     query = pts if len(pts) <= samples else pts[rng.choice(len(pts), samples, replace=False)]
     tree = cKDTree(pts, balanced_tree=False)  # faster; distances and counts are exact
-    dist, _ = tree.query(query, k=k + 1)  # the point itself first
+    dist, _ = tree.query(query, k=k + 1, workers=workers)  # the point itself first
     r = np.maximum(dist[:, -1], min_scale)
-    inner = np.asarray(tree.query_ball_point(query, r, return_length=True), dtype=float)
-    outer = np.asarray(tree.query_ball_point(query, 2.0 * r, return_length=True), dtype=float)
+    inner = np.asarray(tree.query_ball_point(query, r, return_length=True, workers=workers),
+                       dtype=float)
+    outer = np.asarray(tree.query_ball_point(query, 2.0 * r, return_length=True,
+                                             workers=workers), dtype=float)
     return float(np.median(np.log2(outer / np.maximum(inner, 1.0))))
 
 
@@ -198,12 +201,13 @@ def stem_crossings(skeleton: Skeleton, height: float) -> int:
     return int(np.count_nonzero(rel[child] * rel[skeleton.parent[child]] < 0))
 
 
-def cloud_dimension(points: np.ndarray, cfg: TreeLikenessConfig, seed: int = 0) -> float:
+def cloud_dimension(points: np.ndarray, cfg: TreeLikenessConfig, seed: int = 0,
+                    workers: int = 1) -> float:
     """The cloud's local dimension; raises NotATreeError above max_local_dimension (when
     the test is enabled), before a skeleton is grown through noise for nothing (a minute
     for 5 M uniform points)."""
     dimension = local_dimension(points, cfg.dimension_neighbours, cfg.dimension_min_scale,
-                                cfg.dimension_samples, seed)
+                                cfg.dimension_samples, seed, workers)
     if cfg.enabled and dimension > cfg.max_local_dimension:
         raise NotATreeError(f"not a tree: {_volume_words(dimension, cfg)}")
     return dimension

@@ -174,7 +174,8 @@ def process_cloud(
         cleaning = replace(cleaning, box_min=lo, box_max=hi)
         box_source, crop_box = "whole cloud", None
     try:
-        cleaned = clean_view(points, colors, cleaning, seed=cfg.processing.seed)
+        cleaned = clean_view(points, colors, cleaning, seed=cfg.processing.seed,
+                             workers=cfg.processing.threads)
     except (PipelineError, GeometryError) as exc:
         raise ProcessingError(f"cloud {cloud_file}: {exc}") from None
     idx = cleaned.kept_indices
@@ -247,7 +248,8 @@ def _finish(
     t = time.perf_counter()
     try:
         tree = analyse_tree(points, cfg.skeleton, cfg.analysis, cfg.model, cfg.mesh,
-                            cfg.likeness, crop_box, cfg.processing.seed)
+                            cfg.likeness, crop_box, cfg.processing.seed,
+                            cfg.processing.threads)
     except (NoTrunkError, CloudTooSmallError):
         raise NoTreeError(
             f"{label}: no tree found: the skeleton could not grow from the lowest points "
