@@ -16,9 +16,6 @@ clusters holding at least MIN_SHARE of the largest one's points:
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 AXIS_PRIOR = 0.25  # m: a candidate this close to the platform axis is the tree's trunk
 MIN_SHARE = 0.1  # a trunk cluster holds at least this share of the largest one's points
@@ -29,11 +26,37 @@ CROWN_SAMPLE = 5000  # points above the slice looked at (fixed stride)
 RING_INNER, RING_MARGIN, RING_OUTER, RING_REACH = 1.5, 0.02, 3.0, 0.5
 
 
+ROW_BLOCK = 128  # distance rows computed at once: (128, n, 3) float64 temporaries
+
+
 def _labels(points: np.ndarray, link: float) -> np.ndarray:
-    pairs = cKDTree(points).query_pairs(link, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
-                       shape=(len(points), len(points)))
-    return connected_components(graph, directed=False)[1]
+    """Connected components of the points at most `link` apart, labelled in the order of
+    their lowest point index: scipy's connected_components of cKDTree.query_pairs, label
+    for label. A dense slice has nearly every pair within the link (a 200 k-point tree:
+    1399 points, 978 k pairs), which the sparse graph paid for in conversions and sorts;
+    here a boolean matrix (at most ~3000^2 bytes: the caller's stride sample) and a
+    breadth-first search. Squared distances summed as cKDTree sums them, x, y then z."""
+    n = len(points)
+    r2 = link * link
+    near = np.empty((n, n), dtype=bool)
+    for lo in range(0, n, ROW_BLOCK):
+        d = points[lo:lo + ROW_BLOCK, None, :] - points[None, :, :]
+        d *= d
+        near[lo:lo + ROW_BLOCK] = d[..., 0] + d[..., 1] + d[..., 2] <= r2
+    labels = np.full(n, -1, dtype=np.int32)
+    unlabelled = np.ones(n, dtype=bool)
+    label, start = 0, 0
+    while True:
+        rest = np.flatnonzero(unlabelled[start:])
+        if not rest.size:
+            return labels
+        start += int(rest[0])
+        frontier = np.array([start])
+        while frontier.size:
+            unlabelled[frontier] = False
+            labels[frontier] = label
+            frontier = np.flatnonzero(near[frontier].any(axis=0) & unlabelled)
+        label += 1
 
 
 def trunk_slice(points: np.ndarray, z_lo: float, z_hi: float, link: float) -> np.ndarray:
