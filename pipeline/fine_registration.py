@@ -87,29 +87,31 @@ def overlap(source: SurfaceCloud, target: SurfaceCloud, transform: np.ndarray,
 def overlap_surfaces(
     source: np.ndarray, target: np.ndarray, initial: np.ndarray,
     cfg: FineRegistrationConfig, source_camera: np.ndarray, target_camera: np.ndarray,
-    seed: int,
+    seed: int, workers: int = 1,
 ) -> tuple[SurfaceCloud, SurfaceCloud]:
     """Surfaces of the two views only where they come within twice the first gate of
     each other at the start: only there can pairs form (fine moves are small), and
-    normals elsewhere would cost time for nothing. Neighbourhoods use every point."""
+    normals elsewhere would cost time for nothing. Neighbourhoods use every point.
+    `workers`: threads for the k-NN queries (the same result with any number)."""
     reach = 2.0 * cfg.initial_gate
     rng = np.random.default_rng(seed)
     sub = source if source.shape[0] <= cfg.max_source_points else source[
         np.sort(rng.choice(source.shape[0], cfg.max_source_points, replace=False))]
     tgt_tree = cKDTree(target)
     moved = transform_points(initial, sub)
-    near_src = np.isfinite(tgt_tree.query(moved, k=1, distance_upper_bound=reach)[0])
+    near_src = np.isfinite(tgt_tree.query(moved, k=1, distance_upper_bound=reach,
+                                          workers=workers)[0])
     if near_src.sum() < 3:
         empty = np.zeros((0, 3))
         return (SurfaceCloud(sub[near_src], empty, np.zeros(0)),
                 SurfaceCloud(empty, empty, np.zeros(0)))
     near_tgt = np.isfinite(cKDTree(moved[near_src]).query(
-        target, k=1, distance_upper_bound=reach)[0])
+        target, k=1, distance_upper_bound=reach, workers=workers)[0])
     k = cfg.normal_neighbours
     s_pts = sub[near_src]
-    s_surf = local_surface(source, k, query=s_pts)
+    s_surf = local_surface(source, k, query=s_pts, workers=workers)
     t_pts = target[near_tgt]
-    t_surf = local_surface(target, k, tree=tgt_tree, query=t_pts)
+    t_surf = local_surface(target, k, tree=tgt_tree, query=t_pts, workers=workers)
     return (SurfaceCloud(s_pts, orient_towards(s_pts, s_surf.normals, source_camera),
                          s_surf.curvature),
             SurfaceCloud(t_pts, orient_towards(t_pts, t_surf.normals, target_camera),
@@ -177,16 +179,18 @@ def fine_register(
     target_camera: np.ndarray,
     seed: int = 0,
     anchors: tuple[np.ndarray, np.ndarray] | None = None,
+    workers: int = 1,
 ) -> FineResult:
     """ICP of the source view onto the target view from `initial` (4x4, source into the
     target's frame). Cameras are where each view was seen from, in each view's own frame
     (they orient the normals). anchors: matched ball centres (source, target), kept
-    together with weight `ball_anchor_weight`."""
+    together with weight `ball_anchor_weight`. `workers`: threads for the surfaces' k-NN
+    queries (overlap_surfaces)."""
     init = np.asarray(initial, dtype=float)
     src, tgt = overlap_surfaces(as_points(source_points, "source_points"),
                                as_points(target_points, "target_points"), init, config,
                                np.asarray(source_camera, float), np.asarray(target_camera, float),
-                               seed)
+                               seed, workers)
     if src.points.shape[0] < config.min_pairs or tgt.points.shape[0] < 3:
         empty = Overlap(float("nan"), 0)
         return FineResult(init, init, 0, 0, False, empty, empty,

@@ -35,16 +35,18 @@ def local_surface(
     k: int,
     tree: cKDTree | None = None,
     query: np.ndarray | None = None,
+    workers: int = 1,
 ) -> LocalSurface:
     """Normals and curvature at `query` (default: every point) from k neighbours in
-    `points` (tree: a cKDTree of `points`, built if not given)."""
+    `points` (tree: a cKDTree of `points`, built if not given). `workers` threads run the
+    k-NN query (each query point's neighbours are its own: the same with any number)."""
     pts = as_points(points)
     if pts.shape[0] < 3:
         raise TooFewPointsError(f"local surface needs at least 3 points, got {pts.shape[0]}")
     k = int(min(max(k, 3), pts.shape[0]))
     tree = cKDTree(pts) if tree is None else tree
     q = pts if query is None else as_points(query, "query")
-    _, idx = tree.query(q, k=k)
+    _, idx = tree.query(q, k=k, workers=workers)
     nb = pts[idx]  # (M, k, 3)
     d = nb - nb.mean(axis=1, keepdims=True)
     x, y, z = d[..., 0], d[..., 1], d[..., 2]

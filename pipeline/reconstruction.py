@@ -5,8 +5,9 @@ the view-0 camera pose, clean (pass-through box, ground, SOR) with the target ba
 in; the views are independent there (each seeded on its own), so with `threads` > 1
 they run at once (numpy and the KD-trees release the GIL; the results are the same).
 Each view other than the reference (0 deg) is registered to it (balls, fine stage kept
-only where it helps, platform fallback). The balls and their stands are then cut
-out of each view and the views merged in the station frame. Pure computation.
+only where it helps, platform fallback), its k-NN queries on `threads` threads. The
+balls and their stands are then cut out of each view and the views merged in the
+station frame. Pure computation.
 """
 
 from __future__ import annotations
@@ -130,7 +131,7 @@ def reconstruct(
             continue
         res = register_two_views(
             ref_points, clouds[view.label][0], ball_radius, view.angle_rad, registration,
-            seed, camera_position=camera,
+            seed, camera_position=camera, workers=threads,
         )
         registrations[view.label] = res
         transforms[view.label] = res.transform

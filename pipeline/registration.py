@@ -230,6 +230,7 @@ def register_two_views(
     overlap0: np.ndarray | None = None,
     overlap180: np.ndarray | None = None,
     camera_position: Sequence[float] = DEFAULT_CAMERA,
+    workers: int = 1,
 ) -> RegistrationResult:
     """Transform taking view-180 points (mapped through the nominal view-0 pose) into the
     station frame.
@@ -238,7 +239,8 @@ def register_two_views(
     balls and stands still there). overlap*: the clouds for the fine stage, the fallback
     refinement and the overlap figures (default: the same clouds). camera_position: the
     view-0 camera centre, station frame (both clouds were mapped through that pose, so it
-    is each view's camera in its own input frame)."""
+    is each view's camera in its own input frame). workers: threads for the k-NN queries
+    of the ball search and the overlap surfaces (the same result with any number)."""
     p0 = as_points(view0_points, "view0_points")
     p180 = as_points(view180_points, "view180_points")
     o0 = p0 if overlap0 is None else as_points(overlap0, "overlap0")
@@ -248,8 +250,8 @@ def register_two_views(
     nominal = platform_transform(nominal_angle_rad, axis)
     notes: list[str] = []
 
-    b0 = detect_balls(p0, ball_radius, config.spheres, seed)
-    b180 = detect_balls(p180, ball_radius, config.spheres, seed + 1)
+    b0 = detect_balls(p0, ball_radius, config.spheres, seed, workers)
+    b180 = detect_balls(p180, ball_radius, config.spheres, seed + 1, workers)
     c0 = np.array([b.centre for b in b0]).reshape(-1, 3)
     c180 = np.array([b.centre for b in b180]).reshape(-1, 3)
     e0 = centre_errors([b.centre_sigma for b in b0], len(b0), config.matching)
@@ -309,7 +311,8 @@ def register_two_views(
 
     if match is not None and config.fine.enabled and o0.shape[0] >= config.fine.min_pairs \
             and o180.shape[0] >= 3:
-        fine = fine_register(o180, o0, t_coarse, config.fine, cam, cam, seed, (src_b, dst_b))
+        fine = fine_register(o180, o0, t_coarse, config.fine, cam, cam, seed, (src_b, dst_b),
+                             workers)
         choice = choose_registration(t_coarse, fine, src_b, dst_b, config.fine)
         notes.append(("fine stage kept: " if choice.used_fine else "fine stage not kept: ")
                      + choice.reason)
@@ -317,7 +320,7 @@ def register_two_views(
             transform, method = choice.transform, method + "+fine"
         final = fine.after if choice.used_fine else fine.before
     else:
-        final = _overlap_of(o180, o0, transform, config.fine, cam, seed)
+        final = _overlap_of(o180, o0, transform, config.fine, cam, seed, workers)
     residuals = (ball_residuals(transform, src_b, dst_b) if src_b is not None
                  else np.zeros(0))
     loo = leave_one_out_errors(src_b, dst_b) if src_b is not None else np.zeros(0)
@@ -336,10 +339,11 @@ def register_two_views(
 
 
 def _overlap_of(src: np.ndarray, dst: np.ndarray, t: np.ndarray,
-                cfg: FineRegistrationConfig, cam: np.ndarray, seed: int) -> Overlap:
+                cfg: FineRegistrationConfig, cam: np.ndarray, seed: int,
+                workers: int = 1) -> Overlap:
     if src.shape[0] < 3 or dst.shape[0] < 3:
         return Overlap(float("nan"), 0)
-    s, d = overlap_surfaces(src, dst, t, cfg, cam, cam, seed)
+    s, d = overlap_surfaces(src, dst, t, cfg, cam, cam, seed, workers)
     if s.points.shape[0] == 0 or d.points.shape[0] == 0:
         return Overlap(float("nan"), 0)
     return overlap(s, d, t, cfg)

@@ -200,9 +200,11 @@ def centre_standard_error(directions: np.ndarray, rms: float) -> float:
 
 
 def detect_balls(
-    points: np.ndarray, radius: float, config: SphereDetectionConfig, rng_seed: int = 0
+    points: np.ndarray, radius: float, config: SphereDetectionConfig, rng_seed: int = 0,
+    workers: int = 1,
 ) -> list[BallFit]:
-    """Balls of the known `radius` in `points`, best first (at most config.max_balls)."""
+    """Balls of the known `radius` in `points`, best first (at most config.max_balls).
+    `workers`: threads for the normals' k-NN query (the same result with any number)."""
     pts = as_points(points)
     if radius <= 0.0:
         raise ValueError(f"ball radius must be positive, got {radius}")
@@ -213,7 +215,8 @@ def detect_balls(
     voters = pts if pts.shape[0] <= config.max_vote_points else pts[
         np.sort(rng.choice(pts.shape[0], config.max_vote_points, replace=False))
     ]
-    normals = local_surface(pts, config.normal_neighbours, tree=tree, query=voters).normals
+    normals = local_surface(pts, config.normal_neighbours, tree=tree, query=voters,
+                            workers=workers).normals
     votes = np.concatenate([voters + radius * normals, voters - radius * normals])
     cell = config.vote_cell_fraction * radius
     fits: list[BallFit] = []

@@ -168,8 +168,9 @@ class ProcessingConfig:
     )
     threads: int = opt(
         2, "threads for a session's per-view stages (burst fusion, cloud, cleaning of its "
-        "views at once), for reading its frames and for the k-NN queries of a --cloud's "
-        "cleaning and of the tree's local dimension; the results are the same with any "
+        "views at once), for reading its frames and for the k-NN queries of the "
+        "registration, of a --cloud's cleaning and of the tree's local dimension; the "
+        "results are the same with any "
         "number; `--jobs N` > 1 runs its N single-thread workers with 1 unless this key is "
         "given with --set",
         min=1, max=64

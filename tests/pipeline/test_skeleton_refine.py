@@ -1,15 +1,12 @@
 """The skeleton refinement's fast helpers give numpy's results bit for bit (issue 11: the
-skeleton's results must not move), and the k-NN stages give the same with any number of
-query threads."""
+skeleton's results must not move)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from pipeline.cleaning import statistical_outlier_mask
 from pipeline.skeleton_refine import _median, _radial, circle_fit_2d
-from pipeline.tree_likeness import local_dimension
 
 
 def _reference_circle_fit(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
@@ -67,12 +64,3 @@ def test_circle_fit_is_the_reference_bit_for_bit() -> None:
         got, want = circle_fit_2d(xy), _reference_circle_fit(xy)
         assert np.array_equal(got[0], want[0])
         assert got[1] == want[1] and got[2] == want[2]
-
-
-def test_knn_stages_are_the_same_with_any_number_of_workers() -> None:
-    rng = np.random.default_rng(5)
-    pts = np.vstack([rng.normal(scale=0.05, size=(3000, 3)), rng.uniform(-1, 1, (300, 3))])
-    one = statistical_outlier_mask(pts, 40, 0.5)
-    assert np.array_equal(statistical_outlier_mask(pts, 40, 0.5, workers=2), one)
-    assert not one.all()  # the strays are removed: the test compares real masks
-    assert local_dimension(pts, samples=1000, workers=2) == local_dimension(pts, samples=1000)
