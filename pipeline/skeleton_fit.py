@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from pipeline.exact_stats import median
 from pipeline.space_colonization import Skeleton
 
 MIN_POINTS_PER_NODE = 6  # fewer points: the node's radius is not measured (NaN)
@@ -59,5 +60,5 @@ def fit_points(skeleton: Skeleton, points: np.ndarray,
     starts = np.concatenate([[0], np.cumsum(counts)])
     sorted_radial = radial[near][order]
     for node in np.flatnonzero(counts >= MIN_POINTS_PER_NODE):
-        radius[node] = float(np.median(sorted_radial[starts[node]:starts[node + 1]]))
+        radius[node] = median(sorted_radial[starts[node]:starts[node + 1]])  # np.median's
     return SkeletonFit(nearest, np.asarray(distance), radial, radius, counts, tree, near)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from pipeline.exact_stats import median, radial_distance
 from pipeline.skeleton_config import SkeletonConfig
 
 
@@ -31,21 +32,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      a[0] * b[1] - a[1] * b[0]])
 
 
-def _median(a: np.ndarray) -> float:
-    """np.median of a 1-D float array, bit for bit (the same partition, the mean of the
-    middle two as (a + b) / 2, NaN when a NaN is present), without its ~20 us of dispatch:
-    a skeleton takes hundreds of trimmed fits, three medians each."""
-    n = len(a)
-    half = n // 2
-    if n % 2:
-        part = np.partition(a, [half, -1])
-        mid = part[half]
-    else:
-        part = np.partition(a, [half - 1, half, -1])
-        mid = (part[half - 1] + part[half]) / 2.0
-    return float("nan") if np.isnan(part[-1]) else float(mid)
-
-
 def circle_fit_2d(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
     """Algebraic (Kasa) circle fit: centre, radius, rms radial residual."""
     # Normal equations of [2x 2y 1] s = x^2 + y^2, on centred data (well conditioned);
@@ -66,16 +52,8 @@ def circle_fit_2d(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
         return mean, 0.0, np.inf
     centre = sol[:2] + mean
     radius = float(np.sqrt(max(sol[2] + sol[:2] @ sol[:2], 0.0)))
-    res = _radial(xy, centre) - radius
+    res = radial_distance(xy, centre) - radius
     return centre, radius, float(np.sqrt((res**2).sum() / n_int))
-
-
-def _radial(xy: np.ndarray, centre: np.ndarray) -> np.ndarray:
-    """np.linalg.norm(xy - centre, axis=1), bit for bit (the same squares, summed in the
-    same order), without its dispatch."""
-    d = xy - centre
-    d *= d
-    return np.sqrt(d[:, 0] + d[:, 1])
 
 
 def section_centre(position: np.ndarray, tangent: np.ndarray, ball: np.ndarray,
@@ -106,12 +84,12 @@ def section_fit(position: np.ndarray, tangent: np.ndarray, ball: np.ndarray,
     xy = np.column_stack([rel @ u, rel @ v])
     # Start from a circle about the node itself (it is near the axis already) so that
     # points of another branch at a junction are trimmed before the first fit.
-    centre, radius = np.zeros(2), _median(_radial(xy, np.zeros(2)))
+    centre, radius = np.zeros(2), median(radial_distance(xy, np.zeros(2)))
     rms = np.inf
     ok = np.ones(len(xy), dtype=bool)
     for k in range(3):  # trim, fit; the first trim is loose, later ones follow the fit
-        res = np.abs(_radial(xy, centre) - radius)
-        limit = 0.4 * radius if k == 0 else 3.0 * _median(res)
+        res = np.abs(radial_distance(xy, centre) - radius)
+        limit = 0.4 * radius if k == 0 else 3.0 * median(res)
         ok = res < max(limit, 0.002)
         if np.count_nonzero(ok) < 12:
             return position, None

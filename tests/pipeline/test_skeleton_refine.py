@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.skeleton_refine import _median, _radial, circle_fit_2d
+from pipeline.exact_stats import median, radial_distance
+from pipeline.skeleton_refine import circle_fit_2d
 
 
 def _reference_circle_fit(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
@@ -36,10 +37,11 @@ def test_median_is_numpys_bit_for_bit(n: int) -> None:
         a = rng.normal(size=n) * 10.0 ** rng.uniform(-4, 2)
         if trial % 3 == 0:
             a = np.round(a, 1)  # ties
-        assert _median(a) == float(np.median(a))
+        assert median(a) == float(np.median(a))
     a = rng.normal(size=n)
     a[n // 2] = np.nan
-    assert np.isnan(_median(a)) and np.isnan(np.median(a))
+    assert np.isnan(median(a)) and np.isnan(np.median(a))
+    assert np.isnan(median(np.zeros(0)))
 
 
 def test_radial_is_linalg_norm_bit_for_bit() -> None:
@@ -47,8 +49,8 @@ def test_radial_is_linalg_norm_bit_for_bit() -> None:
     for n in (1, 7, 64, 513):
         xy = rng.normal(size=(n, 2)) * rng.uniform(1e-3, 1.0)
         centre = rng.normal(size=2)
-        assert np.array_equal(_radial(xy, centre), np.linalg.norm(xy - centre, axis=1))
-        assert np.array_equal(_radial(xy, np.zeros(2)), np.linalg.norm(xy, axis=1))
+        assert np.array_equal(radial_distance(xy, centre), np.linalg.norm(xy - centre, axis=1))
+        assert np.array_equal(radial_distance(xy, np.zeros(2)), np.linalg.norm(xy, axis=1))
 
 
 def test_circle_fit_is_the_reference_bit_for_bit() -> None:
