@@ -86,14 +86,19 @@ def section_fit(position: np.ndarray, tangent: np.ndarray, ball: np.ndarray,
     # points of another branch at a junction are trimmed before the first fit.
     centre, radius = np.zeros(2), median(radial_distance(xy, np.zeros(2)))
     rms = np.inf
-    ok = np.ones(len(xy), dtype=bool)
+    fitted: np.ndarray | None = None  # the points of the last fit
     for k in range(3):  # trim, fit; the first trim is loose, later ones follow the fit
         res = np.abs(radial_distance(xy, centre) - radius)
         limit = 0.4 * radius if k == 0 else 3.0 * median(res)
         ok = res < max(limit, 0.002)
         if np.count_nonzero(ok) < 12:
             return position, None
+        if fitted is not None and np.array_equal(ok, fitted):
+            # The same points as the last fit: it, and every later trim, would repeat
+            # exactly (a fixed point), so stopping here gives the same circle.
+            break
         centre, radius, rms = circle_fit_2d(xy[ok])
+        fitted = ok
     if (radius < cfg.search_radius * scale and rms < 0.3 * radius + 0.001
             and float(np.linalg.norm(centre)) <= cfg.recentre_max_shift * scale):
         return position + centre[0] * u + centre[1] * v, radius

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from pipeline.exact_stats import median, radial_distance
-from pipeline.skeleton_refine import circle_fit_2d
+from pipeline.skeleton_config import SkeletonConfig
+from pipeline.skeleton_refine import circle_fit_2d, section_fit
 
 
 def _reference_circle_fit(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
@@ -66,3 +67,58 @@ def test_circle_fit_is_the_reference_bit_for_bit() -> None:
         got, want = circle_fit_2d(xy), _reference_circle_fit(xy)
         assert np.array_equal(got[0], want[0])
         assert got[1] == want[1] and got[2] == want[2]
+
+
+def _reference_section_fit(position: np.ndarray, tangent: np.ndarray, ball: np.ndarray,
+                           points: np.ndarray, cfg: SkeletonConfig,
+                           scale: float = 1.0) -> tuple[np.ndarray, float | None]:
+    """section_fit as written before issue 11: always three trims and fits."""
+    if len(ball) < 12:
+        return position, None
+    rel = points[ball] - position
+    rel = rel[np.abs(rel @ tangent) < 0.5 * cfg.step * scale]
+    if len(rel) < 12:
+        return position, None
+    helper = np.array([1.0, 0.0, 0.0]) if abs(tangent[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(tangent, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(tangent, u)
+    xy = np.column_stack([rel @ u, rel @ v])
+    centre, radius = np.zeros(2), float(np.median(np.linalg.norm(xy, axis=1)))
+    rms = np.inf
+    for k in range(3):
+        res = np.abs(np.linalg.norm(xy - centre, axis=1) - radius)
+        limit = 0.4 * radius if k == 0 else 3.0 * float(np.median(res))
+        ok = res < max(limit, 0.002)
+        if ok.sum() < 12:
+            return position, None
+        centre, radius, rms = _reference_circle_fit(xy[ok])
+    if (radius < cfg.search_radius * scale and rms < 0.3 * radius + 0.001
+            and float(np.linalg.norm(centre)) <= cfg.recentre_max_shift * scale):
+        return position + centre[0] * u + centre[1] * v, radius
+    return position, None
+
+
+def test_section_fit_is_the_reference_bit_for_bit() -> None:
+    """Stopping when a trim keeps the points of the last fit gives the same circle."""
+    cfg = SkeletonConfig()
+    rng = np.random.default_rng(7)
+    used = 0
+    for _ in range(300):
+        r = rng.uniform(0.004, 0.05)
+        n = int(rng.integers(8, 400))
+        t = rng.uniform(-0.05, 0.05, n)
+        a = rng.uniform(0, rng.uniform(1.0, 2 * np.pi), n)
+        branch = np.column_stack([r * np.cos(a), r * np.sin(a), t])
+        branch += rng.normal(scale=rng.uniform(0.0002, 0.3 * r), size=branch.shape)
+        clutter = rng.uniform(-0.06, 0.06, (int(rng.integers(0, 60)), 3))
+        points = np.vstack([branch, clutter])
+        tangent = rng.normal(scale=0.2, size=3) + np.array([0.0, 0.0, 1.0])
+        tangent /= np.linalg.norm(tangent)
+        position = rng.normal(scale=0.3 * r, size=3)
+        ball = np.arange(len(points))
+        got = section_fit(position, tangent, ball, points, cfg)
+        want = _reference_section_fit(position, tangent, ball, points, cfg)
+        assert np.array_equal(got[0], want[0]) and got[1] == want[1]
+        used += got[1] is not None
+    assert used > 100  # most trials fit a circle: the comparison is not all refusals
