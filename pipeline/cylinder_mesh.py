@@ -134,8 +134,7 @@ def alpha_shape_mesh(points: np.ndarray,
     leave_out = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
     faces = np.concatenate([kept[:, list(f)] for f in leave_out])
     inner = np.concatenate([kept[:, i] for i in range(4)])
-    _, first, counts = np.unique(np.sort(faces, axis=1), axis=0, return_index=True,
-                                 return_counts=True)
+    first, counts = _unique_faces(np.sort(faces, axis=1), len(pts))
     boundary = first[counts == 1]
     faces, inner = faces[boundary], inner[boundary]
     a, b, c = pts[faces[:, 0]], pts[faces[:, 1]], pts[faces[:, 2]]
@@ -143,6 +142,21 @@ def alpha_shape_mesh(points: np.ndarray,
     faces[inward] = faces[inward][:, [0, 2, 1]]
     used, remap = np.unique(faces, return_inverse=True)
     return pts[used].copy(), remap.reshape(faces.shape).astype(np.int64)
+
+
+def _unique_faces(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(faces, axis=0, return_index=True, return_counts=True)'s index and counts
+    for (F, 3) sorted vertex triples below `n`: each triple as one int64 key (i n + j) n + k,
+    which orders as the rows do, so the first indices come in the same order (a stable
+    sort either way). Row-wise unique sorts a structured view: ~20 ms against ~1 ms on a
+    tree's 20 k faces."""
+    if n**3 >= 2**63:  # the key would overflow: the row-wise unique
+        _, first, counts = np.unique(faces, axis=0, return_index=True, return_counts=True)
+        return first, counts
+    f = faces.astype(np.int64)
+    key = (f[:, 0] * n + f[:, 1]) * n + f[:, 2]
+    _, first, counts = np.unique(key, return_index=True, return_counts=True)
+    return first, counts
 
 
 def _circumradii(tet: np.ndarray) -> np.ndarray:

@@ -109,3 +109,20 @@ def test_alpha_shape_wraps_the_cloud() -> None:
     assert np.all(np.abs(radial - 0.03) < 0.01)
     empty_v, empty_t = alpha_shape_mesh(np.zeros((3, 3)))
     assert empty_v.shape == (0, 3) and empty_t.shape == (0, 3)
+
+
+def test_unique_faces_is_row_wise_unique() -> None:
+    """The alpha shape's face count by one int64 key per face gives np.unique(axis=0)'s
+    first indices and counts, in its order (issue 11: the same surface.ply)."""
+    from pipeline.cylinder_mesh import _unique_faces
+
+    rng = np.random.default_rng(8)
+    for _ in range(100):
+        n = int(rng.integers(4, 30000))
+        faces = np.sort(rng.integers(0, n, size=(int(rng.integers(3, 3000)), 3)), axis=1)
+        faces = np.concatenate([faces, faces[: len(faces) // 3]]).astype(np.int32)
+        rng.shuffle(faces)
+        _, first, counts = np.unique(faces, axis=0, return_index=True, return_counts=True)
+        got_first, got_counts = _unique_faces(faces, n)
+        assert np.array_equal(got_first, first) and np.array_equal(got_counts, counts)
+        assert counts.max() > 1  # duplicates present: boundary and inner faces both tested
