@@ -9,8 +9,8 @@ import pytest
 
 from pipeline.axis_refinement import AxisRefinementConfig
 from pipeline.ball_registration import platform_transform
-from pipeline.cleaning import CleaningConfig, clean_view
-from pipeline.registration import RegistrationConfig, RegistrationResult, register_two_views
+from pipeline.registration import RegistrationConfig, RegistrationResult
+from tests.pipeline import registered_views as rv
 from tests.pipeline import synthetic_views as sv
 
 FOURTH_BALL = np.array([[0.2, 0.9, 0.9]])
@@ -18,11 +18,9 @@ FOURTH_BALL = np.array([[0.2, 0.9, 0.9]])
 
 def _register(tv: sv.TwoViews, config: RegistrationConfig | None = None
               ) -> RegistrationResult:
-    c0 = clean_view(tv.view0, None, CleaningConfig(), seed=0)
-    c180 = clean_view(tv.view180, None, CleaningConfig(), seed=0)
-    return register_two_views(tv.view0[c0.kept_indices], tv.view180[c180.kept_indices],
-                              sv.BALL_RADIUS, np.pi, config or RegistrationConfig(), 0,
-                              camera_position=tuple(sv.CAMERA0))
+    # Cleaned and registered once per scene and configuration (rv): tests that share a
+    # scene below share its registrations.
+    return rv.register(tv, config)
 
 
 def _tree_error(tv: sv.TwoViews, res: RegistrationResult) -> np.ndarray:
@@ -72,7 +70,7 @@ def test_a_fourth_ball_is_used_and_gives_the_leave_one_out_error() -> None:
 
 def test_a_ball_hidden_in_one_view_registers_by_the_two_left_and_the_axis() -> None:
     truth = sv.true_180_transform(0.7, (0.002, 0.003))
-    tv = sv.two_views(33, true_transform=truth, hidden_in_180=(1,))
+    tv = rv.two_views(33, true_transform=truth, hidden_in_180=(1,))
     res = _register(tv)
     assert res.fallback_reason == "" and res.path == "two balls + axis"
     assert res.method == "balls2+axis" and len(res.ball_pairs) == 2
@@ -92,7 +90,7 @@ def test_a_ball_hidden_in_one_view_registers_by_the_two_left_and_the_axis() -> N
 
 def test_without_the_two_ball_path_the_hidden_ball_falls_back_to_the_cylinders() -> None:
     truth = sv.true_180_transform(0.7, (0.002, 0.003))
-    tv = sv.two_views(33, true_transform=truth, hidden_in_180=(1,))
+    tv = rv.two_views(33, true_transform=truth, hidden_in_180=(1,))
     res = _register(tv, RegistrationConfig(two_balls=False))
     assert res.fallback_reason == "only 2 balls found in view 180"
     assert res.path == "fallback refined" and res.method == "platform+refined"
@@ -123,7 +121,7 @@ BAND_ONLY = RegistrationConfig(fallback=AxisRefinementConfig(crown_always=False)
 
 def test_with_only_the_trunk_the_branches_give_the_angle() -> None:
     truth = sv.true_180_transform(0.8, (0.003, -0.004))
-    tv = sv.two_views(35, true_transform=truth, balls=np.zeros((0, 3)))
+    tv = rv.two_views(35, np.zeros((0, 3)), true_transform=truth)
     res = _register(tv)
     ref = res.refinement
     assert ref is not None and ref.used and ref.angle_estimated
@@ -140,7 +138,7 @@ def test_with_only_the_trunk_the_branches_give_the_angle() -> None:
 
 def test_with_only_the_trunk_and_no_branches_the_angle_is_not_claimed() -> None:
     truth = sv.true_180_transform(0.8, (0.003, -0.004))
-    tv = sv.two_views(35, true_transform=truth, balls=np.zeros((0, 3)))
+    tv = rv.two_views(35, np.zeros((0, 3)), true_transform=truth)
     res = _register(tv, NO_BRANCHES)
     ref = res.refinement
     assert ref is not None and ref.used and not ref.angle_estimated
@@ -208,7 +206,7 @@ def test_the_stands_depth_bias_is_taken_up_and_the_shift_comes_from_the_trunk() 
 
 def test_a_shift_only_refinement_claims_no_error_figure() -> None:
     truth = sv.true_180_transform(0.8, (0.003, -0.004))
-    tv = sv.two_views(35, true_transform=truth, balls=np.zeros((0, 3)))
+    tv = rv.two_views(35, np.zeros((0, 3)), true_transform=truth)
     ref = _register(tv, NO_BRANCHES).refinement
     assert ref is not None and ref.confidence == "shift only"
     assert np.isnan(ref.estimated_error) and np.isnan(ref.depth_bias)

@@ -111,12 +111,25 @@ def test_local_cluster_of_two_workers_matches_jobs_1(root: Path, serial: dict[st
     again = _process(str(copy), "--jobs", "1")
     assert "2 current, not rerun" in again.stderr
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
-    # ...another configuration or --force processes them again.
+    # ...another configuration or --force processes them again: each claim on one good
+    # session (beside a copy of the broken one, so that both stay batch runs), which
+    # halves the processing; --force on one whose results are current for the
+    # configuration, so that nothing but --force can make it rerun.
+    other = tmp_path / "other"
+    other.mkdir()
+    shutil.move(copy / "tree-0014", other / "tree-0014")
+    shutil.copytree(copy / "tree-0013", other / "tree-0013")
+    [(result12, stamp12)] = [(p, t) for p, t in stamps.items() if "tree-0012" in str(p)]
+    [(result14, stamp14)] = [(other / p.relative_to(copy), t) for p, t in stamps.items()
+                             if "tree-0014" in str(p)]
+    assert result14.stat().st_mtime_ns == stamp14  # moved, not rewritten
     changed = _process(str(copy), "--set", "processing.seed=1")
     assert "current, not rerun" not in changed.stderr
-    forced = _process(str(copy), "--force")
+    assert result12.stat().st_mtime_ns != stamp12
+    assert "1 current, not rerun" in _process(str(other)).stderr  # moved, still current
+    forced = _process(str(other), "--force")
     assert "current, not rerun" not in forced.stderr
-    assert all(p.stat().st_mtime_ns != t for p, t in stamps.items())
+    assert result14.stat().st_mtime_ns != stamp14
 
 
 def _free_port() -> int:

@@ -9,22 +9,20 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pipeline.cleaning import CleaningConfig, clean_view
 from pipeline.reconstruction import Reconstruction
-from pipeline.registration import RegistrationConfig, RegistrationResult, register_two_views
+from pipeline.registration import RegistrationConfig, RegistrationResult
 from station.config import StationConfig
 from station.processing import _registration_checks
+from tests.pipeline import registered_views as rv
 from tests.pipeline import synthetic_views as sv
 
 
 def _registered(config: RegistrationConfig) -> RegistrationResult:
-    tv = sv.two_views(33, true_transform=sv.true_180_transform(0.7, (0.002, 0.003)),
+    # The hidden-ball scene of tests/pipeline/test_fallback_registration.py: registered
+    # once per test process for each configuration (rv).
+    tv = rv.two_views(33, true_transform=sv.true_180_transform(0.7, (0.002, 0.003)),
                       hidden_in_180=(1,))
-    c0 = clean_view(tv.view0, None, CleaningConfig(), seed=0)
-    c180 = clean_view(tv.view180, None, CleaningConfig(), seed=0)
-    return register_two_views(tv.view0[c0.kept_indices], tv.view180[c180.kept_indices],
-                              sv.BALL_RADIUS, np.pi, config, 0,
-                              camera_position=tuple(sv.CAMERA0))
+    return rv.register(tv, config)
 
 
 @pytest.fixture(scope="module")
