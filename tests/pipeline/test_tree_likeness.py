@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import json
+from collections.abc import Callable
+from functools import cache
+
 import numpy as np
 import pytest
 
 from benchmarks import non_tree_clouds as nt
-from pipeline.skeleton_fit import fit_points
-from pipeline.space_colonization import SkeletonConfig, grow_skeleton
+from pipeline.skeleton_fit import SkeletonFit, fit_points
+from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
 from pipeline.tree_likeness import (
     TreeLikeness,
     TreeLikenessConfig,
@@ -18,16 +22,51 @@ from pipeline.tree_likeness import (
 from tests.pipeline.synthetic_tree import jujube_tree, sample_cloud
 
 R = SkeletonConfig().search_radius
+# The clouds whose skeletons the cues are measured on. A skeleton is grown once per cloud
+# (1.5-2.6 s of CPU for the noise, the wall and the bush): tests that look at the same
+# cloud share it and each computes the cues it asserts.
+CLOUDS: dict[str, Callable[[], np.ndarray]] = {
+    "tree-0": lambda: sample_cloud(jujube_tree(), seed=0),
+    "tree-1": lambda: sample_cloud(jujube_tree(), seed=1),
+    "uniform-5000": lambda: nt.uniform_cube(5_000, seed=1),
+    "uniform-20000": lambda: nt.uniform_cube(20_000, seed=1),
+    "wall": lambda: nt.wall(20_000),
+    "bush": nt.bush,
+    "house": nt.house,
+}
 
 
-def _likeness(points: np.ndarray, cfg: TreeLikenessConfig | None = None) -> TreeLikeness:
+@cache
+def _grown(name: str) -> tuple[np.ndarray, Skeleton, SkeletonFit]:
+    points = CLOUDS[name]()
     skel = grow_skeleton(points)
-    return tree_likeness(skel, points, fit_points(skel, points, R), cfg)
+    return points, skel, fit_points(skel, points, R)
+
+
+def _likeness(name: str, cfg: TreeLikenessConfig | None = None) -> TreeLikeness:
+    points, skel, fit = _grown(name)
+    return tree_likeness(skel, points, fit, cfg)
+
+
+def _arrays(points: np.ndarray, skel: Skeleton, fit: SkeletonFit) -> list[np.ndarray]:
+    return [points, skel.nodes, skel.parent, fit.nearest, fit.distance, fit.radial,
+            fit.node_radius, fit.node_points, fit.near]
+
+
+def test_the_cues_do_not_change_what_they_are_given() -> None:
+    # What makes sharing a grown skeleton between tests sound.
+    grown = _grown("tree-0")
+    before = [a.copy() for a in _arrays(*grown)]
+    first = json.dumps(_likeness("tree-0").as_record())
+    _likeness("tree-0", TreeLikenessConfig(enabled=False))
+    assert json.dumps(_likeness("tree-0").as_record()) == first
+    assert all(np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+               for a, b in zip(before, _arrays(*grown), strict=True))
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_a_tree_passes_every_cue(seed: int) -> None:
-    lk = _likeness(sample_cloud(jujube_tree(), seed=seed))
+    lk = _likeness(f"tree-{seed}")
     assert lk.is_tree and lk.failed == ()
     assert lk.local_dimension < 2.3
     assert lk.shell_fraction > 0.8 and lk.straightness > 0.95
@@ -50,19 +89,20 @@ def test_a_dense_noisy_tree_is_still_a_surface() -> None:
 
 @pytest.mark.parametrize("n", [5_000, 20_000])
 def test_uniform_noise_is_not_a_tree(n: int) -> None:
-    lk = _likeness(nt.uniform_cube(n, seed=1))
+    lk = _likeness(f"uniform-{n}")
     assert not lk.is_tree
     assert "fill a volume" in lk.failed[0]
 
 
 def test_a_wall_is_not_a_tree() -> None:
-    lk = _likeness(nt.wall(20_000))
+    lk = _likeness("wall")
     assert not lk.is_tree and len(lk.failed) >= 2
 
 
 def test_disabled_the_test_never_says_no() -> None:
-    lk = _likeness(nt.uniform_cube(5_000, seed=2), TreeLikenessConfig(enabled=False))
+    lk = _likeness("uniform-5000", TreeLikenessConfig(enabled=False))
     assert lk.is_tree and lk.failed  # the cues are still measured and reported
+    assert not _likeness("uniform-5000").is_tree  # what the test says when enabled
 
 
 def test_noise_stops_before_a_skeleton_is_grown() -> None:
@@ -79,7 +119,7 @@ def test_noise_stops_before_a_skeleton_is_grown() -> None:
 
 def test_a_bush_has_no_trunk_and_no_single_stem() -> None:
     # Its twigs pass the surface, straightness, fork and taper cues; its base does not.
-    lk = _likeness(nt.bush())
+    lk = _likeness("bush")
     assert not lk.is_tree
     assert np.isnan(lk.trunk_radius) and lk.stem_crossings > 10
     assert any("no trunk" in f for f in lk.failed)
@@ -87,7 +127,7 @@ def test_a_bush_has_no_trunk_and_no_single_stem() -> None:
 
 
 def test_a_tree_rises_from_one_ringed_stem() -> None:
-    lk = _likeness(sample_cloud(jujube_tree(), seed=0))
+    lk = _likeness("tree-0")
     assert lk.trunk_radius == pytest.approx(0.037, abs=0.004)
     assert lk.stem_crossings == 1
     record = lk.as_record()
@@ -95,10 +135,10 @@ def test_a_tree_rises_from_one_ringed_stem() -> None:
 
 
 def test_a_house_lies_on_flat_patches() -> None:
-    lk = _likeness(nt.house())
+    lk = _likeness("house")
     assert lk.planar_fraction > 0.5 and not lk.is_tree
     assert any("flat patches" in f for f in lk.failed)
-    tree = _likeness(sample_cloud(jujube_tree(), seed=1))
+    tree = _likeness("tree-1")
     assert tree.planar_fraction < 0.05 and not any("flat" in f for f in tree.failed)
 
 

@@ -72,10 +72,20 @@ def _tree_file(tmp_path: Path, points: np.ndarray, name: str = "tree.xyz") -> Pa
     return cloud
 
 
-def test_a_clean_tree_cloud_is_ok_with_unflagged_points(tmp_path: Path) -> None:
-    out = tmp_path / "out"
-    code, err = _run("--cloud", str(_tree_file(tmp_path, sample_cloud(tapered_tree(), seed=1))),
+@pytest.fixture(scope="module")
+def clean_tree(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, Path]:
+    """`station process --cloud` of the clean tapered tree, run once for the tests that
+    read what it wrote: its exit code, stderr and output directory."""
+    tmp = tmp_path_factory.mktemp("clean-tree")
+    out = tmp / "out"
+    code, err = _run("--cloud", str(_tree_file(tmp, sample_cloud(tapered_tree(), seed=1))),
                      "--out", str(out))
+    return code, err, out
+
+
+def test_a_clean_tree_cloud_is_ok_with_unflagged_points(clean_tree: tuple[int, str, Path]
+                                                        ) -> None:
+    code, err, out = clean_tree
     assert code == exit_codes.OK and "OK" in err and "CHECK" not in err, err
     pruning = json.loads((out / "pruning_points.json").read_text())
     assert len(pruning["points"]) == 3
@@ -202,10 +212,9 @@ def test_a_step_removing_most_of_a_cloud_is_check(tmp_path: Path) -> None:
     assert _result(out)["source"]["cleaning_removed"]["ground"] > 0.5 * (4 * len(tree))
 
 
-def test_the_skeleton_records_what_was_bridged_and_the_lengths_used(tmp_path: Path) -> None:
-    out = tmp_path / "out"
-    code, err = _run("--cloud", str(_tree_file(tmp_path, sample_cloud(tapered_tree(), seed=1))),
-                     "--out", str(out))
+def test_the_skeleton_records_what_was_bridged_and_the_lengths_used(
+        clean_tree: tuple[int, str, Path]) -> None:
+    code, err, out = clean_tree
     assert code == exit_codes.OK, err
     skeleton = json.loads((out / "skeleton.json").read_text())
     assert len(skeleton["bridged"]) == len(skeleton["nodes"])
