@@ -104,3 +104,14 @@ def sim_session_12(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
     return shared_once(tmp_path_factory, "sim-session-12",
                        lambda root: scan_tree(12, root, frames=4))
+
+
+@pytest.fixture(scope="session")
+def quick_session_6(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A complete simulated session of tree 6 as `station scan --sim --no-process` writes
+    it with the fault tests' quick options (two-frame bursts), scanned once for the whole
+    test run (the session-damage and session-truth tests). Tests work on a copy."""
+    from tests.faults.conftest import scanned_session
+
+    return shared_once(tmp_path_factory, "quick-session-6",
+                       lambda root: scanned_session(root, 6))

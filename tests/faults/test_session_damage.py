@@ -18,15 +18,14 @@ from typer.testing import CliRunner
 
 from station.cli import exit_codes
 from station.cli.app import app
-from tests.faults.conftest import scanned_session
 
 runner = CliRunner()
 Damage = Callable[[Path], str]  # damages a session, returns what the message must name
 
 
 @pytest.fixture(scope="module")
-def good_session(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return scanned_session(tmp_path_factory.mktemp("good"), 7)
+def good_session(quick_session_6: Path) -> Path:
+    return quick_session_6  # scanned once per test run (tests/conftest.py); copied here
 
 
 def _edit(fn: Callable[[dict[str, Any]], None]) -> Damage:
@@ -120,7 +119,7 @@ UNDECODABLE: dict[str, Damage] = {
 
 
 def _copy(good: Path, tmp: Path) -> Path:
-    session = tmp / "sessions" / "tree-0007" / good.name
+    session = tmp / "sessions" / "tree-0006" / good.name
     shutil.copytree(good, session)
     return session
 

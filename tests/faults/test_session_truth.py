@@ -16,14 +16,14 @@ from station.cli.app import app
 from station.session_index import summarise
 from station.session_loader import load_session
 from station.session_writer import SessionWriter
-from tests.faults.conftest import FAST, scanned_session
+from tests.faults.conftest import FAST
 
 runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
-def complete_session(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return scanned_session(tmp_path_factory.mktemp("complete"), 6)
+def complete_session(quick_session_6: Path) -> Path:
+    return quick_session_6  # scanned once per test run (tests/conftest.py); copied here
 
 
 def _copy(session: Path, tmp: Path) -> Path:
