@@ -7,8 +7,9 @@ import pytest
 
 from pipeline.pipe_model import ModelConfig, estimate_root_radius, pipe_radii, subtree_weights
 from pipeline.skeleton_errors import RootRadiusError
-from pipeline.space_colonization import Skeleton, grow_skeleton
-from tests.pipeline.synthetic_tree import jujube_tree, sample_cloud
+from pipeline.space_colonization import Skeleton
+from tests.pipeline.grown_trees import jujube_cloud, jujube_skeleton
+from tests.pipeline.synthetic_tree import jujube_tree
 
 
 def ring(radius: float, arc_deg: float, n: int = 600, seed: int = 0,
@@ -24,8 +25,7 @@ def ring(radius: float, arc_deg: float, n: int = 600, seed: int = 0,
 @pytest.mark.parametrize("seed", [0, 1])
 def test_root_radius_from_the_synthetic_tree(seed: int) -> None:
     tree = jujube_tree()
-    cloud = sample_cloud(tree, seed=seed, density=100_000)
-    skel = grow_skeleton(cloud)
+    cloud, skel = jujube_cloud(seed), jujube_skeleton(seed)  # shared (grown_trees)
     r, fit = estimate_root_radius(cloud, skel.nodes[0])
     assert abs(r - tree.root_radius) < 0.003
     assert fit.points_used > 100 and fit.angular_coverage > 0.8

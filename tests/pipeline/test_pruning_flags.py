@@ -36,8 +36,9 @@ WIDE = ((-3.0, -3.0, -1.0), (3.0, 3.0, 4.0))
 
 def _flagged(points: np.ndarray, box: Box | None = WIDE,
              edit: Callable[[Skeleton], Skeleton] | None = None,
-             ) -> tuple[Skeleton, TreeStructure]:
-    skel = grow_skeleton(points)
+             grown: Skeleton | None = None) -> tuple[Skeleton, TreeStructure]:
+    """Flags on the skeleton grown from `points` (or `grown`, already grown from them)."""
+    skel = grow_skeleton(points) if grown is None else grown
     if edit is not None:
         skel = edit(skel)
     st = analyse_skeleton(skel)
@@ -73,10 +74,10 @@ def test_clean_primaries_taper(clean: tuple[np.ndarray, Skeleton, TreeStructure]
 def test_a_primary_ending_thick_is_far_end_unseen() -> None:
     # jujube_tree's primaries end at 8 mm, tapering only to 40 % of their start: as if the
     # rest were hidden.
-    from tests.pipeline.synthetic_tree import jujube_tree
+    from tests.pipeline.grown_trees import jujube_cloud, jujube_skeleton
 
-    points = sample_cloud(jujube_tree(), seed=0, density=100_000)
-    _, st = _flagged(points)
+    # The cloud and skeleton other modules grow too, made once (grown_trees).
+    _, st = _flagged(jujube_cloud(0), grown=jujube_skeleton(0))
     assert all(FAR_END_UNSEEN in p.flags for p in st.pruning_points)
     assert all("thick" in p.flag_reasons[0] for p in st.pruning_points)
 

@@ -16,6 +16,7 @@ from pipeline.skeleton_analysis import (
 )
 from pipeline.skeleton_errors import NoTrunkError
 from pipeline.space_colonization import Skeleton, grow_skeleton
+from tests.pipeline.grown_trees import jujube_skeleton
 from tests.pipeline.synthetic_tree import (
     TrueBranch,
     TrueTree,
@@ -28,9 +29,8 @@ from tests.pipeline.synthetic_tree import (
 
 @pytest.fixture(scope="module", params=[0, 1, 2])
 def analysed(request: pytest.FixtureRequest) -> tuple[TrueTree, Skeleton, TreeStructure]:
-    tree = jujube_tree()
-    skel = grow_skeleton(sample_cloud(tree, seed=request.param, density=100_000))
-    return tree, skel, analyse_skeleton(skel)
+    skel = jujube_skeleton(request.param)  # shared with other modules (grown_trees)
+    return jujube_tree(), skel, analyse_skeleton(skel)
 
 
 def arc_position(branch: TrueBranch, point: np.ndarray) -> tuple[float, float]:

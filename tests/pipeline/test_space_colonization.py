@@ -10,6 +10,7 @@ from scipy.spatial import cKDTree
 
 from pipeline.skeleton_errors import CloudTooSmallError, InvalidCloudError
 from pipeline.space_colonization import Skeleton, SkeletonConfig, choose_root, grow_skeleton
+from tests.pipeline.grown_trees import jujube_cloud, jujube_skeleton
 from tests.pipeline.synthetic_tree import (
     TrueTree,
     axis_distance,
@@ -21,9 +22,9 @@ from tests.pipeline.synthetic_tree import (
 
 @pytest.fixture(scope="module", params=[0, 1])
 def grown(request: pytest.FixtureRequest) -> tuple[TrueTree, np.ndarray, Skeleton]:
-    tree = jujube_tree()
-    cloud = sample_cloud(tree, seed=request.param, density=100_000)
-    return tree, cloud, grow_skeleton(cloud)
+    # Shared with the other modules that grow the same cloud (grown_trees).
+    seed = request.param
+    return jujube_tree(), jujube_cloud(seed), jujube_skeleton(seed)
 
 
 def axis_coverage(tree: TrueTree, skeleton: Skeleton, index: int, tol: float = 0.02) -> float:
