@@ -17,6 +17,11 @@ _cleaned: dict[int, tuple[sv.TwoViews, np.ndarray, np.ndarray]] = {}
 _registered: dict[tuple[int, str], tuple[sv.TwoViews, RegistrationResult]] = {}
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False  # shared: no test may change what the others see
+    return a
+
+
 def _key(value: object) -> object:
     if isinstance(value, np.ndarray):
         return (value.shape, value.dtype.str, value.tobytes())
@@ -29,7 +34,9 @@ def two_views(seed: int, balls: np.ndarray = sv.BALL_CENTRES, **kwargs: object) 
     """`sv.two_views(seed, balls, **kwargs)`, built once for the same arguments."""
     key = (seed, _key(balls), *sorted((k, _key(v)) for k, v in kwargs.items()))
     if key not in _views:
-        _views[key] = sv.two_views(seed, balls, **kwargs)  # type: ignore[arg-type]
+        tv = sv.two_views(seed, balls, **kwargs)  # type: ignore[arg-type]
+        _views[key] = sv.TwoViews(*(_frozen(a) for a in (tv.view0, tv.labels0, tv.view180,
+                                                         tv.labels180, tv.true_transform)))
     return _views[key]
 
 
@@ -39,7 +46,8 @@ def cleaned(tv: sv.TwoViews) -> tuple[np.ndarray, np.ndarray]:
     if hit is None:
         c0 = clean_view(tv.view0, None, CleaningConfig(), seed=0)
         c180 = clean_view(tv.view180, None, CleaningConfig(), seed=0)
-        hit = _cleaned[id(tv)] = (tv, tv.view0[c0.kept_indices], tv.view180[c180.kept_indices])
+        hit = _cleaned[id(tv)] = (tv, _frozen(tv.view0[c0.kept_indices]),
+                                  _frozen(tv.view180[c180.kept_indices]))
     return hit[1], hit[2]
 
 

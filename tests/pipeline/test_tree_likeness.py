@@ -40,7 +40,10 @@ CLOUDS: dict[str, Callable[[], np.ndarray]] = {
 def _grown(name: str) -> tuple[np.ndarray, Skeleton, SkeletonFit]:
     points = CLOUDS[name]()
     skel = grow_skeleton(points)
-    return points, skel, fit_points(skel, points, R)
+    grown = (points, skel, fit_points(skel, points, R))
+    for array in _arrays(*grown):
+        array.flags.writeable = False  # shared: no test may change what the others see
+    return grown
 
 
 def _likeness(name: str, cfg: TreeLikenessConfig | None = None) -> TreeLikeness:
