@@ -27,6 +27,15 @@ def _scan(root: Path, *extra: str) -> Result:
                                "--sessions", str(root), *FAST, *extra])
 
 
+def _complete_copy(session: Path, root: Path) -> Path:
+    """A copy under `root` of a complete session scanned once per test run (the same
+    quick options as `_scan`): what the processing cases start from."""
+    copy = root / "tree-0006" / session.name
+    shutil.copytree(session, copy)
+    assert summarise(copy).status == "complete"
+    return copy
+
+
 def _assert_no_leftovers(session: Path) -> None:
     m = load_session(session).manifest
     named = {e["file"] for v in m["views"].values() for f in v["frames"]
@@ -130,11 +139,9 @@ def test_the_reserve_makes_room_for_the_manifest(monkeypatch: pytest.MonkeyPatch
 
 @pytest.mark.slow  # it runs the whole pipeline before the disk fills
 def test_disk_full_while_writing_results(monkeypatch: pytest.MonkeyPatch,
-                                         tmp_path: Path, one_view_size: int) -> None:
+                                         tmp_path: Path, quick_session_6: Path) -> None:
     root = tmp_path / "sessions"
-    result = _scan(root)
-    assert result.exit_code == 0, result.stderr
-    [session] = [p.parent for p in root.glob("tree-0003/*/manifest.json")]
+    session = _complete_copy(quick_session_6, root)
     install_small_disk(monkeypatch, root, used_bytes(root) + 200_000)
     processed = runner.invoke(app, ["process", str(session)])
     assert processed.exit_code == exit_codes.BAD_INPUT, processed.stderr
@@ -158,10 +165,9 @@ def test_too_little_free_space_is_refused_before_the_scan(monkeypatch: pytest.Mo
 
 
 def test_too_little_free_space_is_refused_before_processing(monkeypatch: pytest.MonkeyPatch,
-                                                            tmp_path: Path) -> None:
-    root = tmp_path / "sessions"
-    assert _scan(root).exit_code == 0
-    [session] = [p.parent for p in root.glob("tree-0003/*/manifest.json")]
+                                                            tmp_path: Path,
+                                                            quick_session_6: Path) -> None:
+    session = _complete_copy(quick_session_6, tmp_path / "sessions")
     usage = shutil.disk_usage(tmp_path)
     monkeypatch.setattr(shutil, "disk_usage", lambda _p: usage._replace(free=1024 * 1024))
     result = runner.invoke(app, ["process", str(session)])
