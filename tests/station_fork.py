@@ -45,8 +45,13 @@ PRELOAD = ("station.cli.commands", "station.cli.scan_cmd", "station.cli.scan_run
            "pipeline.view_cloud", "pipeline.depth_points", "pipeline.fine_registration",
            "pipeline.sphere_detection", "pipeline.two_ball_registration",
            "geometry.kinect_color_map", "rich.live", "rich.table", "rich.panel",
-           "rich.logging", "rich.status", "typer._adapters", "zoneinfo",
-           "drivers.sim.open3d_import")
+           "rich.logging", "rich.status", "zoneinfo", "drivers.sim.open3d_import",
+           "station.cli.scan_display")
+# Private modules a run imports that differ between releases of the library (typer 0.29+
+# has `_adapters`, 0.28 a vendored click): preloaded where the installed one has them. A
+# required name that is missing stops the server, and every run then falls back to a
+# fresh interpreter (about 1.5 s of CPU more a run; test_fork_server.py catches that).
+PRELOAD_IF_PRESENT = ("typer._adapters", "typer._click.decorators")
 
 
 @dataclass
@@ -139,9 +144,17 @@ def _server(env: dict[str, str]) -> _Server | None:
 
 def _serve(address: str) -> None:
     import importlib
+    import importlib.util
 
     for name in PRELOAD:
         importlib.import_module(name)
+    for name in PRELOAD_IF_PRESENT:
+        try:
+            present = importlib.util.find_spec(name) is not None
+        except ModuleNotFoundError:  # its parent package is not there either
+            present = False
+        if present:
+            importlib.import_module(name)
     from drivers.sim import kinect_sim
     from drivers.sim.open3d_import import import_open3d
     from geometry.kinect_color_map import color_rays

@@ -12,6 +12,7 @@ marked slow, so that `-m 'not slow'` is a quick partial run.
 
 from __future__ import annotations
 
+import os
 import signal
 from pathlib import Path
 
@@ -19,6 +20,7 @@ import pytest
 
 from station.session_loader import load_session
 from tests.faults.conftest import FAST, station, status_in_table, status_of
+from tests.station_fork import _server
 
 PHASES = ["connect", "camera", "move", "capture", "write", "return", "processing"]
 SIGNALS = ["INT", "TERM", "HUP", "KILL"]
@@ -94,3 +96,15 @@ def _resume_completes_and_processes(root: Path, session: Path, tmp_path: Path) -
     assert m["runs"][0]["outcome"] == "killed"  # the dead run is recorded as what it was
     assert (session / "results" / "result.json").is_file()
     assert status_in_table(root, session, tmp_path) == "complete"
+
+
+def test_the_runs_are_forked_from_the_preloaded_server(tmp_path: Path) -> None:
+    # Were the server unable to start, every run above would silently take a fresh
+    # interpreter: the cases would still pass, at about 1.5 s of CPU more a run (it
+    # happened when typer was pinned to a release without a module the server preloaded).
+    # The server this test process's matrix runs use (started here if first).
+    server = _server({**os.environ, "COLUMNS": "100"})
+    assert server is not None, "the station fork server did not start (see stderr)"
+    assert server.columns == "100"  # the matrix's width: its runs are forked
+    run = station(["sessions", "--sessions", str(tmp_path)], tmp_path)
+    assert run.code == 0, run.stderr
