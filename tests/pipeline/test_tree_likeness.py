@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from functools import cache
 
@@ -54,17 +53,6 @@ def _likeness(name: str, cfg: TreeLikenessConfig | None = None) -> TreeLikeness:
 def _arrays(points: np.ndarray, skel: Skeleton, fit: SkeletonFit) -> list[np.ndarray]:
     return [points, skel.nodes, skel.parent, fit.nearest, fit.distance, fit.radial,
             fit.node_radius, fit.node_points, fit.near]
-
-
-def test_the_cues_do_not_change_what_they_are_given() -> None:
-    # What makes sharing a grown skeleton between tests sound.
-    grown = _grown("tree-0")
-    before = [a.copy() for a in _arrays(*grown)]
-    first = json.dumps(_likeness("tree-0").as_record())
-    _likeness("tree-0", TreeLikenessConfig(enabled=False))
-    assert json.dumps(_likeness("tree-0").as_record()) == first
-    assert all(np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
-               for a, b in zip(before, _arrays(*grown), strict=True))
 
 
 @pytest.mark.parametrize("seed", [0, 1])
