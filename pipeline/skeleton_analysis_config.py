@@ -281,6 +281,23 @@ class AnalysisConfig:
         "(about the occlusion bridge), else it stays removed, m",
         min=0.0
     )
+    leaf_cluster_max_extent: float = opt(
+        0.15, "a side chain from a fork that ends within this of the fork, in at least "
+        "leaf_cluster_min_tips tips, on points scattered in 3-D (leaf_cluster_min_scatter) "
+        "is a cluster of dead leaves, not wood: removed (pipeline/leaf_clusters.py), m; "
+        "0: off",
+        min=0.0
+    )
+    leaf_cluster_min_tips: int = opt(
+        2, "... it ends in at least this many tips (a twig's or lateral's tip is one)",
+        min=1
+    )
+    leaf_cluster_min_scatter: float = opt(
+        0.2, "... and its nearest cloud points spread in 3-D: the smallest eigenvalue of "
+        "their covariance is at least this share of the largest (a branch's points lie "
+        "along a line, about 0.01)",
+        min=0.0, max=1.0
+    )
     tail_min_descent: float = opt(
         0.25, "a primary's path that, past its highest point, comes down at least this far "
         "while its measured radius grows steadily (tail_min_correlation, "

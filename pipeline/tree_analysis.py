@@ -16,6 +16,7 @@ import numpy as np
 
 from pipeline.clutter_members import cut_ground_members
 from pipeline.cylinder_mesh import MeshConfig, alpha_shape_mesh, cone_mesh, prune_with_radii
+from pipeline.leaf_clusters import cut_leaf_clusters
 from pipeline.pipe_model import ModelConfig, RootRadiusFit, estimate_root_radius, pipe_radii
 from pipeline.pruning_flags import Box, flag_pruning_points
 from pipeline.skeleton_analysis import AnalysisConfig, TreeStructure, analyse_skeleton
@@ -95,6 +96,14 @@ def analyse_tree(
         notes.append(f"{clutter.removed_nodes} skeleton nodes ({clutter.removed_length:.2f} m) "
                      "running down to the ground were cut away: a post or weeds, not wood")
     notes.extend(clutter.kept_doubts)
+    leaves = cut_leaf_clusters(skeleton, points, analysis_cfg,
+                               float(skeleton.parameters.get("search_radius",
+                                                             skeleton_cfg.search_radius)))
+    skeleton = leaves.skeleton
+    if leaves.removed_chains:
+        notes.append(f"{leaves.removed_chains} short branching side chain"
+                     f"{'s' if leaves.removed_chains > 1 else ''} on 3-D scattered points "
+                     f"({leaves.removed_length:.2f} m) taken for dead-leaf clusters and removed")
 
     root = skeleton.nodes[int(skeleton.roots[0])]
     fit: RootRadiusFit | None = None
@@ -116,7 +125,7 @@ def analyse_tree(
     structure = analyse_skeleton(skeleton, analysis_cfg, radii, cloud_fit.node_radius)
     notes.extend(_rejected_notes(structure, analysis_cfg))
     structure = flag_pruning_points(structure, skeleton, points, cloud_fit, search_radius,
-                                    crop_box, analysis_cfg, clutter.junctions)
+                                    crop_box, analysis_cfg, leaves.reindex(clutter.junctions))
     likeness = tree_likeness(skeleton, points, cloud_fit, likeness_cfg, seed, dimension,
                              grown)
     tick("analysis")
