@@ -9,8 +9,9 @@ cluster from wood is the shape of the whole side chain, not one node (single nod
 forks and thin twigs under sensor noise measure like leaves):
 
 - it is short: every node within `leaf_cluster_max_extent` of the fork it leaves;
-- it is a side chain: the branch it leaves goes on farther than it (a short branch's
-  own forked end is not taken);
+- it is a side chain (the branch it leaves goes on farther than it), or the branch's
+  own end at least `leaf_cluster_end_min_hold` out from the main axis: a short branch's
+  forked end (a young tree's primary and its lateral, whose points scatter too) stays;
 - it branches: at least `leaf_cluster_min_tips` tips (a twig's or a lateral's tip is one);
 - it does not fork off the tree's main axis (the trunk, a leader: the longest path from
   the root), where the leaves' branchlets do not grow and the bases of several branches
@@ -128,7 +129,14 @@ def cut_leaf_clusters(skeleton: Skeleton, points: np.ndarray, cfg: AnalysisConfi
         return LeafCut(skeleton, 0, 0, 0.0)  # the analysis says why
     axis, way_on = _main_axis(nodes, parent, children, outward)
     is_fork[axis] = False
-    way_on = way_on + np.linalg.norm(nodes - nodes[np.maximum(parent, 0)], axis=1)
+    edge = np.linalg.norm(nodes - nodes[np.maximum(parent, 0)], axis=1)
+    way_on = way_on + edge
+    held = np.zeros(skeleton.size)  # skeleton length from the main axis out to each node
+    on_axis = np.zeros(skeleton.size, dtype=bool)
+    on_axis[axis] = True
+    for v in outward:
+        if parent[v] >= 0 and not on_axis[v]:
+            held[v] = held[parent[v]] + edge[v]
     for f in (v for v in outward if is_fork[v]):
         if removed[f]:
             continue
@@ -138,8 +146,9 @@ def cut_leaf_clusters(skeleton: Skeleton, points: np.ndarray, cfg: AnalysisConfi
                 continue
             if sum(1 for v in side if not children[v]) < cfg.leaf_cluster_min_tips:
                 continue
-            if max(way_on[k] for k in children[f] if k != c) <= way_on[c]:
-                continue  # the branch's own end (a young tree's short primary): not beside it
+            if max(way_on[k] for k in children[f] if k != c) <= way_on[c] and \
+                    held[f] < cfg.leaf_cluster_end_min_hold:
+                continue  # a short branch's own forked end (a young tree's primary)
             idx = np.concatenate([order[starts[v]:starts[v + 1]] for v in side])
             if len(idx) < MIN_POINTS or _scatter(pts[idx]) < cfg.leaf_cluster_min_scatter:
                 continue

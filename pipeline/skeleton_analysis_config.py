@@ -292,6 +292,13 @@ class AnalysisConfig:
         2, "... it ends in at least this many tips (a twig's or lateral's tip is one)",
         min=1
     )
+    leaf_cluster_end_min_hold: float = opt(
+        0.3, "... a chain that is its branch's own end (it goes on farther than the branch "
+        "beside it) is taken only this far or farther out along the skeleton from the main "
+        "axis (trunk and leader or longest primary): a young tree's short primary forking "
+        "at its end is wood, m",
+        min=0.0
+    )
     leaf_cluster_min_scatter: float = opt(
         0.2, "... and its nearest cloud points spread in 3-D: the smallest eigenvalue of "
         "their covariance is at least this share of the largest (a branch's points lie "

@@ -136,6 +136,43 @@ def test_a_broom_on_the_main_axis_is_kept() -> None:
     assert cut_leaf_clusters(skel, cloud, CFG, 0.082).removed_nodes == 0
 
 
+def _ending_in_broom(first_nodes: int) -> tuple[Skeleton, np.ndarray]:
+    """_tree_with_side's skeleton with the first primary cut to `first_nodes` nodes, its
+    last one forking into its own short continuation and a broom in leaves that goes on
+    farther; and the cloud (the primary's points as far as its nodes go)."""
+    full = _tree_with_side([FORK])
+    keep = [*range(9 + first_nodes), *range(19, 29)]
+    index = {old: new for new, old in enumerate(keep)}
+    nodes = [full.nodes[v] for v in keep]
+    parent = [index.get(int(full.parent[v]), -1) for v in keep]
+    last = index[8 + first_nodes]
+    nodes.append(full.nodes[8 + first_nodes] + 0.03 * OUT)  # its own end, 3 cm on
+    parent.append(last)
+    centre = full.nodes[8 + first_nodes] + 0.09 * OUT + 0.03 * SIDE
+    nodes.append((full.nodes[8 + first_nodes] + centre) / 2)
+    parent.append(last)
+    for d in (np.array([0.03, 0.0, 0.0]), np.array([0.0, 0.03, 0.0])):
+        nodes.append(centre + d)
+        parent.append(len(keep) + 1)  # from the broom's first node
+    length = 0.06 * first_nodes
+    back = OUT * np.array([-1.0, 1.0, 1.0])
+    cloud = np.concatenate([_tube(np.zeros(3), TOP, 0.03, 2000, 1),
+                            _tube(TOP, TOP + length * OUT, 0.015, int(2500 * length), 2),
+                            _tube(TOP, TOP + 0.7 * back, 0.015, 1700, 3),
+                            _leaf_ball(centre, seed=2)])
+    return Skeleton(np.array(nodes), np.array(parent)), cloud
+
+
+def test_a_short_branch_forking_at_its_end_is_kept() -> None:
+    """A chain that goes on farther than the branch beside it is that branch's own end:
+    on a short branch (a young tree's primary and its lateral) it stays, however
+    scattered its points; far out on a long one it is taken."""
+    short, cloud = _ending_in_broom(3)  # the fork 0.18 m out from the main axis
+    assert cut_leaf_clusters(short, cloud, CFG, 0.082).removed_nodes == 0
+    long, cloud = _ending_in_broom(7)  # 0.42 m out
+    assert cut_leaf_clusters(long, cloud, CFG, 0.082).removed_nodes == 3
+
+
 def test_a_grown_tree_keeps_its_wood() -> None:
     tree = jujube_tree()
     wood = sample_cloud(tree, seed=7, density=60_000)
