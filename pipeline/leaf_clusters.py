@@ -21,8 +21,9 @@ forks and thin twigs under sensor noise measure like leaves):
   every angle fill a ball; a branch's points lie along a line (ratio about 0.01, 0.1 at
   the 90th percentile on the hard set's Kinect clouds).
 
-Such a chain is removed with its subtree. Chains are tried from the root outward, so a
-whole cluster goes as one piece. Pure.
+Such a chain is removed with its subtree; a fork's short single-tip children are also
+tried together (a cluster entered by several chains from one node). Chains are tried from
+the root outward, so a whole cluster goes as one piece. Pure.
 """
 
 from __future__ import annotations
@@ -140,13 +141,21 @@ def cut_leaf_clusters(skeleton: Skeleton, points: np.ndarray, cfg: AnalysisConfi
     for f in (v for v in outward if is_fork[v]):
         if removed[f]:
             continue
-        for c in children[f]:
-            side = _short_subtree(nodes, children, c, nodes[f], reach)
-            if side is None:
+        shorts = {c: _short_subtree(nodes, children, c, nodes[f], reach) for c in children[f]}
+        # Each short child on its own, then the short single-tip children together (a
+        # cluster entered by several chains from one fork).
+        groups = [[c] for c, side in shorts.items() if side is not None
+                  and sum(1 for v in side if not children[v]) >= cfg.leaf_cluster_min_tips]
+        singles = [c for c, side in shorts.items() if side is not None and [c] not in groups]
+        if len(singles) >= cfg.leaf_cluster_min_tips:
+            groups.append(singles)
+        for group in groups:
+            side = [v for c in group for v in shorts[c] or []]
+            tips = sum(1 for v in side if not children[v])
+            if tips < cfg.leaf_cluster_min_tips or any(removed[side]):
                 continue
-            if sum(1 for v in side if not children[v]) < cfg.leaf_cluster_min_tips:
-                continue
-            if max(way_on[k] for k in children[f] if k != c) <= way_on[c] and \
+            others = [k for k in children[f] if k not in group]
+            if (not others or max(way_on[k] for k in others) <= max(way_on[group])) and \
                     held[f] < cfg.leaf_cluster_end_min_hold:
                 continue  # a short branch's own forked end (a young tree's primary)
             idx = np.concatenate([order[starts[v]:starts[v + 1]] for v in side])

@@ -90,6 +90,20 @@ def test_a_leaf_broom_beside_a_branch_is_removed() -> None:
     assert cut.reindex((3, 30, 28)) == (3, 28)
 
 
+def test_a_cluster_entered_by_several_chains_from_one_fork_is_removed() -> None:
+    centre = FORK + 0.1 * SIDE
+    tips = [centre + d for d in (np.array([0.03, 0.0, 0.0]), np.array([-0.02, 0.0, 0.03]),
+                                 np.array([0.0, 0.03, -0.02]))]
+    skel = _tree_with_side(tips)
+    parent = np.array(skel.parent)
+    parent[30:] = 13  # each tip its own single-node chain from the fork
+    kept = [*range(29), 30, 31, 32]
+    skel = Skeleton(skel.nodes[kept], parent[kept])
+    cloud = np.concatenate([_wood(1), _leaf_ball(centre, seed=4)])
+    cut = cut_leaf_clusters(skel, cloud, CFG, 0.082)
+    assert cut.removed_chains == 1 and cut.removed_nodes == 3 and cut.skeleton.size == 29
+
+
 def test_a_forked_twig_is_kept() -> None:
     tips = [FORK + np.array([0.02, 0.1, 0.06]), FORK + np.array([-0.02, 0.08, 0.09])]
     twigs = np.concatenate([_tube(FORK, t, 0.004, 300, seed=4 + k)
