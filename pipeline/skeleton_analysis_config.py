@@ -282,10 +282,10 @@ class AnalysisConfig:
         min=0.0
     )
     leaf_cluster_max_extent: float = opt(
-        0.15, "a side chain from a fork that ends within this of the fork, in at least "
-        "leaf_cluster_min_tips tips, on points scattered in 3-D (leaf_cluster_min_scatter) "
-        "is a cluster of dead leaves, not wood: removed (pipeline/leaf_clusters.py), m; "
-        "0: off",
+        0.15, "a side chain from a fork off the trunk and main axis that ends within this "
+        "of the fork, in at least leaf_cluster_min_tips tips, on points scattered in 3-D "
+        "(leaf_cluster_min_scatter) is a cluster of dead leaves, not wood: removed "
+        "(pipeline/leaf_clusters.py), m; 0: off",
         min=0.0
     )
     leaf_cluster_min_tips: int = opt(
