@@ -5,7 +5,10 @@
 Motion = time inside Platform.move_to/home plus the configured settle time. Overhead per
 view = capture (sensor pacing at 30 Hz + rendering) + checks + writing, from the
 manifest's per-view timings; the frames are encoded and written while the burst is
-captured (station/burst_store.py), so "write" is what is left after the capture. Its
+captured (station/burst_store.py), so "write" is what is left after the capture. The
+simulator's ray casting of each new pose (which a real Kinect does not cost the laptop)
+is timed inside the capture and printed with the overhead without it: an estimate of
+the real station's overhead, not a measurement of it. Its
 CPU time (every thread) is printed too: on a machine shared with other work the wall
 figures say little. Targets (issue 2): overhead <= 1.0 s per view for a
 10-frame burst; session < 40 MB; issue 11 tightened the overhead to <= 0.5 s a view.
@@ -65,6 +68,28 @@ class TimedPlatform:
             self.motion_s += time.perf_counter() - t
 
 
+class TimedCamera:
+    """Delegates to a Camera, recording the simulator's ray-casting time of each burst at
+    a new pose (`SimulatedKinect.last_render_s`): work a real Kinect does not cost the
+    laptop, inside the capture time. The per-frame noise synthesis is not counted: it
+    overlaps the 30 Hz frame pacing."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.render_s: list[float] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def capture_burst(self, n_frames: int, on_frame: Any = None) -> Any:
+        before = getattr(self.inner, "last_render_s", None)
+        burst = self.inner.capture_burst(n_frames, on_frame=on_frame)
+        after = getattr(self.inner, "last_render_s", None)
+        self.render_s.append(sum(after.values()) if after is not None and after is not before
+                             else 0.0)
+        return burst
+
+
 def one_scan(tree: int, frames: int, root: Path) -> dict[str, float]:
     cfg = load_config(overrides=[f"scan.burst_frames={frames}"])
     t0 = time.perf_counter()
@@ -77,7 +102,8 @@ def one_scan(tree: int, frames: int, root: Path) -> dict[str, float]:
     devices.on_session(writer)
     t1 = time.perf_counter()
     try:
-        outcome = run_scan(platform, devices.camera, writer, ScanPlan.from_config(cfg))
+        camera = TimedCamera(devices.camera)
+        outcome = run_scan(platform, camera, writer, ScanPlan.from_config(cfg))
     finally:
         writer.close()
         devices.shutdown()
@@ -89,12 +115,16 @@ def one_scan(tree: int, frames: int, root: Path) -> dict[str, float]:
                 for v in views]
     size = sum(p.stat().st_size for p in writer.directory.rglob("*") if p.is_file())
     motion = platform.motion_s + cfg.scan.settle_s * len(per_view)
+    # views in capture order, as the bursts were taken (one burst a view in a clean scan)
+    station_only = [o - r for o, r in zip(per_view, camera.render_s, strict=False)]
     return {
         "scene_build_s": t_build,
         "total_s": total,
         "motion_s": motion,
         "other_s": total - motion,
         "overhead_per_view_s": max(per_view),
+        "sim_render_per_view_s": max(camera.render_s, default=0.0),
+        "overhead_without_sim_render_s": max(station_only, default=math.nan),
         "capture_s": max(v["timing_s"]["capture"] for v in views),
         "write_s": max(v["timing_s"]["write"] for v in views),
         # CPU time (user + system, every thread) of the worst view's capture, checks and
@@ -127,6 +157,11 @@ def main() -> None:
     print(f"target overhead per view <= {OVERHEAD_TARGET_ISSUE11_S:.1f} s (issue 11): "
           f"{'met' if overhead <= OVERHEAD_TARGET_ISSUE11_S else 'NOT met'} ({overhead:.3f} s; "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
+    own = statistics.median(r["overhead_without_sim_render_s"] for r in runs)
+    print(f"  of which the simulator's ray casting (no cost with a real Kinect): "
+          f"{overhead - own:.3f} s a view; without it {own:.3f} s "
+          f"({'within' if own <= OVERHEAD_TARGET_ISSUE11_S else 'over'} the 0.5 s; "
+          "an estimate of the real station, not a measurement)")
     print(f"target session size < {SIZE_TARGET_MB:.0f} MB: "
           f"{'met' if size < SIZE_TARGET_MB else 'NOT met'} ({size:.1f} MB)")
     if not math.isfinite(overhead):
