@@ -34,7 +34,7 @@ import numpy as np
 
 from pipeline.skeleton_analysis import AnalysisConfig, trunk_nodes
 from pipeline.skeleton_errors import NoTrunkError
-from pipeline.space_colonization import Skeleton
+from pipeline.space_colonization import Skeleton, child_lists
 
 
 @dataclass(frozen=True)
@@ -44,14 +44,6 @@ class ClutterCut:
     removed_nodes: int
     removed_length: float  # m, summed edge length removed
     kept_doubts: tuple[str, ...] = ()  # removals not made, in words
-
-
-def _children(parent: np.ndarray) -> list[list[int]]:
-    kids: list[list[int]] = [[] for _ in range(len(parent))]
-    for v, p in enumerate(parent):
-        if p >= 0:
-            kids[int(p)].append(v)
-    return kids
 
 
 def _subtree(children: list[list[int]], start: int) -> list[int]:
@@ -215,7 +207,7 @@ def cut_ground_members(skeleton: Skeleton, cfg: AnalysisConfig) -> ClutterCut:
     if skeleton.size < 2 or cfg.clutter_ground_height <= 0 or len(skeleton.roots) == 0:
         return ClutterCut(skeleton, (), 0, 0.0)
     root = int(skeleton.roots[np.argmin(nodes[skeleton.roots, 2])])
-    children = _children(parent)
+    children = child_lists(parent)
     try:
         trunk = trunk_nodes(skeleton, cfg)
     except NoTrunkError:

@@ -35,7 +35,7 @@ from scipy.spatial import cKDTree
 
 from pipeline.skeleton_analysis import AnalysisConfig, trunk_nodes
 from pipeline.skeleton_errors import NoTrunkError
-from pipeline.space_colonization import Skeleton
+from pipeline.space_colonization import Skeleton, child_lists
 
 MIN_POINTS = 10  # fewer points near a chain: its scatter is not measured, it stays
 
@@ -54,14 +54,6 @@ class LeafCut:
         if self.new_index is None:
             return old
         return tuple(int(self.new_index[v]) for v in old if self.new_index[v] >= 0)
-
-
-def _children(parent: np.ndarray) -> list[list[int]]:
-    kids: list[list[int]] = [[] for _ in range(len(parent))]
-    for v, p in enumerate(parent):
-        if p >= 0:
-            kids[int(p)].append(v)
-    return kids
 
 
 def _short_subtree(nodes: np.ndarray, children: list[list[int]], start: int,
@@ -108,7 +100,7 @@ def cut_leaf_clusters(skeleton: Skeleton, points: np.ndarray, cfg: AnalysisConfi
     reach = cfg.leaf_cluster_max_extent
     if reach <= 0 or skeleton.size < 3 or len(points) == 0:
         return LeafCut(skeleton, 0, 0, 0.0)
-    children = _children(parent)
+    children = child_lists(parent)
     forks = [v for v in range(skeleton.size) if len(children[v]) >= 2]
     if not forks:
         return LeafCut(skeleton, 0, 0, 0.0)

@@ -44,6 +44,15 @@ from pipeline.trunk_base import trunk_slice
 TAPER_GAIN = 0.3  # share of a child's branch radius taken from its own section fit
 
 
+def child_lists(parent: np.ndarray) -> list[list[int]]:
+    """The children of every node of a parent array (-1 for a root), in index order."""
+    out: list[list[int]] = [[] for _ in range(len(parent))]
+    for child, par in enumerate(np.asarray(parent).tolist()):
+        if par >= 0:
+            out[int(par)].append(child)
+    return out
+
+
 @dataclass(frozen=True, eq=False)  # holds arrays: compare nodes/parent explicitly
 class Skeleton:
     """Nodes (M, 3) in the cloud's frame and parent indices (M,), -1 for the root (node 0
@@ -96,11 +105,7 @@ class Skeleton:
 
     def children(self) -> list[np.ndarray]:
         """Children of every node, in creation order."""
-        out: list[list[int]] = [[] for _ in range(self.size)]
-        for child, par in enumerate(self.parent.tolist()):
-            if par >= 0:
-                out[par].append(child)
-        return [np.asarray(c, dtype=np.int64) for c in out]
+        return [np.asarray(c, dtype=np.int64) for c in child_lists(self.parent)]
 
     def edge_lengths(self) -> np.ndarray:
         """Length of the edge into every node (0 for roots)."""
