@@ -28,7 +28,7 @@ analysis finds it): that removal is not made and the caller gets it as a doubt. 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -264,12 +264,7 @@ def cut_ground_members(skeleton: Skeleton, cfg: AnalysisConfig) -> ClutterCut:
                           lines, junctions, cfg)
     if not removed.any():
         return ClutterCut(skeleton, (), 0, 0.0, tuple(doubts))
-    keep = np.flatnonzero(~removed)
-    new_index = np.full(skeleton.size, -1, dtype=np.int64)
-    new_index[keep] = np.arange(len(keep))
-    new_parent = np.where(parent[keep] >= 0, new_index[np.maximum(parent[keep], 0)], -1)
-    bridged = None if skeleton.bridged is None else np.asarray(skeleton.bridged)[keep]
-    cut = replace(skeleton, nodes=nodes[keep], parent=new_parent, bridged=bridged)
+    cut, new_index = skeleton.without(removed, parent)
     removed_length = _edge_length(nodes, parent, list(np.flatnonzero(removed)))
     return ClutterCut(cut, tuple(sorted({int(new_index[j]) for j in junctions
                                          if new_index[j] >= 0})),

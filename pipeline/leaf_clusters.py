@@ -28,7 +28,7 @@ the root outward, so a whole cluster goes as one piece. Pure.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -159,10 +159,5 @@ def cut_leaf_clusters(skeleton: Skeleton, points: np.ndarray, cfg: AnalysisConfi
         return LeafCut(skeleton, 0, 0, 0.0)
     gone = np.flatnonzero(removed)
     length = float(np.linalg.norm(nodes[gone] - nodes[parent[gone]], axis=1).sum())
-    keep = np.flatnonzero(~removed)
-    new_index = np.full(skeleton.size, -1, dtype=np.int64)
-    new_index[keep] = np.arange(len(keep))
-    new_parent = np.where(parent[keep] >= 0, new_index[np.maximum(parent[keep], 0)], -1)
-    bridged = None if skeleton.bridged is None else np.asarray(skeleton.bridged)[keep]
-    cut = replace(skeleton, nodes=nodes[keep], parent=new_parent, bridged=bridged)
+    cut, new_index = skeleton.without(removed)
     return LeafCut(cut, int(removed.sum()), chains, length, new_index)

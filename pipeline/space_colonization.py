@@ -27,7 +27,7 @@ from the balls around the new nodes, and each iteration's sums are vectorised pe
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -106,6 +106,19 @@ class Skeleton:
     def children(self) -> list[np.ndarray]:
         """Children of every node, in creation order."""
         return [np.asarray(c, dtype=np.int64) for c in child_lists(self.parent)]
+
+    def without(self, removed: np.ndarray,
+                parent: np.ndarray | None = None) -> tuple[Skeleton, np.ndarray]:
+        """This skeleton without the nodes marked `removed` (with `parent` instead of its
+        own when given), and every old node's new index (-1 for a removed one). A kept
+        node whose parent is removed becomes a root."""
+        parent = self.parent if parent is None else np.asarray(parent, dtype=np.int64)
+        keep = np.flatnonzero(~np.asarray(removed, dtype=bool))
+        new_index = np.full(self.size, -1, dtype=np.int64)
+        new_index[keep] = np.arange(len(keep))
+        new_parent = np.where(parent[keep] >= 0, new_index[np.maximum(parent[keep], 0)], -1)
+        bridged = None if self.bridged is None else np.asarray(self.bridged)[keep]
+        return replace(self, nodes=self.nodes[keep], parent=new_parent, bridged=bridged), new_index
 
     def edge_lengths(self) -> np.ndarray:
         """Length of the edge into every node (0 for roots)."""
