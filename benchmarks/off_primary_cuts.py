@@ -14,7 +14,6 @@ verdict (issue 8's target: none). Benchmark-side only: processing never sees the
 
 from __future__ import annotations
 
-import argparse
 import json
 from collections import Counter
 from pathlib import Path
@@ -22,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.sim_sessions import processed_sessions
 from benchmarks.truth_metrics import _on_true_primary, _primary_matches, axis_samples
 
 WOOD = ("trunk", "primary", "lateral", "dead")
@@ -107,19 +107,10 @@ def tree_rows(session: Path, tree_id: int, scene_set: str) -> list[dict[str, Any
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sessions", type=Path, required=True)
-    parser.add_argument("--set", dest="scene_set", choices=("standard", "hard"),
-                        default="hard")
-    parser.add_argument("--trees", type=int, default=None)
-    args = parser.parse_args()
-    n = args.trees or (50 if args.scene_set == "hard" else 30)
-    root = args.sessions / "hard" if args.scene_set == "hard" else args.sessions
+    scene_set, sessions = processed_sessions(__doc__.splitlines()[0], "pruning_points.json")
     rows: list[dict[str, Any]] = []
-    for tree_id in range(1, n + 1):
-        found = sorted((root / f"tree-{tree_id:04d}").glob("*/results/pruning_points.json"))
-        if found:
-            rows += tree_rows(found[-1].parent.parent, tree_id, args.scene_set)
+    for tree_id, session in sessions:
+        rows += tree_rows(session, tree_id, scene_set)
     for r in rows:
         print(f"tree {r['tree']:3d} {r['verdict']:5} point {r['point']} branch {r['branch']} "
               f"{'matched' if r['matched'] else 'false  '} {r['length']:.2f} m on "

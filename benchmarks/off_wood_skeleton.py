@@ -12,7 +12,6 @@ skeleton. Benchmark-side only: processing never sees the truth.
 
 from __future__ import annotations
 
-import argparse
 import json
 from collections import Counter
 from pathlib import Path
@@ -21,6 +20,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from benchmarks.off_primary_cuts import WOOD, scene_parts
+from benchmarks.sim_sessions import processed_sessions
 from benchmarks.truth_metrics import axis_samples, skeleton_samples, surface_distance
 
 STEP = 0.005
@@ -54,20 +54,10 @@ def tree_counts(session: Path, tree_id: int, scene_set: str) -> Counter[str]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sessions", type=Path, required=True)
-    parser.add_argument("--set", dest="scene_set", choices=("standard", "hard"),
-                        default="hard")
-    parser.add_argument("--trees", type=int, default=None)
-    args = parser.parse_args()
-    n = args.trees or (50 if args.scene_set == "hard" else 30)
-    root = args.sessions / "hard" if args.scene_set == "hard" else args.sessions
+    scene_set, sessions = processed_sessions(__doc__.splitlines()[0], "skeleton.json")
     total: Counter[str] = Counter()
-    for tree_id in range(1, n + 1):
-        found = sorted((root / f"tree-{tree_id:04d}").glob("*/results/skeleton.json"))
-        if not found:
-            continue
-        counts = tree_counts(found[-1].parent.parent, tree_id, args.scene_set)
+    for tree_id, session in sessions:
+        counts = tree_counts(session, tree_id, scene_set)
         n_all = counts.pop("_total", 0)
         total += counts
         if counts:

@@ -50,6 +50,8 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from benchmarks.sim_sessions import SET_SIZES  # noqa: E402
+
 CATEGORIES = ("placement", "occlusion", "age", "form")
 EXTRAS = ("lean", "dead_leaves", "clutter", "post")  # printed after the categories
 OFF_CUT_M = 0.10
@@ -242,7 +244,7 @@ def main() -> None:
                         help="a processing override for every tree (repeatable), as "
                              "`station process --set`")
     args = parser.parse_args()
-    n = args.trees or (50 if args.scene_set == "hard" else 30)
+    n = args.trees or SET_SIZES[args.scene_set]
     ids = list(range(args.first, args.first + n))
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
