@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.line_fit import fit_line
 from pipeline.skeleton_analysis import AnalysisConfig, trunk_nodes
 from pipeline.skeleton_errors import NoTrunkError
 from pipeline.space_colonization import Skeleton, child_lists
@@ -82,21 +83,12 @@ def _junction(nodes: np.ndarray, parent: np.ndarray, ground: int,
     return path[top], path[top - 1]
 
 
-def _line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Centre, unit direction and RMS distance of the points to their fitted line."""
-    centre = points.mean(axis=0)
-    axis = np.linalg.svd(points - centre)[2][0]
-    rel = points - centre
-    off = rel - np.outer(rel @ axis, axis)
-    return centre, axis, float(np.sqrt((off**2).sum(axis=1).mean()))
-
-
 def _line_distance(points: np.ndarray, centre: np.ndarray, axis: np.ndarray) -> np.ndarray:
     rel = points - centre
     return np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
 
 
-def _post_line(nodes: np.ndarray, parent: np.ndarray, ground: int,
+def _postfit_line(nodes: np.ndarray, parent: np.ndarray, ground: int,
                cfg: AnalysisConfig) -> tuple[np.ndarray, np.ndarray] | None:
     """The line of the post a ground node stands on: from the ground node up its path
     while every node stays within clutter_line_radius / 2 of the line fitted so far; None
@@ -108,14 +100,14 @@ def _post_line(nodes: np.ndarray, parent: np.ndarray, ground: int,
         path.append(int(parent[path[-1]]))
     kept = path[:3]
     for v in path[3:]:
-        centre, axis, _ = _line(nodes[[*kept, v]])
+        centre, axis, _ = fit_line(nodes[[*kept, v]])
         if float(_line_distance(nodes[[*kept, v]], centre, axis).max()) > \
                 cfg.clutter_line_radius / 2:
             break
         kept.append(v)
     if len(kept) < 3:
         return None
-    centre, axis, _ = _line(nodes[kept])
+    centre, axis, _ = fit_line(nodes[kept])
     if float(np.ptp(nodes[kept] @ axis)) < cfg.clutter_min_member_length:
         return None
     if abs(float(axis[2])) < np.cos(cfg.clutter_post_max_tilt_rad):
@@ -129,7 +121,7 @@ def _post_lines(nodes: np.ndarray, parent: np.ndarray, ground: np.ndarray,
     nodes around it (the skeleton grows up each face a camera sees, a few cm apart)."""
     lines: list[tuple[np.ndarray, np.ndarray]] = []
     for g in (int(v) for v in ground if removed[v]):
-        line = _post_line(nodes, parent, g, cfg)
+        line = _postfit_line(nodes, parent, g, cfg)
         if line is None:
             continue
         centre, axis = line
@@ -138,7 +130,7 @@ def _post_lines(nodes: np.ndarray, parent: np.ndarray, ground: np.ndarray,
             continue  # the same post
         foot = removed & (_line_distance(nodes, centre, axis) <= cfg.clutter_line_radius)
         if foot.sum() >= 4:  # refit on every face's chain: the axis of the post itself
-            centre, axis, _ = _line(nodes[foot])
+            centre, axis, _ = fit_line(nodes[foot])
         lines.append((centre, axis))
     return lines
 

@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from pipeline.line_fit import fit_line
 from pipeline.polyline import arc_lengths
 from pipeline.skeleton_analysis_config import AnalysisConfig
 
@@ -34,18 +35,6 @@ def _resample(polyline: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray
     s = np.append(np.arange(0.0, arc[-1], step), arc[-1])
     pts = np.column_stack([np.interp(s, arc, polyline[:, i]) for i in range(3)])
     return pts, s
-
-
-def _fit_line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Centre, unit direction (from the first point toward the last) and RMS distance of
-    the points from that line."""
-    centre = points.mean(axis=0)
-    direction = np.linalg.svd(points - centre)[2][0]
-    if float(np.dot(direction, points[-1] - points[0])) < 0.0:
-        direction = -direction
-    rel = points - centre
-    perp = rel - np.outer(rel @ direction, direction)
-    return centre, direction, float(np.sqrt(np.mean(np.sum(perp * perp, axis=1))))
 
 
 def _clear_of_trunk(pts: np.ndarray, arc: np.ndarray, axis: np.ndarray, clear: float,
@@ -89,7 +78,9 @@ def axis_start(nodes: np.ndarray, trunk: list[int], path: list[int], trunk_radiu
     fit = pts[(arc >= begin) & (arc <= begin + cfg.axis_start_fit_length)]
     if len(fit) < 3:
         return None
-    centre, direction, residual = _fit_line(fit)
+    centre, direction, residual = fit_line(fit)
+    if float(np.dot(direction, fit[-1] - fit[0])) < 0.0:
+        direction = -direction  # from the trunk outward
     if residual > cfg.axis_start_max_residual:
         return None  # it bends there (a chain along the trunk, then out): no line to extend
     rel = axis - centre
