@@ -33,7 +33,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from pipeline.skeleton_analysis import AnalysisConfig, trunk_nodes
+from pipeline.skeleton_analysis import (
+    AnalysisConfig,
+    subtree_reach,
+    topological_order,
+    trunk_nodes,
+)
 from pipeline.skeleton_errors import NoTrunkError
 from pipeline.space_colonization import Skeleton, child_lists
 
@@ -70,19 +75,15 @@ def _short_subtree(nodes: np.ndarray, children: list[list[int]], start: int,
     return out
 
 
-def _main_axis(nodes: np.ndarray, parent: np.ndarray, children: list[list[int]],
-               outward: list[int]) -> tuple[list[int], np.ndarray]:
+def _main_axis(parent: np.ndarray, children: list[list[int]], reach: np.ndarray,
+               outward: list[int]) -> list[int]:
     """The longest path from the root (trunk and leader of a central-leader tree; trunk and
     longest primary of an open-centre one): each step to the child with the longest way
-    on; and every node's way on (the longest path from it to a tip, m)."""
-    reach = np.zeros(len(nodes))
-    for v in reversed(outward):
-        for c in children[v]:
-            reach[v] = max(reach[v], reach[c] + float(np.linalg.norm(nodes[c] - nodes[v])))
+    on (`reach`: the longest path from each node to a tip, m)."""
     path = [v for v in outward if parent[v] < 0][:1]
     while path and children[path[-1]]:
         path.append(max(children[path[-1]], key=lambda c: (reach[c], -c)))
-    return path, reach
+    return path
 
 
 def _scatter(points: np.ndarray) -> float:
@@ -111,16 +112,15 @@ def cut_leaf_clusters(skeleton: Skeleton, points: np.ndarray, cfg: AnalysisConfi
     starts = np.searchsorted(nearest[order], np.arange(skeleton.size + 1))
     removed = np.zeros(skeleton.size, dtype=bool)
     chains = 0
-    outward = [int(r) for r in np.flatnonzero(parent < 0)]  # breadth first from the roots
-    for v in outward:
-        outward.extend(children[v])
+    outward = topological_order(parent, children)
     is_fork = np.zeros(skeleton.size, dtype=bool)
     is_fork[forks] = True
     try:  # leaves hang from laterals' branchlets: what forks off the main axis is wood
         is_fork[list(trunk_nodes(skeleton, cfg))] = False
     except NoTrunkError:
         return LeafCut(skeleton, 0, 0, 0.0)  # the analysis says why
-    axis, way_on = _main_axis(nodes, parent, children, outward)
+    way_on = subtree_reach(skeleton, children)
+    axis = _main_axis(parent, children, way_on, outward)
     is_fork[axis] = False
     edge = np.linalg.norm(nodes - nodes[np.maximum(parent, 0)], axis=1)
     way_on = way_on + edge

@@ -25,6 +25,7 @@ the leader carries no cut.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -133,7 +134,7 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
     root = int(roots[np.argmin(nodes[roots, 2])])
     if len(children[root]) == 0:
         raise NoTrunkError("the skeleton's root has no child: it cannot hold a trunk")
-    reach = _subtree_reach(skel, children)
+    reach = subtree_reach(skel, children)
 
     def followable(v: int) -> np.ndarray:
         """Children worth following: spurs shorter than trunk_spur_length are not."""
@@ -218,7 +219,7 @@ def _cap_trunk(skel: Skeleton, children: list[np.ndarray], trunk: list[int],
     if arc[-1] <= cfg.trunk_max_length:
         return trunk
     on_trunk = set(trunk)
-    reach = _subtree_reach(skel, children)
+    reach = subtree_reach(skel, children)
     for i in range(len(trunk) - 2, 0, -1):
         if arc[i] > cfg.trunk_max_length:
             continue
@@ -240,7 +241,7 @@ def _extend_through_junction(skel: Skeleton, children: list[np.ndarray], trunk: 
     laterals. A fork within `junction_reach` of the top whose chord from the top stays
     within trunk_max_turn of the trunk's direction is the real top."""
     nodes = skel.nodes
-    reach = _subtree_reach(skel, children)
+    reach = subtree_reach(skel, children)
     on_trunk = set(trunk)
 
     def long_children(v: int) -> int:
@@ -271,10 +272,10 @@ def _extend_through_junction(skel: Skeleton, children: list[np.ndarray], trunk: 
         on_trunk.update(best[1])
 
 
-def _subtree_reach(skel: Skeleton, children: list[np.ndarray]) -> np.ndarray:
+def subtree_reach(skel: Skeleton, children: Sequence[Sequence[int]]) -> np.ndarray:
     """Longest downward path length from every node to a leaf of its subtree."""
     reach = np.zeros(skel.size)
-    for v in reversed(_topological(skel.parent, children)):
+    for v in reversed(topological_order(skel.parent, children)):
         p = skel.parent[v]
         if p >= 0:
             reach[p] = max(reach[p], reach[v] + float(np.linalg.norm(skel.nodes[v]
@@ -417,7 +418,7 @@ def _best_path(skel: Skeleton, children: list[np.ndarray], depth: np.ndarray, pb
                reach: np.ndarray | None = None) -> tuple[list[int], float, list[int]]:
     """The candidate primary from beginning point pb through `start`: its nodes, its
     length and its ambiguous forks."""
-    reach = _subtree_reach(skel, children) if reach is None else reach
+    reach = subtree_reach(skel, children) if reach is None else reach
     if cfg.primary_selection == "continuation":
         path, ambiguous = _continuation_path(skel.nodes, children, reach, [pb, start], cfg)
         return path, float(depth[path[-1]] - depth[pb]), ambiguous
@@ -523,7 +524,7 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
     trunk = _trunk(skeleton, children, cfg)
     nodes = skeleton.nodes
     depth = np.zeros(skeleton.size)  # path length from the root, parents before children
-    for v in _topological(skeleton.parent, children):
+    for v in topological_order(skeleton.parent, children):
         if skeleton.parent[v] >= 0:
             p = skeleton.parent[v]
             depth[v] = depth[p] + float(np.linalg.norm(nodes[v] - nodes[p]))
@@ -535,7 +536,7 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
     trunk_branch = Branch(0, "trunk", tuple(trunk), float(depth[trunk[-1]] - depth[trunk[0]]),
                           nodes[trunk].copy())
     branches, rejected = [trunk_branch], []
-    reach = _subtree_reach(skeleton, children)
+    reach = subtree_reach(skeleton, children)
     trunk_radius = _trunk_radius(skeleton, trunk, radii)
     side_width = cfg.trunk_side_width * trunk_radius
     candidates = []
@@ -694,7 +695,7 @@ def attach_radii(structure: TreeStructure, radii: np.ndarray) -> TreeStructure:
     return replace(structure, pruning_points=pts)
 
 
-def _topological(parent: np.ndarray, children: list[np.ndarray]) -> list[int]:
+def topological_order(parent: np.ndarray, children: Sequence[Sequence[int]]) -> list[int]:
     """Nodes with every parent before its children (breadth first from the roots)."""
     order = [int(r) for r in np.flatnonzero(parent < 0)]
     i = 0

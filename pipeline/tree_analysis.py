@@ -96,9 +96,10 @@ def analyse_tree(
         notes.append(f"{clutter.removed_nodes} skeleton nodes ({clutter.removed_length:.2f} m) "
                      "running down to the ground were cut away: a post or weeds, not wood")
     notes.extend(clutter.kept_doubts)
-    leaves = cut_leaf_clusters(skeleton, points, analysis_cfg,
-                               float(skeleton.parameters.get("search_radius",
-                                                             skeleton_cfg.search_radius)))
+    # The radius growth used (scaled with the trunk on a big tree), not the configured one:
+    # with the paper's 8.2 cm a big tree's trunk surface would count as unreached.
+    search_radius = float(skeleton.parameters.get("search_radius", skeleton_cfg.search_radius))
+    leaves = cut_leaf_clusters(skeleton, points, analysis_cfg, search_radius)
     skeleton = leaves.skeleton
     if leaves.removed_chains:
         notes.append(f"{leaves.removed_chains} short branching side chain"
@@ -118,9 +119,6 @@ def analyse_tree(
             notes.append(f"root radius not estimated ({exc}): used {root_radius * 100:.2f} cm; "
                          "measure it and set model.root_radius")
     radii = pipe_radii(skeleton, root_radius, model_cfg)
-    # The radius growth used (scaled with the trunk on a big tree), not the configured one:
-    # with the paper's 8.2 cm a big tree's trunk surface would count as unreached.
-    search_radius = float(skeleton.parameters.get("search_radius", skeleton_cfg.search_radius))
     cloud_fit = fit_points(skeleton, points, search_radius)
     structure = analyse_skeleton(skeleton, analysis_cfg, radii, cloud_fit.node_radius)
     notes.extend(_rejected_notes(structure, analysis_cfg))
