@@ -162,6 +162,15 @@ class ProcessingConfig:
         "per voxel), so cost stops growing with density; 0 keeps every point "
         "(benchmarks/density.py measured the default)", min=0.0, max=0.05
     )
+    thin_spacing: float = opt(
+        0.0, "after the voxel grid, voxel centroids closer than this (m) to one kept "
+        "before them (fuller voxels first) are dropped, so a dense scan keeps about the "
+        "Kinect's own spacing instead of the grid's near-duplicates across voxel faces "
+        "(4 mm: a 1 M-point tree keeps 21 k points instead of 58 k, about half the time, "
+        "but thin tips are measured thicker and more verdicts are CHECK); 0 keeps every "
+        "centroid (docs/performance.md measured both)",
+        min=0.0, max=0.05
+    )
     max_read_points: int = opt(
         2_000_000, "a --cloud file with more points is thinned while it is read (every k-th "
         "point kept), bounding time and memory", min=1000, max=100_000_000

@@ -30,6 +30,7 @@ from geometry.errors import GeometryError
 from pipeline.cleaning import clean_view, voxel_thin
 from pipeline.errors import PipelineError
 from pipeline.skeleton_errors import CloudTooSmallError, NoTrunkError
+from pipeline.spacing_thinning import spaced_subset
 from pipeline.tree_analysis import TreeResult, analyse_tree
 from pipeline.tree_likeness import NotATreeError
 from pipeline.voxel_thinning import thin_to_voxels
@@ -298,16 +299,22 @@ def _thin_early(points: np.ndarray, colors: np.ndarray | None, cfg: StationConfi
                 notes: list[str]) -> tuple[np.ndarray, np.ndarray | None]:
     """Voxel centroids (processing.thin_voxel) before the O(N log N) steps; see
     pipeline/voxel_thinning.py."""
-    if cfg.processing.thin_voxel <= 0.0 or len(points) == 0:
+    voxel, spacing = cfg.processing.thin_voxel, cfg.processing.thin_spacing
+    if voxel <= 0.0 or len(points) == 0:
         return points, colors
     try:
-        thinned = thin_to_voxels(points, colors, cfg.processing.thin_voxel)
+        thinned = thin_to_voxels(points, colors, voxel)
+        # Fuller voxels first: their centroids average more of the sensor's noise.
+        keep = spaced_subset(thinned.points, spacing, rank=-thinned.counts)
     except PipelineError as exc:
         raise ProcessingError(f"cannot thin the cloud: {exc}") from None
-    if 2 * len(thinned.points) < len(points):  # a dense cloud; the Kinect's loses ~1 %
-        notes.append(f"{len(points)} points thinned to {len(thinned.points)} voxel centroids "
-                     f"({cfg.processing.thin_voxel * 1000:.1f} mm)")
-    return thinned.points, thinned.colors
+    out_points = thinned.points[keep]
+    out_colors = None if thinned.colors is None else thinned.colors[keep]
+    if 2 * len(out_points) < len(points):  # a dense cloud; the Kinect's loses ~1-2 %
+        spaced = f", {spacing * 1000:.1f} mm apart" if spacing > 0.0 else ""
+        notes.append(f"{len(points)} points thinned to {len(out_points)} voxel centroids "
+                     f"({voxel * 1000:.1f} mm{spaced})")
+    return out_points, out_colors
 
 
 def _thin(points: np.ndarray, colors: np.ndarray | None,

@@ -120,3 +120,27 @@ def test_five_million_points_are_thinned_in_bounded_time(tmp_path: Path) -> None
     code, _, err = _process(cloud, tmp_path / "out")
     assert code == 0, err
     assert "thinned" in err and "5000000" in err
+
+
+def test_min_spacing_thinning_keeps_fewer_points_of_a_dense_cloud(tmp_path: Path) -> None:
+    """processing.thin_spacing drops the voxel centroids lying closer than it to a kept
+    one: a dense cloud reaches cleaning with fewer points, still a tree; off by default."""
+    import json
+
+    from station.processing import process_cloud
+
+    tree = sample_cloud(jujube_tree(), seed=5)
+    rng = np.random.default_rng(6)
+    dense = tree[rng.integers(0, len(tree), 8 * len(tree))] + rng.normal(0, 0.002,
+                                                                          (8 * len(tree), 3))
+    cloud = tmp_path / "dense.ply"
+    write_cloud_ply(cloud, dense)
+    cleaned = {}
+    for spacing in ("0", "0.004"):
+        out = tmp_path / f"out{spacing}"
+        outcome = process_cloud(cloud, out, overrides=[f"processing.thin_spacing={spacing}"])
+        assert outcome.verdict_level != "fail"
+        cleaned[spacing] = json.loads((out / "result.json").read_text())["source"][
+            "points_cleaned"]
+        assert ("4.0 mm apart" in " ".join(outcome.notes)) == (spacing != "0")
+    assert cleaned["0.004"] < 0.8 * cleaned["0"]
