@@ -26,37 +26,37 @@ CROWN_SAMPLE = 5000  # points above the slice looked at (fixed stride)
 RING_INNER, RING_MARGIN, RING_OUTER, RING_REACH = 1.5, 0.02, 3.0, 0.5
 
 
-ROW_BLOCK = 128  # distance rows computed at once: (128, n, 3) float64 temporaries
+ROW_BLOCK = 128  # frontier rows compared at once: (128, n, 3) float64 temporaries
 
 
 def _labels(points: np.ndarray, link: float) -> np.ndarray:
     """Connected components of the points at most `link` apart, labelled in the order of
     their lowest point index: scipy's connected_components of cKDTree.query_pairs, label
-    for label. A dense slice has nearly every pair within the link (a 200 k-point tree:
-    1399 points, 978 k pairs), which the sparse graph paid for in conversions and sorts;
-    here a boolean matrix (at most ~3000^2 bytes: the caller's stride sample) and a
-    breadth-first search. Squared distances summed as cKDTree sums them, x, y then z."""
+    for label. A breadth-first search from each component's lowest unlabelled point that
+    measures only frontier-to-unlabelled distances: a dense slice (a 200 k-point tree:
+    1399 points, 978 k of 978 k pairs within the link) is one component found in two or
+    three steps, so the pairs once labelled are never looked at (the whole boolean matrix
+    cost n^2 distances and an n x n `any`). Squared distances summed as cKDTree sums them,
+    x, y then z, so the links are the same."""
     n = len(points)
     r2 = link * link
-    near = np.empty((n, n), dtype=bool)
-    for lo in range(0, n, ROW_BLOCK):
-        d = points[lo:lo + ROW_BLOCK, None, :] - points[None, :, :]
-        d *= d
-        near[lo:lo + ROW_BLOCK] = d[..., 0] + d[..., 1] + d[..., 2] <= r2
     labels = np.full(n, -1, dtype=np.int32)
-    unlabelled = np.ones(n, dtype=bool)
-    label, start = 0, 0
-    while True:
-        rest = np.flatnonzero(unlabelled[start:])
-        if not rest.size:
-            return labels
-        start += int(rest[0])
-        frontier = np.array([start])
-        while frontier.size:
-            unlabelled[frontier] = False
+    rest = np.arange(n)  # the unlabelled points, ascending
+    label = 0
+    while rest.size:
+        frontier, rest = rest[:1], rest[1:]
+        labels[frontier] = label
+        while frontier.size and rest.size:
+            others = points[rest]
+            hit = np.zeros(rest.size, dtype=bool)
+            for lo in range(0, frontier.size, ROW_BLOCK):
+                d = points[frontier[lo:lo + ROW_BLOCK], None, :] - others[None, :, :]
+                d *= d
+                hit |= (d[..., 0] + d[..., 1] + d[..., 2] <= r2).any(axis=0)
+            frontier, rest = rest[hit], rest[~hit]
             labels[frontier] = label
-            frontier = np.flatnonzero(near[frontier].any(axis=0) & unlabelled)
         label += 1
+    return labels
 
 
 def trunk_slice(points: np.ndarray, z_lo: float, z_hi: float, link: float) -> np.ndarray:
