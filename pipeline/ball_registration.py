@@ -18,25 +18,10 @@ from itertools import combinations, permutations
 
 import numpy as np
 
-from config_field import opt
 from geometry.station_pose import rotation_about_vertical_axis
+from pipeline.ball_registration_config import BallMatchConfig  # re-exported: light module
 
 MIN_BALLS = 3
-
-
-@dataclass(frozen=True)
-class BallMatchConfig:
-    centre_error_floor: float = opt(
-        0.0003, "least centre error assumed for a ball, metres (the sphere fit's own standard "
-        "error is used when larger; covers what the fit's statistics miss: range bias, "
-        "radius error)",
-        min=0.00001, max=0.02
-    )
-    gate_sigmas: float = opt(
-        5.0, "side-length differences and Kabsch residuals of a correspondence must stay "
-        "within this many combined centre errors",
-        min=1.0, max=100.0
-    )
 
 
 @dataclass(frozen=True)

@@ -8,31 +8,12 @@ and the background would otherwise get a depth in between or either one at rando
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
-from config_field import opt
 from geometry.kinect_undistort import KinectImageError
-
-
-@dataclass(frozen=True)
-class FusionConfig:
-    min_valid_fraction: float = opt(
-        0.5, "a pixel must have depth in at least this fraction of the burst frames",
-        min=0.0, max=1.0
-    )
-    max_spread_mm: float = opt(
-        15.0, "drop a pixel whose valid depths have a median absolute deviation above this, "
-        "mm (0 disables)",
-        min=0.0
-    )
-    undistortion: str = opt(
-        "exact", "exact: each depth sample along its own pixel's ray (inverse distortion); "
-        "nearest: libfreenect2's nearest-pixel resampling (moves samples up to 0.5 px)",
-        choices=["exact", "nearest"]
-    )
+from pipeline.burst_fusion_config import FusionConfig  # re-exported: the light config module
 
 
 @lru_cache(maxsize=32)

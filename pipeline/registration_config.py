@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 from config_field import opt
 from pipeline.axis_refinement_config import AxisRefinementConfig
-from pipeline.ball_registration import BallMatchConfig
+from pipeline.ball_registration_config import BallMatchConfig
 from pipeline.fine_registration_config import FineRegistrationConfig
 from pipeline.sphere_detection_config import SphereDetectionConfig
 

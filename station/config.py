@@ -14,7 +14,7 @@ from typing import Any
 
 from calibration.platform_fit_config import PlatformFitConfig
 from config_field import opt
-from pipeline.burst_fusion import FusionConfig
+from pipeline.burst_fusion_config import FusionConfig
 from pipeline.cleaning_config import CleaningConfig
 from pipeline.cylinder_mesh_config import MeshConfig
 from pipeline.pipe_model_config import ModelConfig
