@@ -9,7 +9,7 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, NoReturn
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
 import typer
 from rich.console import Console
@@ -23,6 +23,26 @@ if TYPE_CHECKING:
     from station.config import StationConfig
 
 err_console = Console(stderr=True, highlight=False)
+
+
+class _QuietStatus:
+    """What `Console.status` gives, for a console that is not a terminal."""
+
+    def update(self, status: str) -> None:
+        pass
+
+
+@contextmanager
+def progress_status(text: str) -> Iterator[Any]:
+    """A spinner on stderr while a long step runs, updated with `.update(text)`. Where
+    stderr is not a terminal (a script, a batch, CI) rich's transient spinner shows
+    nothing, so neither it (rich.status, rich.live: ~12 ms of imports) nor its refresh
+    thread is started."""
+    if not err_console.is_terminal:
+        yield _QuietStatus()
+        return
+    with err_console.status(text) as status:
+        yield status
 
 ConfigOption = Annotated[
     Path | None,

@@ -15,6 +15,7 @@ from station.cli.common import (
     expected_errors,
     fail,
     print_result_path,
+    progress_status,
     setup_logging,
 )
 from station.disk_space import PROCESSING_BYTES, require_free_space
@@ -83,7 +84,7 @@ def process(
             require_free_space(out, PROCESSING_BYTES, "the results")
             from station.processing import process_cloud
 
-            with err_console.status("processing cloud") as status:
+            with progress_status("processing cloud") as status:
                 outcome = process_cloud(cloud, out, config, overrides,
                                         lambda s: status.update(f"{cloud.name}: {s}"))
             _report(outcome)
@@ -117,7 +118,7 @@ def process(
 
             require_free_space(out or sessions[0], PROCESSING_BYTES, "the results")
 
-            with err_console.status("processing") as status:
+            with progress_status("processing") as status:
                 outcome = process_session(sessions[0], out, config, overrides,
                                           lambda s: status.update(f"{sessions[0].name}: {s}"))
             _report(outcome)
