@@ -81,18 +81,27 @@ def _fit_scale(lo: np.ndarray, hi: np.ndarray, axes_list: list[tuple[int, int]],
     return min(min((w - 40) / ext[a], (h - 28 - 60) / ext[b]) for a, b in axes_list)
 
 
-def _draw_cloud(img: np.ndarray, panel: _Panel, pts: np.ndarray, rgb: np.ndarray) -> None:
+def _faded_bgr(rgb: np.ndarray) -> np.ndarray:
+    """The cloud's colours as drawn: BGR, faded toward the background (once for the
+    three panels; per point, so the same values in any order)."""
+    bgr = rgb[:, ::-1].astype(float)
+    return (bgr * (1 - CLOUD_FADE) + np.array(BACKGROUND) * CLOUD_FADE).astype(np.uint8)
+
+
+def _draw_cloud(img: np.ndarray, panel: _Panel, pts: np.ndarray, faded: np.ndarray) -> None:
     if len(pts) == 0:
         return
     order = panel.order_far_to_near(pts)
     uv = np.rint(panel.project(pts[order])).astype(np.int64)
-    bgr = rgb[order][:, ::-1].astype(float)
-    bgr = (bgr * (1 - CLOUD_FADE) + np.array(BACKGROUND) * CLOUD_FADE).astype(np.uint8)
+    # Pixels as 3-byte items: one copy a pixel instead of numpy's loop over its 3 bytes.
+    bgr = np.ascontiguousarray(faded[order]).view("V3").ravel()
+    pixels = img.reshape(-1, 3).view("V3").ravel()  # a view: writes land in img
     x0, y0, w, h = panel.box
+    width = img.shape[1]
     for du, dv in ((0, 0), (1, 0), (0, 1), (1, 1)):  # 2 x 2 px dots
         u, v = uv[:, 0] + du, uv[:, 1] + dv
         ok = (u >= x0) & (u < x0 + w) & (v >= y0 + 28) & (v < y0 + h)
-        img[v[ok], u[ok]] = bgr[ok]
+        pixels[v[ok] * width + u[ok]] = bgr[ok]  # in order: nearer points drawn last
 
 
 def _draw_skeleton(img: np.ndarray, panel: _Panel, data: ReportData) -> None:
@@ -227,7 +236,10 @@ def render_static_image(data: ReportData, size: tuple[int, int] = (1400, 800)) -
     if width < 600 or height < 300:
         raise ValueError(f"static view size {size} is too small (at least 600 x 300)")
     img = np.empty((height, width, 3), dtype=np.uint8)
-    img[:] = BACKGROUND
+    # One row, then every row from it: broadcasting the 3-byte colour itself runs numpy's
+    # inner loop 3 bytes at a time (8 ms for 1400 x 800 against 0.1 ms).
+    img[0] = BACKGROUND
+    img[1:] = img[0]
     _draw_title(img, data)
     lo, hi = data.bounds()
     pad = 0.04 * float(np.max(hi - lo))
@@ -237,10 +249,12 @@ def render_static_image(data: ReportData, size: tuple[int, int] = (1400, 800)) -
     ph = height - TITLE_H - LEGEND_H - 2 * gap
     front_side = _fit_scale(lo, hi, [VIEWS[0].axes, VIEWS[1].axes], pw, ph)
     top = _fit_scale(lo, hi, [VIEWS[2].axes], pw, ph)
+    cloud = data.cloud_points.astype(float)
+    faded = _faded_bgr(np.asarray(data.cloud_colors))
     for i, view in enumerate(VIEWS):
         box = (gap + i * (pw + gap), TITLE_H + gap, pw, ph)
         panel = _Panel(view, box, lo, hi, top if i == 2 else front_side)
-        _draw_cloud(img, panel, data.cloud_points.astype(float), data.cloud_colors)
+        _draw_cloud(img, panel, cloud, faded)
         _draw_skeleton(img, panel, data)
         _draw_pruning(img, panel, data)
         _draw_frame(img, panel, ground=i < 2)
