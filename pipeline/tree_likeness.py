@@ -95,6 +95,19 @@ PLANE_SPREAD = 0.25  # ... and the middle one at least this share of the largest
 PLANE_MIN_NEIGHBOURS = 20
 
 
+def _first_per_cell(cells: np.ndarray) -> np.ndarray:
+    """Ascending indices of the first row of each distinct (N, 3) row of non-negative
+    cell numbers: np.sort(np.unique(cells, axis=0, return_index=True)[1]), with each row
+    as one int64 key (c0 d1 + c1) d2 + c2, a one-to-one code, so the same first rows.
+    Row-wise unique sorts a structured view (a 200 k-point tree's 31 k rows: ~40 ms
+    against ~3 ms)."""
+    dims = cells.max(axis=0) + 1
+    if float(np.prod(dims.astype(float))) >= 2.0**62:  # the key would overflow
+        return np.sort(np.unique(cells, axis=0, return_index=True)[1])
+    key = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]
+    return np.sort(np.unique(key, return_index=True)[1])
+
+
 def planar_fraction(points: np.ndarray, scales: tuple[float, ...], samples: int = 300,
                     seed: int = 0) -> float:
     """The largest, over the neighbourhood radii `scales`, share of sampled points whose
@@ -107,9 +120,7 @@ def planar_fraction(points: np.ndarray, scales: tuple[float, ...], samples: int 
     # Planes at 0.6-1 m do not need 4 mm samples: one point per cell of an eighth of the
     # smallest scale keeps the shape and makes the cost independent of the density.
     cell = min(scales) / 8.0
-    _, first = np.unique(np.floor((pts - pts.min(axis=0)) / cell).astype(np.int64), axis=0,
-                         return_index=True)
-    pts = pts[np.sort(first)]
+    pts = pts[_first_per_cell(np.floor((pts - pts.min(axis=0)) / cell).astype(np.int64))]
     rng = np.random.default_rng(seed)
     query = pts if len(pts) <= samples else pts[rng.choice(len(pts), samples, replace=False)]
     tree = cKDTree(pts)

@@ -141,3 +141,16 @@ def test_a_thick_trunk_is_not_flat_at_the_planarity_scales() -> None:
     cfg = TreeLikenessConfig()
     assert planar_fraction(trunk, tuple(cfg.planar_scales)) < cfg.max_planar_fraction
     assert planar_fraction(trunk, (0.15,)) > cfg.max_planar_fraction
+
+
+def test_first_point_per_cell_is_row_wise_uniques() -> None:
+    """planar_fraction's one point per cell: np.unique(axis=0)'s first rows, by int64 keys."""
+    from pipeline.tree_likeness import _first_per_cell
+
+    rng = np.random.default_rng(31)
+    for _ in range(100):
+        cells = rng.integers(0, int(rng.integers(1, 40)), (int(rng.integers(1, 2000)), 3))
+        want = np.sort(np.unique(cells, axis=0, return_index=True)[1])
+        assert np.array_equal(_first_per_cell(cells), want)
+    huge = np.array([[0, 0, 0], [2**40, 2**40, 2**40], [0, 0, 0]])  # no int64 key: rows
+    assert _first_per_cell(huge).tolist() == [0, 1]
