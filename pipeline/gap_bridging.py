@@ -24,9 +24,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from pipeline.graph_components import component_labels
 from pipeline.skeleton_config import SkeletonConfig
 from pipeline.skeleton_refine import section_centre
 
@@ -47,7 +48,9 @@ class Bridge:
 
 def _clusters(points: np.ndarray, link: float) -> np.ndarray:
     pairs = cKDTree(points).query_pairs(link, output_type="ndarray")
-    return component_labels(len(points), pairs[:, 0], pairs[:, 1])
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                       shape=(len(points), len(points)))
+    return connected_components(graph, directed=False)[1]
 
 
 def _principal_axis(points: np.ndarray) -> tuple[np.ndarray, float]:

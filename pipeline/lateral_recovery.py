@@ -13,9 +13,10 @@ the growth gives them back to the nodes within R, which grow toward them as fork
 from __future__ import annotations
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from pipeline.graph_components import component_labels
 from pipeline.skeleton_config import SkeletonConfig
 
 CLUSTER_LINK_SPACINGS = 3.0  # points closer than this many spacings: one cluster
@@ -73,6 +74,8 @@ def unrepresented_points(points: np.ndarray, candidates: np.ndarray, nodes: np.n
         return np.zeros(0, dtype=np.int64)
     pairs = cKDTree(points[idx]).query_pairs(max(CLUSTER_LINK_SPACINGS * spacing, 0.005),
                                              output_type="ndarray")
-    labels = component_labels(len(idx), pairs[:, 0], pairs[:, 1])
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                       shape=(len(idx), len(idx)))
+    labels = connected_components(graph, directed=False)[1]
     big = np.bincount(labels) >= cfg.revive_min_points
     return idx[big[labels]]
