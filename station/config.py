@@ -14,7 +14,7 @@ from typing import Any
 
 from calibration.platform_fit_config import PlatformFitConfig
 from config_field import opt
-from pipeline.burst_fusion import FusionConfig
+from pipeline.burst_fusion_config import FusionConfig
 from pipeline.cleaning_config import CleaningConfig
 from pipeline.cylinder_mesh_config import MeshConfig
 from pipeline.pipe_model_config import ModelConfig
@@ -161,6 +161,15 @@ class ProcessingConfig:
         0.004, "voxel edge (m) the tree cloud is thinned to first (centroid and mean colour "
         "per voxel), so cost stops growing with density; 0 keeps every point "
         "(benchmarks/density.py measured the default)", min=0.0, max=0.05
+    )
+    thin_spacing: float = opt(
+        0.0, "after the voxel grid, voxel centroids closer than this (m) to one kept "
+        "before them (fuller voxels first) are dropped, so a dense scan keeps about the "
+        "Kinect's own spacing instead of the grid's near-duplicates across voxel faces "
+        "(4 mm: a 1 M-point tree keeps 21 k points instead of 58 k, about half the time, "
+        "but thin tips are measured thicker and more verdicts are CHECK); 0 keeps every "
+        "centroid (docs/performance.md measured both)",
+        min=0.0, max=0.05
     )
     max_read_points: int = opt(
         2_000_000, "a --cloud file with more points is thinned while it is read (every k-th "
