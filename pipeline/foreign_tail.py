@@ -1,19 +1,45 @@
-"""Where a primary's path runs on into wood that is not its own: down and thickening.
+"""Where a primary's path runs on into what is not its own wood, and where it is ended.
 
-Wood thins from the trunk outward (a child is never thicker than its parent), and a
-branch that droops gets thinner toward its tip. A stretch that, past the path's highest
-point, comes down while it measures steadily thicker is walked the wrong way: another
-tree's branch met near this one's tip (the skeleton reached it across a gap, hard tree
-45: down 53 cm from the tip of a primary into the neighbour's crown, 3 to 20 mm), or a
-post. The path is ended at its highest point before that stretch. Pure.
+Space colonization grows wherever the cloud is, so the longest path from a primary's
+start may run on past the primary's tip. Three ways it shows (hard set, 2026-12-24:
+six false primaries of 0.6-2.4 m whose cuts sat on a neighbour, a wire or a post):
+
+- **Down and thickening.** Wood thins from the trunk outward (a child is never thicker
+  than its parent), and a branch that droops gets thinner toward its tip. A stretch that,
+  past the path's highest point, comes down while it measures steadily thicker is walked
+  the wrong way: another tree's branch met near this one's tip, or a post.
+- **Down across a gap.** Past its highest point the path crosses nodes grown across an
+  occlusion gap (pipeline.gap_bridging) and comes down: the gap was bridged to another
+  tree's crown met at this one's tip (hard trees 15 and 45: 50-55 cm down into the
+  neighbour's crown).
+- **Dead straight and level.** A trellis wire runs level along the row; wood does not
+  keep a dead-straight level course: on the simulated orchards' 304 true primaries the
+  longest straight (1 cm) level (1.5 cm rise) stretch is 6 cm, and the wire runs found on
+  paths were 21-48 cm (hard trees 18, 20, 27). A path is ended where such a stretch of
+  `wire_min_length` begins, and if it came down to the wire from its highest point by
+  `tail_min_descent`, at that highest point.
+
+In each case the path is ended before the stretch and the primary is flagged
+far_end_unseen with the reason: where it really ends is not known. Pure.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from pipeline.line_fit import fit_line
 from pipeline.polyline import arc_lengths
 from pipeline.skeleton_analysis_config import AnalysisConfig
+
+
+@dataclass(frozen=True)
+class TailEnd:
+    """The last index of the path to keep and why the rest was dropped (words)."""
+
+    index: int
+    reason: str
 
 
 def _rank(x: np.ndarray) -> np.ndarray:
@@ -48,4 +74,89 @@ def foreign_tail(nodes: np.ndarray, path: list[int], measured: np.ndarray,
     smooth = _running_median(r)
     if rho >= cfg.tail_min_correlation and smooth[-1] >= cfg.tail_thicken_ratio * smooth.min():
         return top
+    return None
+
+
+def bridged_descent(nodes: np.ndarray, path: list[int], bridged: np.ndarray,
+                    cfg: AnalysisConfig) -> int | None:
+    """Index in `path` to end at when, past its highest node, it comes down at least
+    `tail_min_descent` after crossing a bridged node (one within `tail_bridge_window` of
+    arc before the highest node, or past it before the lowest point): the node before
+    that bridge, or the highest node if it comes first. None otherwise."""
+    if cfg.tail_min_descent <= 0 or len(path) < 4:
+        return None
+    z = nodes[path, 2]
+    top = int(np.argmax(z))
+    low = top + int(np.argmin(z[top:]))
+    if z[top] - z[low] < cfg.tail_min_descent:
+        return None
+    arc = arc_lengths(nodes[path])
+    crossing = np.flatnonzero(bridged[np.asarray(path)]
+                              & (arc >= arc[top] - cfg.tail_bridge_window)
+                              & (np.arange(len(path)) < low))
+    if crossing.size == 0:
+        return None
+    end = min(top, int(crossing[0]) - 1)
+    return end if end >= 1 else None
+
+
+def level_run_start(nodes: np.ndarray, path: list[int], cfg: AnalysisConfig) -> int | None:
+    """Index in `path` where its first stretch of at least `wire_min_length` begins whose
+    nodes rise or fall by at most `wire_max_rise` and stay within `wire_max_offset` of
+    their fitted line (a wire); None when there is none (or `wire_min_length` is 0)."""
+    if cfg.wire_min_length <= 0 or len(path) < 3:
+        return None
+    p = nodes[np.asarray(path)]
+    arc = arc_lengths(p)
+
+    def straight_level(i: int, j: int) -> bool:
+        seg = p[i:j + 1]
+        if float(np.ptp(seg[:, 2])) > cfg.wire_max_rise:
+            return False
+        centre, axis, _ = fit_line(seg)
+        rel = seg - centre
+        off = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
+        return float(off.max()) <= cfg.wire_max_offset
+
+    j = 1
+    for i in range(1, len(p) - 1):  # past the path's first node, on the trunk
+        j = max(j, i + 1)
+        if not straight_level(i, j):
+            continue
+        while j + 1 < len(p) and straight_level(i, j + 1):
+            j += 1
+        if arc[j] - arc[i] >= cfg.wire_min_length:
+            return i
+    return None
+
+
+def path_end(nodes: np.ndarray, path: list[int], measured: np.ndarray | None,
+             bridged: np.ndarray | None, cfg: AnalysisConfig) -> TailEnd | None:
+    """Where a primary's path is ended (module docstring), None when it is kept whole."""
+    wire = level_run_start(nodes, path, cfg)
+    if wire is not None and wire >= 1:
+        kept = path[:wire + 1]
+        z = nodes[kept, 2]
+        top = int(np.argmax(z))
+        run = float(arc_lengths(nodes[path])[-1] - arc_lengths(nodes[path])[wire])
+        if cfg.tail_min_descent > 0 and top >= 1 and z[top] - z[-1] >= cfg.tail_min_descent:
+            return TailEnd(top, f"from its highest point the skeleton came "
+                                f"{(z[top] - z[-1]) * 100:.0f} cm down to a dead-straight "
+                                f"level run ({run * 100:.0f} cm: a trellis wire?)")
+        return TailEnd(wire, f"its far part ran {run * 100:.0f} cm dead straight and level "
+                             "(a trellis wire?)")
+    if bridged is not None:
+        end = bridged_descent(nodes, path, bridged, cfg)
+        if end is not None:
+            z = nodes[path, 2]
+            return TailEnd(end, f"past its highest point the skeleton crossed an occlusion "
+                                f"gap and ran {(z.max() - z[int(np.argmax(z)):].min()) * 100:.0f}"
+                                " cm down (another tree's crown?)")
+    if measured is not None:
+        top = foreign_tail(nodes, path, measured, cfg)
+        if top is not None and top >= 1:
+            arc = arc_lengths(nodes[path])
+            return TailEnd(top, f"past its highest point the skeleton ran "
+                                f"{(arc[-1] - arc[top]) * 100:.0f} cm down while getting "
+                                "thicker (another tree's branch or a post)")
     return None

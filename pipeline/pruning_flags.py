@@ -96,8 +96,7 @@ def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
                      cfg: AnalysisConfig) -> list[str]:
     reasons = []
     if branch.tail_cut > 0:
-        reasons.append(f"past its highest point the skeleton ran {branch.tail_cut * 100:.0f} cm "
-                       "down while getting thicker (another tree's branch or a post): the "
+        reasons.append(f"{branch.tail_reason or 'its far part is not its wood'}: the "
                        "primary was ended there, where it really ends is not known")
     tip = branch.polyline[-1]
     if crop_box is not None:

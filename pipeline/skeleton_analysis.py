@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pipeline.foreign_tail import foreign_tail
+from pipeline.foreign_tail import path_end
 from pipeline.polyline import arc_lengths, polyline_length
 from pipeline.primary_start import axis_start
 from pipeline.skeleton_analysis_config import AnalysisConfig  # re-exported: the light config module
@@ -47,7 +47,8 @@ class Branch:
     polyline: np.ndarray  # (K, 3)
     ambiguous_forks: tuple[int, ...] = ()  # nodes where two continuations scored close
     trunk_run: float = 0.0  # m of the candidate that ran beside the trunk (taken as trunk)
-    tail_cut: float = 0.0  # m of the path's end dropped as another tree's wood (foreign_tail)
+    tail_cut: float = 0.0  # m of the path's end dropped as not its wood (foreign_tail)
+    tail_reason: str = ""  # why it was dropped (words)
     under_length_rule: bool = False  # a short primary: under min_primary_length (flagged)
     # The trunk node where the skeleton forks into it, when its beginning was moved down
     # to where its axis meets the trunk's (pipeline.primary_start); None: nodes[0].
@@ -548,12 +549,11 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
                                                        side_width, cfg)
             for v in beside:  # a chain on the trunk's surface is trunk wood
                 labels[v] = "trunk"
-            tail = 0.0
-            top = (None if measured_radius is None
-                   else foreign_tail(nodes, path, measured_radius, cfg))
-            if top is not None and top >= 1:
-                kept = polyline_length(nodes[path[:top + 1]])
-                tail, path = length - kept, path[:top + 1]
+            tail, tail_reason = 0.0, ""
+            end = path_end(nodes, path, measured_radius, skeleton.bridged, cfg)
+            if end is not None:
+                kept = polyline_length(nodes[path[:end.index + 1]])
+                tail, path, tail_reason = length - kept, path[:end.index + 1], end.reason
                 length = kept
             polyline, fork = nodes[path].copy(), None
             begin = axis_start(nodes, trunk, path, trunk_radius, cfg)
@@ -561,7 +561,8 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
                 fork, path = path[0], [trunk[begin[1]], *path[1:]]
                 polyline = np.vstack([begin[0], nodes[path[1:]]])
                 length = polyline_length(polyline)
-            candidates.append((pb, start, path, polyline, length, ambiguous, run, tail, fork))
+            candidates.append((pb, start, path, polyline, length, ambiguous, run,
+                               (tail, tail_reason), fork))
     longest = max((c[4] for c in candidates), default=0.0)
     for pb, start, path, polyline, length, ambiguous, run, tail, fork in candidates:
         short = length < cfg.min_primary_length
@@ -569,7 +570,7 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
             rejected.append(RejectedCandidate(pb, start, length))
             continue
         branches.append(Branch(len(branches), "primary", tuple(path), length,
-                               polyline, tuple(ambiguous), run, tail,
+                               polyline, tuple(ambiguous), run, tail[0], tail[1],
                                under_length_rule=short, fork_node=fork))
         for v in path[1:]:
             labels[v] = "primary"

@@ -312,6 +312,26 @@ class AnalysisConfig:
         "highest point (pipeline/foreign_tail.py), flagged far_end_unseen, m; 0: off",
         min=0.0
     )
+    tail_bridge_window: float = opt(
+        0.15, "a primary's path that, past its highest point, comes down at least "
+        "tail_min_descent after crossing nodes grown across an occlusion gap (from this far "
+        "before the highest point on) ran across the gap into another tree's crown: it is "
+        "ended before the gap (or at the highest point), flagged far_end_unseen, m",
+        min=0.0
+    )
+    wire_min_length: float = opt(
+        0.2, "a primary's path is ended where a stretch this long begins that stays within "
+        "wire_max_offset of a straight line and rises or falls at most wire_max_rise (a "
+        "trellis wire; the simulated orchards' true primaries: at most 6 cm), flagged "
+        "far_end_unseen, m; 0: off",
+        min=0.0
+    )
+    wire_max_rise: float = opt(
+        0.015, "... the most such a stretch rises or falls over its length, m", min=0.0
+    )
+    wire_max_offset: float = opt(
+        0.01, "... the farthest its nodes lie from its fitted line, m", min=0.0
+    )
     tail_min_correlation: float = opt(
         0.7, "... the rank correlation of the measured radius with the arc over that "
         "descent is at least this",
