@@ -12,12 +12,16 @@ six false primaries of 0.6-2.4 m whose cuts sat on a neighbour, a wire or a post
   occlusion gap (pipeline.gap_bridging) and comes down: the gap was bridged to another
   tree's crown met at this one's tip (hard trees 15 and 45: 50-55 cm down into the
   neighbour's crown).
-- **Dead straight and level.** A trellis wire runs level along the row; wood does not
-  keep a dead-straight level course: on the simulated orchards' 304 true primaries the
-  longest straight (1 cm) level (1.5 cm rise) stretch is 6 cm, and the wire runs found on
-  paths were 21-48 cm (hard trees 18, 20, 27). A path is ended where such a stretch of
-  `wire_min_length` begins, and if it came down to the wire from its highest point by
-  `tail_min_descent`, at that highest point.
+- **Ending dead straight and level.** A trellis wire runs level along the row, and the
+  skeleton grows nothing on from a 3 mm wire: the path ends on it. Wood does not keep a
+  dead-straight level course: on the simulated orchards' 304 true primaries the longest
+  straight (1 cm) level (1.5 cm rise) stretch is 6 cm, and the wire runs that ended found
+  paths were 17-52 cm (hard trees 18, 20, 27). A path whose last `wire_min_length` or more
+  is such a stretch is ended where it begins (before the gap, if the skeleton crossed
+  one onto it), and if it came down to the wire from its
+  highest point by `tail_min_descent`, at that highest point. A real primary arching
+  level over its last 20 cm (an old drooping one at its apex) would be ended too: flagged,
+  so CHECK, never a silent cut.
 
 In each case the path is ended before the stretch and the primary is flagged
 far_end_unseen with the reason: where it really ends is not known. Pure.
@@ -101,16 +105,18 @@ def bridged_descent(nodes: np.ndarray, path: list[int], bridged: np.ndarray,
 
 
 def level_run_start(nodes: np.ndarray, path: list[int], cfg: AnalysisConfig) -> int | None:
-    """Index in `path` where its first stretch of at least `wire_min_length` begins whose
-    nodes rise or fall by at most `wire_max_rise` and stay within `wire_max_offset` of
-    their fitted line (a wire); None when there is none (or `wire_min_length` is 0)."""
+    """Index in `path` where the stretch that ends it begins, when that stretch is at least
+    `wire_min_length` long, rises or falls by at most `wire_max_rise` and keeps within
+    `wire_max_offset` of its fitted line (a wire: nothing grows on from one); None when
+    there is none (or `wire_min_length` is 0). The first node (on the trunk) is not part of
+    a run."""
     if cfg.wire_min_length <= 0 or len(path) < 3:
         return None
     p = nodes[np.asarray(path)]
     arc = arc_lengths(p)
 
-    def straight_level(i: int, j: int) -> bool:
-        seg = p[i:j + 1]
+    def straight_level(i: int) -> bool:
+        seg = p[i:]
         if float(np.ptp(seg[:, 2])) > cfg.wire_max_rise:
             return False
         centre, axis, _ = fit_line(seg)
@@ -118,22 +124,21 @@ def level_run_start(nodes: np.ndarray, path: list[int], cfg: AnalysisConfig) -> 
         off = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
         return float(off.max()) <= cfg.wire_max_offset
 
-    j = 1
-    for i in range(1, len(p) - 1):  # past the path's first node, on the trunk
-        j = max(j, i + 1)
-        if not straight_level(i, j):
-            continue
-        while j + 1 < len(p) and straight_level(i, j + 1):
-            j += 1
-        if arc[j] - arc[i] >= cfg.wire_min_length:
-            return i
-    return None
+    start = len(p) - 2
+    while start > 1 and straight_level(start - 1):
+        start -= 1
+    if not straight_level(start) or arc[-1] - arc[start] < cfg.wire_min_length:
+        return None
+    return start
 
 
 def path_end(nodes: np.ndarray, path: list[int], measured: np.ndarray | None,
              bridged: np.ndarray | None, cfg: AnalysisConfig) -> TailEnd | None:
     """Where a primary's path is ended (module docstring), None when it is kept whole."""
     wire = level_run_start(nodes, path, cfg)
+    if wire is not None and bridged is not None:
+        while wire > 1 and bridged[path[wire]]:  # reached across a gap: end before the gap
+            wire -= 1
     if wire is not None and wire >= 1:
         kept = path[:wire + 1]
         z = nodes[kept, 2]

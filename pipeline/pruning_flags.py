@@ -5,7 +5,8 @@
   unreached cloud points lie just beyond its tip (the skeleton stopped at a gap), or it
   does not taper (the measured radius near the tip is about that near its start: a
   branch cut off by occlusion, not its natural tip), or it ends thick while tapering
-  little (a primary's natural tip is thin).
+  little (a primary's natural tip is thin), or its path was ended where it ran on past the
+  primary's tip (pipeline.foreign_tail: the reason says how).
 - `gap_bridged`: the branch, up to its tip, crosses nodes grown across an occlusion gap.
 - `fork_ambiguous`: at a fork on the branch two continuations scored close.
 - `shared_base`: from its start the primary runs beside another for more than
