@@ -17,7 +17,9 @@ six false primaries of 0.6-2.4 m whose cuts sat on a neighbour, a wire or a post
   dead-straight level course: on the simulated orchards' 304 true primaries the longest
   straight (1 cm) level (1.5 cm rise) stretch is 6 cm, and the wire runs that ended found
   paths were 17-52 cm (hard trees 18, 20, 27). A path whose last `wire_min_length` or more
-  is such a stretch is ended where it begins (before the gap, if the skeleton crossed
+  is such a stretch, measuring as thin as a wire (median radius from the cloud at most
+  `wire_max_radius`: the simulated wire runs measured 1-6 mm, the big real trees' level
+  limbs 11-470 mm), is ended where it begins (before the gap, if the skeleton crossed
   one onto it), and if it came down to the wire from its
   highest point by `tail_min_descent`, at that highest point. A real primary arching
   level over its last 20 cm (an old drooping one at its apex) would be ended too: flagged,
@@ -29,7 +31,7 @@ far_end_unseen with the reason: where it really ends is not known. Pure.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -132,10 +134,26 @@ def level_run_start(nodes: np.ndarray, path: list[int], cfg: AnalysisConfig) -> 
     return start
 
 
+def _wire_thin(path: list[int], start: int, measured: np.ndarray | None,
+               cfg: AnalysisConfig) -> bool:
+    """Whether the run from `start` on measures as thin as a wire (median measured radius
+    at most `wire_max_radius`; not measured: taken as thin)."""
+    if measured is None:
+        return True
+    r = measured[np.asarray(path[start:])]
+    r = r[np.isfinite(r)]
+    return len(r) == 0 or float(np.median(r)) <= cfg.wire_max_radius
+
+
 def path_end(nodes: np.ndarray, path: list[int], measured: np.ndarray | None,
-             bridged: np.ndarray | None, cfg: AnalysisConfig) -> TailEnd | None:
-    """Where a primary's path is ended (module docstring), None when it is kept whole."""
+             bridged: np.ndarray | None, cfg: AnalysisConfig,
+             scale: float = 1.0) -> TailEnd | None:
+    """Where a primary's path is ended (module docstring), None when it is kept whole.
+    `scale`: the skeleton's size factor (pipeline.skeleton_scaling; 1 for a jujube): a
+    big tree's limbs droop farther, so the descent across a gap is scaled with it."""
     wire = level_run_start(nodes, path, cfg)
+    if wire is not None and not _wire_thin(path, wire, measured, cfg):
+        wire = None
     if wire is not None and bridged is not None:
         while wire > 1 and bridged[path[wire]]:  # reached across a gap: end before the gap
             wire -= 1
@@ -151,7 +169,8 @@ def path_end(nodes: np.ndarray, path: list[int], measured: np.ndarray | None,
         return TailEnd(wire, f"its far part ran {run * 100:.0f} cm dead straight and level "
                              "(a trellis wire?)")
     if bridged is not None:
-        end = bridged_descent(nodes, path, bridged, cfg)
+        end = bridged_descent(nodes, path, bridged,
+                              replace(cfg, tail_min_descent=cfg.tail_min_descent * scale))
         if end is not None:
             z = nodes[path, 2]
             return TailEnd(end, f"past its highest point the skeleton crossed an occlusion "

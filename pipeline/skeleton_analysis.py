@@ -550,7 +550,8 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
             for v in beside:  # a chain on the trunk's surface is trunk wood
                 labels[v] = "trunk"
             tail, tail_reason = 0.0, ""
-            end = path_end(nodes, path, measured_radius, skeleton.bridged, cfg)
+            end = path_end(nodes, path, measured_radius, skeleton.bridged, cfg,
+                           float(skeleton.parameters.get("scale_factor", 1.0)))
             if end is not None:
                 kept = polyline_length(nodes[path[:end.index + 1]])
                 tail, path, tail_reason = length - kept, path[:end.index + 1], end.reason

@@ -332,6 +332,10 @@ class AnalysisConfig:
     wire_max_offset: float = opt(
         0.01, "... the farthest its nodes lie from its fitted line, m", min=0.0
     )
+    wire_max_radius: float = opt(
+        0.008, "... and the radius measured from the cloud along it is at most this (its "
+        "median; a 3 mm wire measures 1-6 mm at the Kinect's spacing), m", min=0.0
+    )
     tail_min_correlation: float = opt(
         0.7, "... the rank correlation of the measured radius with the arc over that "
         "descent is at least this",

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from pipeline.cylinder_mesh import MeshConfig
-from pipeline.foreign_tail import bridged_descent, foreign_tail, level_run_start
+from pipeline.foreign_tail import bridged_descent, foreign_tail, level_run_start, path_end
 from pipeline.pipe_model import ModelConfig
 from pipeline.pruning_flags import FAR_END_UNSEEN
 from pipeline.skeleton_analysis import AnalysisConfig, analyse_skeleton
@@ -132,6 +132,9 @@ def test_a_dead_straight_level_run_past_a_primary_tip_is_a_wire() -> None:
     assert branch.nodes[-1] == tip  # ended where the level run begins
     assert branch.tail_cut == pytest.approx(0.4, abs=0.02)
     assert "level" in branch.tail_reason
+    # A limb that thick (3 cm measured along the run) is no wire: kept whole.
+    thick = analyse_skeleton(skel, measured_radius=np.full(skel.size, 0.03))
+    assert next(b for b in thick.primaries if tip in b.nodes).tail_cut == 0.0
 
 
 def test_a_primary_that_came_down_to_a_wire_ends_at_its_highest_point() -> None:
@@ -214,3 +217,15 @@ def test_level_run_start_finds_a_long_straight_level_end() -> None:
     assert level_run_start(on, list(range(len(on))), cfg) is None  # rises again: not its end
     assert level_run_start(nodes, list(range(len(nodes))),
                            AnalysisConfig(wire_min_length=0.0)) is None
+
+
+def test_a_big_trees_droop_after_a_gap_is_kept() -> None:
+    # 41 cm down past the top after a gap: a jujube's primary is ended; on a tree whose
+    # skeleton was scaled 2x (a big trunk), 41 cm is under the scaled 50 cm: kept.
+    skel, tip, first_tail = _skeleton(DOWN, 0.64)
+    path = list(range(tip - 14, skel.size - 20))
+    bridged = np.zeros(skel.size, dtype=bool)
+    bridged[first_tail] = True
+    cfg = AnalysisConfig()
+    assert path_end(skel.nodes, path, None, bridged, cfg) is not None
+    assert path_end(skel.nodes, path, None, bridged, cfg, scale=2.0) is None
