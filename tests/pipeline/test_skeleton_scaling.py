@@ -183,3 +183,24 @@ def test_a_sparse_trunk_foot_is_skipped_for_the_slice_above() -> None:
     z0 = sparse[:, 2].min()
     assert np.count_nonzero(sparse[:, 2] <= z0 + 0.12) < 12  # too few for a ring
     assert trunk_radius(sparse) == pytest.approx(0.037, abs=0.004)
+
+
+def test_a_leaning_trunks_ring_is_measured_upright() -> None:
+    # A young trunk (2.4 cm) leaning 20 degrees: over the 10 cm slice its axis drifts
+    # 3.6 cm, so in plan its points make an oval, no ring (held-out hard tree 65, 14
+    # degrees and two views' noisier arcs, FAILed "no trunk"); with the drift taken out
+    # the ring is measured.
+    from pipeline import skeleton_scaling
+
+    rng = np.random.default_rng(9)
+    lean = math.radians(20.0)
+    axis = np.array([math.sin(lean), 0.0, math.cos(lean)])
+    u, v = np.array([math.cos(lean), 0.0, -math.sin(lean)]), np.array([0.0, 1.0, 0.0])
+    s = rng.uniform(0.0, 0.6, 6000)
+    phi = rng.uniform(0.0, 2 * math.pi, 6000)
+    cloud = (np.outer(s, axis) + 0.024 * (np.outer(np.cos(phi), u) + np.outer(np.sin(phi), v))
+             + rng.normal(0.0, 0.002, (6000, 3)))
+    z0 = cloud[:, 2].min()
+    sl = cloud[(cloud[:, 2] >= z0 + 0.02) & (cloud[:, 2] <= z0 + 0.12)]
+    assert skeleton_scaling._ring_radius(sl[:, :2]) is None  # the premise: an oval
+    assert trunk_radius(cloud) == pytest.approx(0.024, abs=0.003)
