@@ -5,7 +5,8 @@
   unreached cloud points lie just beyond its tip (the skeleton stopped at a gap), or it
   does not taper (the measured radius near the tip is about that near its start: a
   branch cut off by occlusion, not its natural tip), or it ends thick while tapering
-  little (a primary's natural tip is thin).
+  little (a primary's natural tip is thin), or its path was ended where it ran on past the
+  primary's tip (pipeline.foreign_tail: the reason says how).
 - `gap_bridged`: the branch, up to its tip, crosses nodes grown across an occlusion gap.
 - `fork_ambiguous`: at a fork on the branch two continuations scored close.
 - `shared_base`: from its start the primary runs beside another for more than
@@ -96,8 +97,7 @@ def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
                      cfg: AnalysisConfig) -> list[str]:
     reasons = []
     if branch.tail_cut > 0:
-        reasons.append(f"past its highest point the skeleton ran {branch.tail_cut * 100:.0f} cm "
-                       "down while getting thicker (another tree's branch or a post): the "
+        reasons.append(f"{branch.tail_reason or 'its far part is not its wood'}: the "
                        "primary was ended there, where it really ends is not known")
     tip = branch.polyline[-1]
     if crop_box is not None:
