@@ -7,13 +7,16 @@ the IR camera frame; depth is z along the optical axis. Colour comes from the id
 pinhole that `color_params_for_pinhole` describes (52 mm along -x of the IR camera, same
 orientation), so libfreenect2's depth-to-colour mapping is exact for simulated frames.
 
-The clean render (depth, incidence, colour) is computed once per pose and cached; every
-frame adds fresh, seeded noise. Frames are built in the sensor's raw conventions
-(mirrored, BGRX, 0.125 ms ticks) and go through `normalise_raw`, like the real adapter's.
+The clean render (depth, incidence, colour) is computed once per pose and cached, per
+camera and, keyed exactly by the scene's content, the pose and the settings it depends on,
+for every camera of the process (render_cache.py); every frame adds fresh, seeded noise.
+Frames are built in the sensor's raw conventions (mirrored, BGRX, 0.125 ms ticks) and go
+through `normalise_raw`, like the real adapter's.
 """
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import time
 from collections import OrderedDict
@@ -28,6 +31,7 @@ from drivers.kinect.frames import TIMESTAMP_TICK_S, Burst, Frame, RawFrame, norm
 from drivers.protocols import DeviceIdentity, FrameSink
 from drivers.sim import tof_noise
 from drivers.sim.open3d_import import import_open3d
+from drivers.sim.render_cache import RenderCache, pose_key, scene_digest
 from drivers.sim.rig import SimRig
 from drivers.sim.scene_model import SimScene
 from drivers.sim.tof_noise import ToFNoiseSettings
@@ -254,6 +258,11 @@ class _PoseRender:
     color_base: np.ndarray  # (1080, 1920, 4) uint8 BGRX raw (mirrored), lowered for noise
 
 
+# The renders of every simulated camera of this process (two scans of one tree and pose
+# ray-cast once).
+SHARED_RENDERS: RenderCache[_PoseRender] = RenderCache()
+
+
 class SimulatedKinect:
     """A Kinect V2 looking at `scene` from wherever `rig` has carried it."""
 
@@ -272,6 +281,7 @@ class SimulatedKinect:
         self._color_noise: np.ndarray | None = None
         self._raw_color: np.ndarray | None = None
         self._cache: OrderedDict[bytes, _PoseRender] = OrderedDict()
+        self._render_key_prefix = b""  # what besides the pose a render depends on (open())
         self._opened_at = 0.0
         self._next_sequence = 0
         self._frames_made = 0  # seeds each frame's noise, whatever the wall clock did
@@ -286,6 +296,8 @@ class SimulatedKinect:
                 raise CameraError("the simulated scene has no parts to render")
             s = self.settings
             self._raycaster = _SceneRaycaster(self.scene)
+            self._render_key_prefix = _render_key_prefix(
+                self.scene, s.params, self._noise_settings, s.color_noise_levels)
             self._ir_rays, self._color_rays = _raw_order_rays(s.params)
             rng = np.random.default_rng([s.seed, 0xC010])
             self._color_noise = _color_noise_bank(rng, s.color_noise_levels)
@@ -385,7 +397,15 @@ class SimulatedKinect:
         if cached is not None:
             self._cache.move_to_end(key)
             return cached
-        render = self._render_pose(np.asarray(pose, dtype=float))
+        pose = np.asarray(pose, dtype=float)
+        shared_key = self._render_key_prefix + pose_key(pose)
+        render = SHARED_RENDERS.get(shared_key)
+        if render is None:
+            render = self._render_pose(pose)
+            n = render.noise
+            SHARED_RENDERS.put(shared_key, render, (
+                render.ir, render.color_base, n.depth_mm, n.sigma_mm, n.drop_probability,
+                n.edge_index, n.edge_near_mm, n.edge_far_mm))
         self._cache[key] = render
         if len(self._cache) > _POSE_CACHE_SIZE:
             self._cache.popitem(last=False)
@@ -447,6 +467,14 @@ class SimulatedKinect:
             timestamp=self._timestamp0 + round(sequence * ticks_per_frame),
             sequence=sequence,
         )
+
+
+def _render_key_prefix(scene: SimScene, params: CameraParams, noise: ToFNoiseSettings,
+                       color_levels: int) -> bytes:
+    """The part of a render's shared key that is not the pose: the scene's content and the
+    settings a render reads, exactly (a float's repr is its exact value)."""
+    settings = repr((params, noise, color_levels, IR_GAIN, SKY_RGB, SUN_DIRECTION, AMBIENT))
+    return scene_digest(scene) + hashlib.blake2b(settings.encode(), digest_size=32).digest()
 
 
 def _color_noise_bank(rng: np.random.Generator, levels: int) -> np.ndarray:

@@ -1,0 +1,110 @@
+"""The simulated camera's process-wide render cache: a second camera on the same scene and
+pose reuses the render and gets exactly the frames a fresh render gives; anything a render
+depends on that differs, down to one float's last bit, is a miss; the cache is bounded."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from drivers.sim import kinect_sim
+from drivers.sim.kinect_sim import SimKinectSettings, SimulatedKinect
+from drivers.sim.render_cache import RenderCache
+from drivers.sim.scene_model import SimScene
+from drivers.sim.tof_noise import ToFNoiseSettings
+from tests.drivers.test_sim_kinect import ball, make_rig, wall
+
+
+@pytest.fixture
+def shared(monkeypatch: pytest.MonkeyPatch) -> Iterator[RenderCache]:
+    """An empty cache of its own for the test (the process's is left as it was)."""
+    cache: RenderCache = RenderCache()
+    monkeypatch.setattr(kinect_sim, "SHARED_RENDERS", cache)
+    yield cache
+
+
+def _scene(shift: float = 0.0) -> SimScene:
+    return SimScene((wall(2.0), ball("b", (0.1 + shift, -0.8, 0.9), 0.1)))
+
+
+def _frames(scene: SimScene, settings: SimKinectSettings, motor_deg: float = 0.0,
+            n: int = 2) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    rig = make_rig(motor_deg)
+    with SimulatedKinect(scene, rig, settings) as cam:
+        return [(f.depth_mm, f.ir, f.color_bgr) for f in cam.capture_burst(n).frames]
+
+
+SETTINGS = SimKinectSettings(seed=3, pace_frames=False)
+
+
+def test_a_second_camera_reuses_the_render_and_its_frames_are_a_fresh_renders(
+        shared: RenderCache) -> None:
+    first = _frames(_scene(), SETTINGS)
+    assert (shared.hits, shared.misses, len(shared)) == (0, 1, 1)
+    again = _frames(_scene(), SETTINGS)  # another scene object, the same content
+    assert (shared.hits, shared.misses) == (1, 1)
+    shared.clear()
+    fresh = _frames(_scene(), SETTINGS)
+    assert shared.misses == 2
+    for a, b, c in zip(first, again, fresh, strict=True):
+        for x, y, z in zip(a, b, c, strict=True):
+            assert np.array_equal(x, y) and np.array_equal(x, z)
+
+
+def test_cached_renders_are_read_only(shared: RenderCache) -> None:
+    _frames(_scene(), SETTINGS)
+    [(_, render)] = shared.items()
+    for array in (render.ir, render.color_base, render.noise.depth_mm, render.noise.sigma_mm):
+        with pytest.raises(ValueError):
+            array[0, 0] = 1
+
+
+def _one_bit_more(x: float) -> float:
+    return float(np.nextafter(x, np.inf))
+
+
+@pytest.mark.parametrize("change", ["scene", "pose", "noise", "params", "colour_levels",
+                                    "albedo"])
+def test_anything_a_render_reads_that_differs_is_a_miss(shared: RenderCache,
+                                                        change: str) -> None:
+    scene, settings, motor = _scene(), SETTINGS, 0.0
+    _frames(scene, settings, motor)
+    if change == "scene":  # one vertex coordinate one bit further
+        scene = _scene(shift=_one_bit_more(0.1) - 0.1)
+        assert not np.array_equal(scene.parts[1].vertices, _scene().parts[1].vertices)
+    elif change == "pose":
+        motor = 1e-9
+    elif change == "noise":
+        settings = replace(settings, tof=replace(ToFNoiseSettings(), edge_jump_mm=_one_bit_more(
+            ToFNoiseSettings().edge_jump_mm)))
+    elif change == "params":
+        ir = replace(settings.params.ir, k1=_one_bit_more(settings.params.ir.k1))
+        settings = replace(settings, params=replace(settings.params, ir=ir))
+    elif change == "colour_levels":
+        settings = replace(settings, color_noise_levels=settings.color_noise_levels + 1)
+    else:
+        part = replace(scene.parts[0], albedo=(0.5, 0.5, _one_bit_more(0.5)))
+        scene = SimScene((part, *scene.parts[1:]))
+    _frames(scene, settings, motor)
+    assert (shared.hits, shared.misses, len(shared)) == (0, 2, 2)
+
+
+def test_the_seed_only_changes_the_noise_so_the_render_is_shared(shared: RenderCache) -> None:
+    _frames(_scene(), SETTINGS)
+    _frames(_scene(), replace(SETTINGS, seed=4))
+    assert (shared.hits, shared.misses) == (1, 1)
+
+
+def test_the_cache_is_bounded_in_bytes() -> None:
+    cache: RenderCache[str] = RenderCache(max_bytes=3000)
+    for k in range(5):
+        cache.put(k, f"r{k}", (np.zeros(1000, np.uint8),))
+    assert [k for k, _ in cache.items()] == [2, 3, 4] and cache.nbytes == 3000
+    assert cache.get(2) == "r2"  # now the most recent: 3 goes first
+    cache.put(5, "r5", (np.zeros(1000, np.uint8),))
+    assert [k for k, _ in cache.items()] == [4, 2, 5]
+    cache.put(6, "too big", (np.zeros(3001, np.uint8),))
+    assert cache.get(6) is None and len(cache) == 3
