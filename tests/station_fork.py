@@ -12,6 +12,11 @@ itself, installs its own handlers, is killed by SIGKILL. What is not exercised i
 fresh interpreter's start-up, which one matrix case (`run_fresh`: the installed script)
 and tests/station/test_cli_reliability.py (`python -m station.cli.app`) still cover.
 
+The simulated camera's renders (drivers/sim/render_cache.py) are shared the same way: a
+child hands the renders it made back to the server as it exits, and the server keeps them
+(the cache's own exact keys and byte bound), so the next children inherit them with the
+rest of its memory instead of ray-casting the same tree from the same pose again.
+
 The server is started on first use, one per test process (xdist worker), with the
 environment of that first call: a console's width is fixed when rich creates it at
 import (`station.cli.common`), so a run asking for another `COLUMNS` than the server's,
@@ -24,6 +29,7 @@ import atexit
 import contextlib
 import json
 import os
+import pickle
 import signal
 import socket
 import subprocess
@@ -60,6 +66,7 @@ class Completed:
     stdout: str
     stderr: str
     cpu_s: float | None = None  # user + sys of the run (a forked one), for measuring
+    renders_inherited: int | None = None  # simulated renders the forked run started with
 
 
 def run_fresh(args: list[str], env: dict[str, str], cwd: Path, timeout: float) -> Completed:
@@ -117,7 +124,8 @@ class _Server:
                 os.kill(pid, signal.SIGKILL)
                 raise subprocess.TimeoutExpired(["station", *args], timeout) from None
             reply = json.loads(line)
-        return Completed(reply["returncode"], out.read_text(), err.read_text(), reply["cpu_s"])
+        return Completed(reply["returncode"], out.read_text(), err.read_text(), reply["cpu_s"],
+                         reply["renders"])
 
     def stop(self) -> None:
         self.proc.terminate()
@@ -156,6 +164,7 @@ def _serve(address: str) -> None:
         if present:
             importlib.import_module(name)
     from drivers.sim import kinect_sim
+    from drivers.sim.kinect_sim import SHARED_RENDERS
     from drivers.sim.open3d_import import import_open3d
     from geometry.kinect_color_map import color_rays
     from geometry.kinect_params import default_camera_params
@@ -184,25 +193,61 @@ def _serve(address: str) -> None:
         with conn:
             conn.settimeout(None)
             request = json.loads(conn.makefile("r").readline())
+            renders = len(SHARED_RENDERS)
             pid = os.fork()
             if pid == 0:
                 listener.close()
-                _child(request, conn)
+                _child(request, conn, address)
             conn.sendall(json.dumps({"pid": pid}).encode() + b"\n")
             _, status, usage = os.wait4(pid, 0)
             conn.sendall(json.dumps({"returncode": _returncode(status),
-                                     "cpu_s": usage.ru_utime + usage.ru_stime}).encode()
+                                     "cpu_s": usage.ru_utime + usage.ru_stime,
+                                     "renders": renders}).encode()
                          + b"\n")
+        _keep_renders(Path(address).with_name(f"renders-{pid}"))
+
+
+def _keep_renders(handed_back: Path) -> None:
+    """Keep the renders a child handed back (pure arrays: no thread, no Open3D scene)."""
+    if not handed_back.is_file():
+        return
+    from drivers.sim.kinect_sim import SHARED_RENDERS
+
+    with handed_back.open("rb") as f:
+        for key, render in pickle.load(f):
+            n = render.noise
+            SHARED_RENDERS.put(key, render, (
+                render.ir, render.color_base, n.depth_mm, n.sigma_mm, n.drop_probability,
+                n.edge_index, n.edge_near_mm, n.edge_far_mm))
+    handed_back.unlink()
+
+
+def _hand_back_renders(address: str, inherited: set[object]) -> None:
+    """Write the renders this child made for the server (atomically: it reads the file
+    only once the child has exited, but a child killed while writing leaves no file)."""
+    from drivers.sim.kinect_sim import SHARED_RENDERS
+
+    made = [(k, v) for k, v in SHARED_RENDERS.items() if k not in inherited]
+    if not made:
+        return
+    final = Path(address).with_name(f"renders-{os.getpid()}")
+    partial = final.with_suffix(".partial")
+    with partial.open("wb") as f:
+        pickle.dump(made, f, protocol=pickle.HIGHEST_PROTOCOL)
+    partial.rename(final)
 
 
 def _returncode(status: int) -> int:
     return -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
 
 
-def _child(request: dict, conn: socket.socket) -> None:
+def _child(request: dict, conn: socket.socket, address: str) -> None:
     """Become `station ARGS` and exit as the interpreter would at its end."""
     code = 1
     try:
+        from drivers.sim.kinect_sim import SHARED_RENDERS
+
+        inherited = {k for k, _ in SHARED_RENDERS.items()}
         conn.close()
         os.chdir(request["cwd"])
         os.environ.clear()
@@ -226,13 +271,13 @@ def _child(request: dict, conn: socket.socket) -> None:
         except KeyboardInterrupt:
             # An uncaught Ctrl-C: the interpreter prints it and dies of SIGINT.
             traceback.print_exc()
-            _finish()
+            _finish(address, inherited)
             signal.signal(signal.SIGINT, signal.SIG_DFL)
             os.kill(os.getpid(), signal.SIGINT)
         except BaseException:
             traceback.print_exc()
             code = 1
-        _finish()
+        _finish(address, inherited)
     finally:
         os._exit(code)
 
@@ -246,10 +291,13 @@ def _exit_status(code: object) -> int:
     return 1
 
 
-def _finish() -> None:
-    """What the interpreter does at its end: join non-daemon threads, run atexit, flush."""
+def _finish(address: str, inherited: set[object]) -> None:
+    """What the interpreter does at its end: join non-daemon threads, run atexit, flush;
+    then the renders go back to the server."""
     threading._shutdown()  # type: ignore[attr-defined]
     atexit._run_exitfuncs()
+    with contextlib.suppress(OSError, pickle.PicklingError):
+        _hand_back_renders(address, inherited)
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(OSError, ValueError):
             stream.flush()
