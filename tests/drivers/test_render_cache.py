@@ -12,7 +12,7 @@ import pytest
 
 from drivers.sim import kinect_sim
 from drivers.sim.kinect_sim import SimKinectSettings, SimulatedKinect
-from drivers.sim.render_cache import RenderCache
+from drivers.sim.render_cache import RenderCache, pose_key
 from drivers.sim.scene_model import SimScene
 from drivers.sim.tof_noise import ToFNoiseSettings
 from tests.drivers.test_sim_kinect import ball, make_rig, wall
@@ -46,6 +46,10 @@ def test_a_second_camera_reuses_the_render_and_its_frames_are_a_fresh_renders(
     assert (shared.hits, shared.misses, len(shared)) == (0, 1, 1)
     again = _frames(_scene(), SETTINGS)  # another scene object, the same content
     assert (shared.hits, shared.misses) == (1, 1)
+    [(_, render)] = shared.items()
+    for array in (render.ir, render.color_base, render.noise.depth_mm, render.noise.sigma_mm):
+        with pytest.raises(ValueError):  # shared: read-only
+            array[0, 0] = 1
     shared.clear()
     fresh = _frames(_scene(), SETTINGS)
     assert shared.misses == 2
@@ -54,48 +58,60 @@ def test_a_second_camera_reuses_the_render_and_its_frames_are_a_fresh_renders(
             assert np.array_equal(x, y) and np.array_equal(x, z)
 
 
-def test_cached_renders_are_read_only(shared: RenderCache) -> None:
-    _frames(_scene(), SETTINGS)
-    [(_, render)] = shared.items()
-    for array in (render.ir, render.color_base, render.noise.depth_mm, render.noise.sigma_mm):
-        with pytest.raises(ValueError):
-            array[0, 0] = 1
-
-
 def _one_bit_more(x: float) -> float:
     return float(np.nextafter(x, np.inf))
 
 
-@pytest.mark.parametrize("change", ["scene", "pose", "noise", "params", "colour_levels",
-                                    "albedo"])
-def test_anything_a_render_reads_that_differs_is_a_miss(shared: RenderCache,
-                                                        change: str) -> None:
-    scene, settings, motor = _scene(), SETTINGS, 0.0
-    _frames(scene, settings, motor)
+def _prefix(scene: SimScene, settings: SimKinectSettings) -> bytes:
+    """The key of a render but for the pose, as an opened camera computes it."""
+    return kinect_sim._render_key_prefix(scene, settings.params, settings.noise_settings(),
+                                         settings.color_noise_levels)
+
+
+@pytest.mark.parametrize("change", ["scene", "noise", "depth_noise", "params",
+                                    "colour_levels", "albedo", "reflectivity", "part_order"])
+def test_anything_a_render_reads_that_differs_changes_the_key(change: str) -> None:
+    scene, settings = _scene(), SETTINGS
+    before = _prefix(scene, settings)
+    assert _prefix(_scene(), replace(SETTINGS, seed=4, serial="other")) == before  # noise only
     if change == "scene":  # one vertex coordinate one bit further
         scene = _scene(shift=_one_bit_more(0.1) - 0.1)
         assert not np.array_equal(scene.parts[1].vertices, _scene().parts[1].vertices)
-    elif change == "pose":
-        motor = 1e-9
     elif change == "noise":
         settings = replace(settings, tof=replace(ToFNoiseSettings(), edge_jump_mm=_one_bit_more(
             ToFNoiseSettings().edge_jump_mm)))
+    elif change == "depth_noise":
+        settings = replace(settings, depth_noise_mm=(1.0, _one_bit_more(2.0)))
     elif change == "params":
         ir = replace(settings.params.ir, k1=_one_bit_more(settings.params.ir.k1))
         settings = replace(settings, params=replace(settings.params, ir=ir))
     elif change == "colour_levels":
         settings = replace(settings, color_noise_levels=settings.color_noise_levels + 1)
-    else:
+    elif change == "albedo":
         part = replace(scene.parts[0], albedo=(0.5, 0.5, _one_bit_more(0.5)))
         scene = SimScene((part, *scene.parts[1:]))
-    _frames(scene, settings, motor)
+    elif change == "reflectivity":
+        part = replace(scene.parts[0], ir_reflectivity=_one_bit_more(0.5))
+        scene = SimScene((part, *scene.parts[1:]))
+    else:
+        scene = SimScene(scene.parts[::-1])
+    assert _prefix(scene, settings) != before
+
+
+def test_a_pose_one_bit_away_is_another_render(shared: RenderCache) -> None:
+    rig = make_rig()
+    pose = rig.camera_pose()
+    moved = pose.copy()
+    moved[0, 3] = _one_bit_more(moved[0, 3])
+    assert pose_key(moved) != pose_key(pose) and pose_key(pose.copy()) == pose_key(pose)
+    scene = SimScene((wall(2.0),))
+    with SimulatedKinect(scene, rig, SETTINGS) as cam:
+        cam._render(pose)
+        cam._render(pose)  # the camera's own cache (its key rounds the pose, as before)
+    assert (shared.hits, shared.misses) == (0, 1)
+    with SimulatedKinect(scene, rig, SETTINGS) as other:  # another camera: the shared cache
+        other._render(moved)
     assert (shared.hits, shared.misses, len(shared)) == (0, 2, 2)
-
-
-def test_the_seed_only_changes_the_noise_so_the_render_is_shared(shared: RenderCache) -> None:
-    _frames(_scene(), SETTINGS)
-    _frames(_scene(), replace(SETTINGS, seed=4))
-    assert (shared.hits, shared.misses) == (1, 1)
 
 
 def test_the_cache_is_bounded_in_bytes() -> None:
