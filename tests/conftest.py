@@ -53,11 +53,18 @@ def pytest_configure(config: pytest.Config) -> None:
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     skip_kinect = pytest.mark.skip(reason="needs a real Kinect V2: run pytest --kinect")
     skip_platform = pytest.mark.skip(reason="needs a real platform: run pytest --platform PORT")
+    xdist = config.pluginmanager.hasplugin("xdist")
     for item in items:
         if "kinect" in item.keywords and not config.getoption("--kinect"):
             item.add_marker(skip_kinect)
         if "platform" in item.keywords and not config.getoption("--platform"):
             item.add_marker(skip_platform)
+        # `--dist loadgroup` (the README's command): a test module is one unit of work, on
+        # one worker, so its module fixtures are built once (what loadscope does); modules
+        # that share a per-process cache (tests/pipeline/grown_trees.py, registered_views.py)
+        # say so with one xdist_group mark and run on the same worker.
+        if xdist and item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
 
 
 @pytest.fixture(autouse=True)

@@ -13,6 +13,9 @@ from pipeline.registration import RegistrationConfig, RegistrationResult
 from tests.pipeline import registered_views as rv
 from tests.pipeline import synthetic_views as sv
 
+# On the worker that holds the registered_views cache (tests/conftest.py, docs/testing.md).
+pytestmark = pytest.mark.xdist_group("registered_views")
+
 FOURTH_BALL = np.array([[0.2, 0.9, 0.9]])
 
 

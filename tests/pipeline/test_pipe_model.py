@@ -11,6 +11,9 @@ from pipeline.space_colonization import Skeleton
 from tests.pipeline.grown_trees import jujube_cloud, jujube_skeleton
 from tests.pipeline.synthetic_tree import jujube_tree
 
+# On the worker that holds the grown_trees cache (tests/conftest.py, docs/testing.md).
+pytestmark = pytest.mark.xdist_group("grown_trees")
+
 
 def ring(radius: float, arc_deg: float, n: int = 600, seed: int = 0,
          centre: tuple[float, float] = (0.01, -0.005)) -> np.ndarray:

@@ -30,6 +30,9 @@ from tests.pipeline.synthetic_tree import (
 )
 from tests.pipeline.tapered_tree import tapered_tree
 
+# On the worker that holds the grown_trees cache (tests/conftest.py, docs/testing.md).
+pytestmark = pytest.mark.xdist_group("grown_trees")
+
 R = SkeletonConfig().search_radius
 WIDE = ((-3.0, -3.0, -1.0), (3.0, 3.0, 4.0))
 

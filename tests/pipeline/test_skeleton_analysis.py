@@ -26,6 +26,9 @@ from tests.pipeline.synthetic_tree import (
     straight_branch,
 )
 
+# On the worker that holds the grown_trees cache (tests/conftest.py, docs/testing.md).
+pytestmark = pytest.mark.xdist_group("grown_trees")
+
 
 @pytest.fixture(scope="module", params=[0, 1, 2])
 def analysed(request: pytest.FixtureRequest) -> tuple[TrueTree, Skeleton, TreeStructure]:

@@ -16,6 +16,9 @@ from station.processing import _registration_checks
 from tests.pipeline import registered_views as rv
 from tests.pipeline import synthetic_views as sv
 
+# On the worker that holds the registered_views cache (tests/conftest.py, docs/testing.md).
+pytestmark = pytest.mark.xdist_group("registered_views")
+
 
 def _registered(config: RegistrationConfig) -> RegistrationResult:
     # The hidden-ball scene of tests/pipeline/test_fallback_registration.py: registered
