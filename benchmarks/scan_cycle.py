@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from drivers.sim.kinect_sim import SHARED_RENDERS
 from station.cli.sim_wiring import sim_devices
 from station.config import load_config
 from station.scan_controller import ScanPlan, run_scan
@@ -91,6 +92,9 @@ class TimedCamera:
 
 
 def one_scan(tree: int, frames: int, root: Path) -> dict[str, float]:
+    # Every run ray-casts its views, as a station's one scan in its own process does: the
+    # simulator would otherwise reuse the previous run's renders of the same tree and pose.
+    SHARED_RENDERS.clear()
     cfg = load_config(overrides=[f"scan.burst_frames={frames}"])
     t0 = time.perf_counter()
     devices = sim_devices(cfg, tree, None)
