@@ -213,13 +213,15 @@ def _keep_renders(handed_back: Path) -> None:
         return
     from drivers.sim.kinect_sim import SHARED_RENDERS
 
-    with handed_back.open("rb") as f:
-        for key, render in pickle.load(f):
-            n = render.noise
-            SHARED_RENDERS.put(key, render, (
-                render.ir, render.color_base, n.depth_mm, n.sigma_mm, n.drop_probability,
-                n.edge_index, n.edge_near_mm, n.edge_far_mm))
-    handed_back.unlink()
+    try:
+        with handed_back.open("rb") as f:
+            made = pickle.load(f)
+    except (OSError, EOFError, pickle.UnpicklingError) as exc:  # the next runs render again
+        sys.stderr.write(f"renders of {handed_back.name} not kept: {exc}\n")
+        made = []
+    handed_back.unlink(missing_ok=True)
+    for key, render in made:
+        SHARED_RENDERS.put(key, render, render.arrays())
 
 
 def _hand_back_renders(address: str, inherited: set[object]) -> None:

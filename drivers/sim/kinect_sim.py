@@ -257,6 +257,12 @@ class _PoseRender:
     ir: np.ndarray  # (424, 512) float32 true view
     color_base: np.ndarray  # (1080, 1920, 4) uint8 BGRX raw (mirrored), lowered for noise
 
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """Every array of the render (its memory, for the shared cache's bound)."""
+        n = self.noise
+        return (self.ir, self.color_base, n.depth_mm, n.sigma_mm, n.drop_probability,
+                n.edge_index, n.edge_near_mm, n.edge_far_mm)
+
 
 # The renders of every simulated camera of this process (two scans of one tree and pose
 # ray-cast once).
@@ -402,10 +408,7 @@ class SimulatedKinect:
         render = SHARED_RENDERS.get(shared_key)
         if render is None:
             render = self._render_pose(pose)
-            n = render.noise
-            SHARED_RENDERS.put(shared_key, render, (
-                render.ir, render.color_base, n.depth_mm, n.sigma_mm, n.drop_probability,
-                n.edge_index, n.edge_near_mm, n.edge_far_mm))
+            SHARED_RENDERS.put(shared_key, render, render.arrays())
         self._cache[key] = render
         if len(self._cache) > _POSE_CACHE_SIZE:
             self._cache.popitem(last=False)

@@ -47,9 +47,10 @@ def test_a_second_camera_reuses_the_render_and_its_frames_are_a_fresh_renders(
     again = _frames(_scene(), SETTINGS)  # another scene object, the same content
     assert (shared.hits, shared.misses) == (1, 1)
     [(_, render)] = shared.items()
-    for array in (render.ir, render.color_base, render.noise.depth_mm, render.noise.sigma_mm):
-        with pytest.raises(ValueError):  # shared: read-only
-            array[0, 0] = 1
+    assert len(render.arrays()) == 8
+    assert not any(a.flags.writeable for a in render.arrays())  # shared: read-only
+    with pytest.raises(ValueError):
+        render.color_base[0, 0] = 1
     shared.clear()
     fresh = _frames(_scene(), SETTINGS)
     assert shared.misses == 2
