@@ -1,7 +1,10 @@
 """The scan procedure: the same code drives real and simulated devices.
 
 connect platform (homing it if configured) -> open camera -> for each missing view: move, settle,
-capture a burst, check it, store it -> return to 0 -> record how the scan ended.
+capture a burst, check it, store it -> return to 0 -> record how the scan ended. Once a
+view is captured and checked the platform already turns to the next angle (or back to 0)
+while the view is stored (station/background_motion.py); the next step starts only once
+the view is stored, so a view reported done is on disk.
 However it ends (success, device fault, failed checks, Ctrl-C) the platform is stopped,
 both devices are closed and the session records the outcome; views already stored are
 never lost.
@@ -19,6 +22,7 @@ from typing import Any, Protocol
 
 from drivers.errors import DeviceError, is_missing_device
 from drivers.protocols import Camera, Platform
+from station.background_motion import MotionInBackground
 from station.burst_checks import CheckResult, check_burst
 from station.config import StationConfig
 from station.errors import StationError, StorageError
@@ -29,6 +33,7 @@ from station.session_writer import SessionWriter
 log = logging.getLogger(__name__)
 
 POSITION_TOLERANCE_DEG = 0.1  # GRBL reports step-quantised positions
+MOTION_STOP_WAIT_S = 5.0  # a stopped move's worker ends within a status poll or two
 
 
 @dataclass(frozen=True)
@@ -57,7 +62,9 @@ class ScanObserver(Protocol):
     def step(self, text: str) -> None: ...
     def step_done(self, text: str) -> None: ...
     def warning(self, text: str) -> None: ...
+    # Reported once a burst is checked, while the platform still stands at the view.
     def checks(self, label: str, attempt: int, results: list[CheckResult]) -> None: ...
+    # Reported once the view is on disk (the platform may be turning to the next one).
     def view_stored(self, label: str, record: dict[str, Any]) -> None: ...
 
 
@@ -130,6 +137,8 @@ class _Scan:
         self.plan, self.observer = plan, observer
         self.current_step = "starting"
         self.platform_open = self.camera_open = False
+        self.motion: MotionInBackground | None = None  # a move under way while storing
+        self.arrived = time.perf_counter()  # when the platform last stopped
 
     def _step(self, text: str) -> None:
         self.current_step = text
@@ -148,22 +157,44 @@ class _Scan:
         self.camera_open = True
         self.writer.set_devices(identity_c, identity_p, self.camera.camera_params().to_dict())
         self.observer.step_done(f"camera: {identity_c.model} serial {identity_c.serial}")
-        for label, angle in self.writer.missing_views():
-            self._capture_view(label, angle)
+        views = self.writer.missing_views()
+        # Where the platform goes once each view is over: the next view, then 0°.
+        after = [angle for _, angle in views[1:]]
+        after.append(0.0 if self.plan.return_to_zero else math.nan)
+        for (label, angle), next_deg in zip(views, after, strict=True):
+            self._capture_view(label, angle, next_deg)
         if self.plan.return_to_zero:
             self._step("return platform to 0°")
-            self.platform.move_to(0.0)
+            self._arrive(0.0)
             self.observer.step_done("platform back at 0°")
 
-    def _capture_view(self, label: str, angle_deg: float) -> None:
-        self._step(f"view {label}: move to {angle_deg:g}°")
+    def _arrive(self, angle_deg: float) -> float:
+        """The platform at `angle_deg`: wait for the move already under way there, or
+        move now. Returns the move's duration, seconds."""
+        motion, self.motion = self.motion, None
+        target = math.radians(angle_deg)
+        if motion is not None:
+            duration = motion.wait()
+            if motion.angle_rad == target:
+                self.arrived = motion.ended or time.perf_counter()
+                return duration
         t0 = time.perf_counter()
-        self.platform.move_to(math.radians(angle_deg))
-        t_move = time.perf_counter() - t0
-        time.sleep(self.plan.settle_s)
+        self.platform.move_to(target)
+        self.arrived = time.perf_counter()
+        return self.arrived - t0
+
+    def _capture_view(self, label: str, angle_deg: float, next_deg: float) -> None:
+        """Capture, check and store view `label`; once its last attempt is captured and
+        checked the platform already moves on to `next_deg` (NaN: nowhere) while the
+        view is stored. The next step is announced only once the view is stored."""
+        self._step(f"view {label}: move to {angle_deg:g}°")
+        t_move = self._arrive(angle_deg)
+        # The platform settles from the moment it stopped (writing may have outlasted it).
+        time.sleep(max(0.0, self.plan.settle_s - (time.perf_counter() - self.arrived)))
         reported = math.degrees(self.platform.position())
         self.observer.step_done(f"view {label}: platform at {reported:.3f}° ({t_move:.1f} s)")
-        for _ in range(1 + self.plan.capture_retries):
+        attempts = 1 + self.plan.capture_retries
+        for attempt in range(attempts):
             self._step(f"view {label}: capture {self.plan.burst_frames} frames")
             # Each frame is encoded and written as soon as the camera hands it over (on
             # the store's threads): the writing overlaps the burst's capture. The view
@@ -178,17 +209,26 @@ class _Scan:
                     self.plan.min_color_std,
                 )]
                 t3 = time.perf_counter()
+                # Reported while the platform still stands at the view (the simulator's
+                # truth recorder reads the rig's pose here).
+                self.observer.checks(label, store.attempt, results)
                 self._step(f"view {label}: store frames")
+                accepted = all(r.passed for r in results)
+                if (accepted or attempt == attempts - 1 or self.platform_reports_fault(results)
+                        ) and not math.isnan(next_deg):
+                    self.motion = MotionInBackground(self.platform, math.radians(next_deg))
             except BaseException:
                 self.writer.abandon_burst(store)
                 raise
-            record = self.writer.write_view(
-                angle_deg, angle_deg, reported, burst, results,
-                {"move": t_move, "settle": self.plan.settle_s, "capture": t2 - t1,
-                 "checks": t3 - t2},
-                store=store,
-            )
-            self.observer.checks(label, record["attempt"], results)
+            # Once the platform has left the view, a stop signal waits until the view is
+            # stored: what was captured is kept (a signal before that still drops it).
+            with stop_signals_deferred() if self.motion else contextlib.nullcontext():
+                record = self.writer.write_view(
+                    angle_deg, angle_deg, reported, burst, results,
+                    {"move": t_move, "settle": self.plan.settle_s, "capture": t2 - t1,
+                     "checks": t3 - t2},
+                    store=store,
+                )
             if record["accepted"]:
                 self.observer.view_stored(label, record)
                 return
@@ -210,9 +250,12 @@ class _Scan:
 
     def shut_down(self, stop_motion: bool) -> None:
         """Stop and close everything; never raises."""
+        motion, self.motion = self.motion, None
         if stop_motion and self.platform_open:
             with contextlib.suppress(DeviceError):
                 self.platform.stop()
+        if motion is not None:  # a move under way when the scan ended: stopped above
+            motion.wait_quietly(MOTION_STOP_WAIT_S)
         if self.camera_open:
             with contextlib.suppress(DeviceError):
                 self.camera.close()

@@ -59,18 +59,18 @@ class TruthRecorder:
             with contextlib.suppress(OSError, ValueError):
                 self.truth["views"] = json.loads(existing.read_text())["views"]
         self.truth.setdefault("views", {})
+        self._at_capture: dict[str, dict[str, Any]] = {}  # by view, from checks()
         self.truth["platform"] = {
             "axis_offset_m": list(rig.mechanics.axis_offset_m),
             "note": "hidden simulator errors: for evaluation only, never for processing",
         }
 
     def view_stored(self, label: str, record: dict[str, Any]) -> None:
-        self.truth["views"][label] = {
-            "commanded_angle_deg": record["commanded_angle_deg"],
-            "true_angle_deg": math.degrees(self.rig.true_angle_rad()),
-            "transform": self.rig.true_transform().tolist(),
-            "camera_pose": self.rig.camera_pose().tolist(),
-        }
+        # The rig as it stood when the burst was checked: the platform may already be
+        # turning to the next view while this one is stored.
+        at_capture = self._at_capture.pop(label)
+        self.truth["views"][label] = {"commanded_angle_deg": record["commanded_angle_deg"],
+                                      **at_capture}
         self.writer.write_json(GROUND_TRUTH_NAME, self.truth)
 
     def step(self, text: str) -> None:
@@ -83,7 +83,11 @@ class TruthRecorder:
         pass
 
     def checks(self, label: str, attempt: int, results: list[CheckResult]) -> None:
-        pass
+        self._at_capture[label] = {
+            "true_angle_deg": math.degrees(self.rig.true_angle_rad()),
+            "transform": self.rig.true_transform().tolist(),
+            "camera_pose": self.rig.camera_pose().tolist(),
+        }
 
 
 # Fault injection for the fault-matrix tests (tests/faults/): JUJUBE_SIM_FAULT_AT=PHASE:WHAT

@@ -27,7 +27,9 @@ def _scan_with_fault(root: Path, fault: Fault | DisconnectAfter) -> tuple[Path, 
 
     class FaultBeforeSecondView:
         def step(self, text: str) -> None:
-            if text.startswith("view 180: move"):
+            # The turn toward 180 deg starts while view 000 is stored (the controller
+            # overlaps them): the fault is armed just before.
+            if text.startswith("view 000: store"):
                 assert devices.emulator is not None
                 devices.emulator.inject(fault)
 
