@@ -181,7 +181,8 @@ def prerender(cfg: StationConfig, tree: int, frames: int) -> list[PoseFrames]:
 
 
 def one_scan(tree: int, frames: int, root: Path, kind: str,
-             replay: list[PoseFrames] | None = None) -> dict[str, float]:
+             replay: list[PoseFrames] | None = None) -> dict[str, float] | str:
+    """The figures of one scan, or why it failed (a string)."""
     cfg = load_config(overrides=[f"scan.burst_frames={frames}"])
     devices = sim_devices(cfg, tree, None)
     source = None
@@ -207,8 +208,8 @@ def one_scan(tree: int, frames: int, root: Path, kind: str,
         writer.close()
         devices.shutdown()
     total = time.perf_counter() - t1
-    if not outcome.ok:
-        raise SystemExit(f"scan failed: {outcome.reason}")
+    if not outcome.ok:  # frame gaps on a loaded machine, for example: counted, not timed
+        return f"{kind} scan failed: {outcome.reason}"
     if source is not None and source.unknown_pose_frames:
         raise SystemExit(f"the replay served {source.unknown_pose_frames} frames at a pose "
                          "it has no frames for")
@@ -263,18 +264,28 @@ def main() -> None:
     parser.add_argument("--camera", choices=("sim", "replay", "both"), default="both")
     args = parser.parse_args()
     kinds = ("replay", "sim") if args.camera == "both" else (args.camera,)
-    results: dict[str, list[dict[str, float]]] = {}
+    results: dict[str, list[dict[str, float]]] = {kind: [] for kind in kinds}
+    failures: list[str] = []
     load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         replay = prerender(load_config(), args.tree, args.frames) if "replay" in kinds else None
         for i in range(args.repeat):
             for kind in kinds:  # interleaved: both kinds see the same machine load
-                results.setdefault(kind, []).append(
-                    one_scan(args.tree, args.frames, Path(tmp) / f"{kind}{i}", kind, replay))
+                run = one_scan(args.tree, args.frames, Path(tmp) / f"{kind}{i}", kind, replay)
+                if isinstance(run, str):
+                    failures.append(run)
+                else:
+                    results[kind].append(run)
     load_after = os.getloadavg()[0]
+    for text in failures:
+        print(text)
+    kinds = tuple(kind for kind in kinds if results[kind])
+    if not kinds:
+        raise SystemExit("every scan failed")
     print(f"scan of tree {args.tree}, {args.frames}-frame bursts, {args.repeat} runs a camera "
           f"(median; worst view for per-view figures; in-process, run_scan only); load "
           f"average {load_before:.1f} before, {load_after:.1f} after, {os.cpu_count()} cores")
+    print(f"{len(failures)} of {args.repeat * len(results)} scans failed (not timed)")
     names = {"replay": "replay camera (real driver, pre-rendered frames at 30 Hz)",
              "sim": "simulated Kinect (ray-casts each new pose)"}
     for kind in kinds:
