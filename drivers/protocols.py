@@ -45,7 +45,9 @@ class Camera(Protocol):
     def capture_burst(self, n_frames: int, on_frame: FrameSink | None = None) -> Burst:
         """Capture `n_frames` consecutive synchronized frames, normalised. `on_frame(k,
         frame)` is called with each frame once it is normalised, as early as the driver
-        can (the station encodes and writes it while the next one is captured)."""
+        can (the station starts encoding and writing it then: the simulator hands each
+        frame over while it paces the next, the libfreenect2 driver after its streaming
+        loop, which must keep up with 30 Hz)."""
         ...
 
     def close(self) -> None:
