@@ -28,7 +28,6 @@ import math
 import os
 import threading
 from collections.abc import Callable, Mapping
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from types import ModuleType
 from typing import Any
@@ -371,17 +370,15 @@ class Freenect2Camera:
         self._require_open()
         if n_frames < 1:
             raise CameraError(f"a burst needs at least one frame, got n_frames={n_frames}")
-        # The loop only copies (a few ms a frame): the listener keeps just the newest
-        # frame set, so a loop slower than 30 Hz would skip frames and break the burst's
-        # sequence. A worker normalises each frame set meanwhile (it used to follow the
-        # burst: 50-200 ms of a view), and the frames are handed over after the loop, so
-        # that their encoding does not compete with it.
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="kinect-normalise") as pool:
-            pending = [pool.submit(_normalise, self._next_raw()) for _ in range(n_frames)]
-            frames = [job.result() for job in pending]
-        for k, frame in enumerate(frames):
-            if on_frame is not None:
-                on_frame(k, frame)
+        # Copy only while streaming (a few ms a frame) and normalise afterwards: the
+        # listener keeps just the newest frame set, so a loop slower than 30 Hz would
+        # skip frames and break the burst's sequence.
+        raws = [self._next_raw() for _ in range(n_frames)]
+        frames = []
+        for k, raw in enumerate(raws):
+            frames.append(_normalise(raw))
+            if on_frame is not None:  # after the streaming loop: it must keep up with 30 Hz
+                on_frame(k, frames[-1])
         self.last_frame_checks = _frame_checks(frames)
         return Burst(tuple(frames))
 
