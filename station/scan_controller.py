@@ -221,7 +221,8 @@ class _Scan:
                 self.writer.abandon_burst(store)
                 raise
             # Once the platform has left the view, a stop signal waits until the view is
-            # stored: what was captured is kept (a signal before that still drops it).
+            # stored and reported: what was captured is kept (a signal before that still
+            # drops it).
             with stop_signals_deferred() if self.motion else contextlib.nullcontext():
                 record = self.writer.write_view(
                     angle_deg, angle_deg, reported, burst, results,
@@ -229,8 +230,9 @@ class _Scan:
                      "checks": t3 - t2},
                     store=store,
                 )
+                if record["accepted"]:
+                    self.observer.view_stored(label, record)
             if record["accepted"]:
-                self.observer.view_stored(label, record)
                 return
             if self.platform_reports_fault(results):
                 return

@@ -70,6 +70,16 @@ class StepLog:
     def view_stored(self, label: str, record: dict[str, Any]) -> None: ...
 
 
+class StoredLog(StepLog):
+    def __init__(self) -> None:
+        self.labels: list[str] = []
+
+    def step(self, text: str) -> None: ...
+
+    def view_stored(self, label: str, record: dict[str, Any]) -> None:
+        self.labels.append(label)
+
+
 def test_the_next_move_starts_before_the_view_is_stored(tmp_path: Path) -> None:
     writer = _writer(tmp_path)
     platform = GatedPlatform(writer.directory)
@@ -148,13 +158,15 @@ def test_a_stop_signal_while_turning_keeps_the_view_being_stored(
             return real_write_view(angle_deg, *args, **kw)
 
         monkeypatch.setattr(writer, "write_view", write_view)
-        outcome = run_scan(platform, FakeCamera(), writer, PLAN)
+        stored = StoredLog()
+        outcome = run_scan(platform, FakeCamera(), writer, PLAN, stored)
         writer.close()
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     assert outcome.outcome == "interrupted" and "SIGTERM" in outcome.reason
     assert outcome.captured == ["000"] and platform.stopped == 1
+    assert stored.labels == ["000"]  # reported too (the simulator's truth is written there)
     m = load_session(writer.directory, verify_checksums=True).manifest
     assert m["views"]["000"]["accepted"] and m["status"] == "incomplete"
     assert math.isclose(m["views"]["000"]["angle_deg"], 0.0)
