@@ -99,6 +99,11 @@ FAULT_PHASES = {  # phase -> the controller's step text it starts with (second v
     "capture": "view 180: capture", "write": "view 180: store",
     "return": "return platform", "processing": "processing",
 }
+# A board fault is delivered as the platform's motion starts: the controller starts the
+# turn toward 180 deg (and the return to 0) while the view before is stored, at that
+# view's "store frames" step. Signals keep the steps above (a view is on disk before the
+# next step is announced).
+BOARD_FAULT_PHASES = {**FAULT_PHASES, "move": "view 000: store", "return": "view 180: store"}
 _FAULT_SIGNALS = {"INT": signal.SIGINT, "TERM": signal.SIGTERM, "HUP": signal.SIGHUP,
                   "KILL": signal.SIGKILL}
 _FAULT_BOARD = {"ALARM": Fault.HARD_LIMIT_ALARM, "DISCONNECT": Fault.DISCONNECT,
@@ -116,7 +121,8 @@ class FaultAtPhase:
     """A ScanObserver that delivers one fault when the scan enters its phase."""
 
     def __init__(self, phase: str, what: str, emulator: GrblEmulator | None) -> None:
-        self.prefix, self.what, self.emulator = FAULT_PHASES[phase], what, emulator
+        phases = BOARD_FAULT_PHASES if what in _FAULT_BOARD else FAULT_PHASES
+        self.prefix, self.what, self.emulator = phases[phase], what, emulator
         self.fired = False
 
     def fire(self) -> None:
