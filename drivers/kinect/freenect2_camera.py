@@ -374,6 +374,12 @@ class Freenect2Camera:
         # listener keeps just the newest frame set, so a loop slower than 30 Hz would
         # skip frames and break the burst's sequence.
         raws = [self._next_raw() for _ in range(n_frames)]
+        if n_frames > 1 and raws[1].sequence - raws[0].sequence > 1:
+            # The first set may have waited in the listener for up to a frame period, and
+            # the set after it, arriving while the first was copied, is then dropped
+            # (libfreenect2 drops sets that arrive before release: frame_listener_impl.cpp).
+            # The burst starts at the second set instead: one frame more, not a retake.
+            raws = [*raws[1:], self._next_raw()]
         frames = []
         for k, raw in enumerate(raws):
             frames.append(_normalise(raw))

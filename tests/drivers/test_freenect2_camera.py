@@ -357,6 +357,23 @@ def test_a_missing_release_would_show_as_timeouts(modules: list[Any]) -> None:
         held["depth"].asarray()
     assert listener.waitForNewFrame(milliseconds=10) is not None
 
+def test_a_gap_after_the_first_set_starts_the_burst_at_the_second(modules: list[Any]) -> None:
+    """The first set of a burst may be stale (pending in the listener), and the set after
+    it dropped while it was copied: the burst then starts one set later, contiguous."""
+    from station.burst_checks import check_burst
+
+    mod = module(modules, gaps_at=(1,))
+    cam = camera(mod)
+    cam.open()
+    burst = cam.capture_burst(4)
+    s0 = fake.SEQUENCE0
+    assert [f.sequence for f in burst.frames] == [s0 + 2, s0 + 3, s0 + 4, s0 + 5]
+    assert cam.last_frame_checks["gaps"] == []
+    np.testing.assert_array_equal(burst.frames[0].depth_mm, fake.true_depth(s0 + 2))
+    assert {r.name: r for r in check_burst(burst, 4, 0.1, 1.0)}["sequence_continuous"].passed
+    cam.close()
+
+
 
 def test_sequence_gap_preserved_for_the_station_checks(modules: list[Any],
                                                        caplog: pytest.LogCaptureFixture) -> None:
