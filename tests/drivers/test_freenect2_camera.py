@@ -357,6 +357,7 @@ def test_a_missing_release_would_show_as_timeouts(modules: list[Any]) -> None:
         held["depth"].asarray()
     assert listener.waitForNewFrame(milliseconds=10) is not None
 
+
 def test_a_gap_after_the_first_set_starts_the_burst_at_the_second(modules: list[Any]) -> None:
     """The first set of a burst may be stale (pending in the listener), and the set after
     it dropped while it was copied: the burst then starts one set later, contiguous."""
