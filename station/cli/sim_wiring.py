@@ -59,18 +59,18 @@ class TruthRecorder:
             with contextlib.suppress(OSError, ValueError):
                 self.truth["views"] = json.loads(existing.read_text())["views"]
         self.truth.setdefault("views", {})
+        self._at_capture: dict[str, dict[str, Any]] = {}  # by view, from checks()
         self.truth["platform"] = {
             "axis_offset_m": list(rig.mechanics.axis_offset_m),
             "note": "hidden simulator errors: for evaluation only, never for processing",
         }
 
     def view_stored(self, label: str, record: dict[str, Any]) -> None:
-        self.truth["views"][label] = {
-            "commanded_angle_deg": record["commanded_angle_deg"],
-            "true_angle_deg": math.degrees(self.rig.true_angle_rad()),
-            "transform": self.rig.true_transform().tolist(),
-            "camera_pose": self.rig.camera_pose().tolist(),
-        }
+        # The rig as it stood when the burst was checked: the platform may already be
+        # turning to the next view while this one is stored.
+        at_capture = self._at_capture.pop(label)
+        self.truth["views"][label] = {"commanded_angle_deg": record["commanded_angle_deg"],
+                                      **at_capture}
         self.writer.write_json(GROUND_TRUTH_NAME, self.truth)
 
     def step(self, text: str) -> None:
@@ -83,7 +83,11 @@ class TruthRecorder:
         pass
 
     def checks(self, label: str, attempt: int, results: list[CheckResult]) -> None:
-        pass
+        self._at_capture[label] = {
+            "true_angle_deg": math.degrees(self.rig.true_angle_rad()),
+            "transform": self.rig.true_transform().tolist(),
+            "camera_pose": self.rig.camera_pose().tolist(),
+        }
 
 
 # Fault injection for the fault-matrix tests (tests/faults/): JUJUBE_SIM_FAULT_AT=PHASE:WHAT
@@ -95,6 +99,11 @@ FAULT_PHASES = {  # phase -> the controller's step text it starts with (second v
     "capture": "view 180: capture", "write": "view 180: store",
     "return": "return platform", "processing": "processing",
 }
+# A board fault is delivered as the platform's motion starts: the controller starts the
+# turn toward 180 deg (and the return to 0) while the view before is stored, at that
+# view's "store frames" step. Signals keep the steps above (a view is on disk before the
+# next step is announced).
+BOARD_FAULT_PHASES = {**FAULT_PHASES, "move": "view 000: store", "return": "view 180: store"}
 _FAULT_SIGNALS = {"INT": signal.SIGINT, "TERM": signal.SIGTERM, "HUP": signal.SIGHUP,
                   "KILL": signal.SIGKILL}
 _FAULT_BOARD = {"ALARM": Fault.HARD_LIMIT_ALARM, "DISCONNECT": Fault.DISCONNECT,
@@ -112,7 +121,8 @@ class FaultAtPhase:
     """A ScanObserver that delivers one fault when the scan enters its phase."""
 
     def __init__(self, phase: str, what: str, emulator: GrblEmulator | None) -> None:
-        self.prefix, self.what, self.emulator = FAULT_PHASES[phase], what, emulator
+        phases = BOARD_FAULT_PHASES if what in _FAULT_BOARD else FAULT_PHASES
+        self.prefix, self.what, self.emulator = phases[phase], what, emulator
         self.fired = False
 
     def fire(self) -> None:
