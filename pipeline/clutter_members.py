@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.line_fit import fit_line
+from pipeline.line_fit import fit_line, line_distances
 from pipeline.skeleton_analysis import AnalysisConfig, trunk_nodes
 from pipeline.skeleton_errors import NoTrunkError
 from pipeline.space_colonization import Skeleton, child_lists
@@ -83,11 +83,6 @@ def _junction(nodes: np.ndarray, parent: np.ndarray, ground: int,
     return path[top], path[top - 1]
 
 
-def _line_distance(points: np.ndarray, centre: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    rel = points - centre
-    return np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
-
-
 def _postfit_line(nodes: np.ndarray, parent: np.ndarray, ground: int,
                cfg: AnalysisConfig) -> tuple[np.ndarray, np.ndarray] | None:
     """The line of the post a ground node stands on: from the ground node up its path
@@ -101,7 +96,7 @@ def _postfit_line(nodes: np.ndarray, parent: np.ndarray, ground: int,
     kept = path[:3]
     for v in path[3:]:
         centre, axis, _ = fit_line(nodes[[*kept, v]])
-        if float(_line_distance(nodes[[*kept, v]], centre, axis).max()) > \
+        if float(line_distances(nodes[[*kept, v]], centre, axis).max()) > \
                 cfg.clutter_line_radius / 2:
             break
         kept.append(v)
@@ -125,10 +120,10 @@ def _post_lines(nodes: np.ndarray, parent: np.ndarray, ground: np.ndarray,
         if line is None:
             continue
         centre, axis = line
-        if any(float(_line_distance(centre[None], c, a)[0]) <= cfg.clutter_line_radius
+        if any(float(line_distances(centre[None], c, a)[0]) <= cfg.clutter_line_radius
                for c, a in lines):
             continue  # the same post
-        foot = removed & (_line_distance(nodes, centre, axis) <= cfg.clutter_line_radius)
+        foot = removed & (line_distances(nodes, centre, axis) <= cfg.clutter_line_radius)
         if foot.sum() >= 4:  # refit on every face's chain: the axis of the post itself
             centre, axis, _ = fit_line(nodes[foot])
         lines.append((centre, axis))
@@ -154,7 +149,7 @@ def _rescue_wood(nodes: np.ndarray, parent: np.ndarray, children: list[list[int]
     edge_len = np.maximum(np.linalg.norm(edge, axis=1), 1e-12)
     post_distance = np.full(len(nodes), np.inf)
     for centre, axis in lines:
-        line_distance = _line_distance(nodes, centre, axis)
+        line_distance = line_distances(nodes, centre, axis)
         post_distance = np.minimum(post_distance, line_distance)
         near = line_distance <= cfg.clutter_line_radius
         # On the post: near its line and running along it (a branch touching the post is
@@ -236,7 +231,7 @@ def cut_ground_members(skeleton: Skeleton, cfg: AnalysisConfig) -> ClutterCut:
         # The rest of the post: from the root outward, the first node near the post's line
         # whose subtree stays on it over a post's length; a branch crossing the line goes
         # on past it (its subtree leaves the line) and is kept.
-        near = _line_distance(nodes, centre, axis) <= cfg.clutter_line_radius
+        near = line_distances(nodes, centre, axis) <= cfg.clutter_line_radius
         for v in (u for u in order if near[u] and not removed[u] and parent[u] >= 0):
             side = [u for u in _subtree(children, v) if not removed[u]]
             if near[side].mean() < cfg.clutter_line_fraction or \

@@ -31,11 +31,11 @@ far_end_unseen with the reason: where it really ends is not known. Pure.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.line_fit import fit_line
+from pipeline.line_fit import fit_line, line_distances
 from pipeline.polyline import arc_lengths
 from pipeline.skeleton_analysis_config import AnalysisConfig
 
@@ -84,17 +84,18 @@ def foreign_tail(nodes: np.ndarray, path: list[int], measured: np.ndarray,
 
 
 def bridged_descent(nodes: np.ndarray, path: list[int], bridged: np.ndarray,
-                    cfg: AnalysisConfig) -> int | None:
+                    cfg: AnalysisConfig, scale: float = 1.0) -> int | None:
     """Index in `path` to end at when, past its highest node, it comes down at least
-    `tail_min_descent` after crossing a bridged node (one within `tail_bridge_window` of
-    arc before the highest node, or past it before the lowest point): the node before
-    that bridge, or the highest node if it comes first. None otherwise."""
+    `tail_min_descent` times `scale` after crossing a bridged node (one within
+    `tail_bridge_window` of arc before the highest node, or past it before the lowest
+    point): the node before that bridge, or the highest node if it comes first. None
+    otherwise."""
     if cfg.tail_min_descent <= 0 or len(path) < 4:
         return None
     z = nodes[path, 2]
     top = int(np.argmax(z))
     low = top + int(np.argmin(z[top:]))
-    if z[top] - z[low] < cfg.tail_min_descent:
+    if z[top] - z[low] < cfg.tail_min_descent * scale:
         return None
     arc = arc_lengths(nodes[path])
     crossing = np.flatnonzero(bridged[np.asarray(path)]
@@ -122,9 +123,7 @@ def level_run_start(nodes: np.ndarray, path: list[int], cfg: AnalysisConfig) -> 
         if float(np.ptp(seg[:, 2])) > cfg.wire_max_rise:
             return False
         centre, axis, _ = fit_line(seg)
-        rel = seg - centre
-        off = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
-        return float(off.max()) <= cfg.wire_max_offset
+        return float(line_distances(seg, centre, axis).max()) <= cfg.wire_max_offset
 
     start = len(p) - 2
     while start > 1 and straight_level(start - 1):
@@ -158,10 +157,10 @@ def path_end(nodes: np.ndarray, path: list[int], measured: np.ndarray | None,
         while wire > 1 and bridged[path[wire]]:  # reached across a gap: end before the gap
             wire -= 1
     if wire is not None and wire >= 1:
-        kept = path[:wire + 1]
-        z = nodes[kept, 2]
+        z = nodes[path[:wire + 1], 2]
         top = int(np.argmax(z))
-        run = float(arc_lengths(nodes[path])[-1] - arc_lengths(nodes[path])[wire])
+        arc = arc_lengths(nodes[path])
+        run = float(arc[-1] - arc[wire])
         if cfg.tail_min_descent > 0 and top >= 1 and z[top] - z[-1] >= cfg.tail_min_descent:
             return TailEnd(top, f"from its highest point the skeleton came "
                                 f"{(z[top] - z[-1]) * 100:.0f} cm down to a dead-straight "
@@ -169,8 +168,7 @@ def path_end(nodes: np.ndarray, path: list[int], measured: np.ndarray | None,
         return TailEnd(wire, f"its far part ran {run * 100:.0f} cm dead straight and level "
                              "(a trellis wire?)")
     if bridged is not None:
-        end = bridged_descent(nodes, path, bridged,
-                              replace(cfg, tail_min_descent=cfg.tail_min_descent * scale))
+        end = bridged_descent(nodes, path, bridged, cfg, scale)
         if end is not None:
             z = nodes[path, 2]
             return TailEnd(end, f"past its highest point the skeleton crossed an occlusion "

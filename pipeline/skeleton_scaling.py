@@ -104,6 +104,13 @@ def trunk_radius(points: np.ndarray) -> float | None:
     return None
 
 
+def _circular(radius: float, rms: float) -> bool:
+    """Whether a circle fit (radius, RMS radial residual) is a good one: a section's
+    points within 30 % of its radius + 2 mm of the circle on average."""
+    return bool(np.isfinite(radius) and np.isfinite(rms) and radius > 0
+                and rms <= 0.3 * radius + 0.002)
+
+
 def _upright(slice_points: np.ndarray) -> np.ndarray | None:
     """Plan-view points of a leaning trunk's slice with the lean taken out, None when the
     slice does not look like one. A trunk leaning 14 degrees drifts 2.5 cm over a 10 cm
@@ -120,7 +127,7 @@ def _upright(slice_points: np.ndarray) -> np.ndarray | None:
         return None
     fits = [circle_fit_2d(h[:, :2]) for h in halves]
     (c_low, r_low, _), (c_high, r_high, _) = fits
-    if not all(np.isfinite(f[1]) and f[1] > 0 and f[2] <= 0.3 * f[1] + 0.002 for f in fits):
+    if not all(_circular(radius, rms) for _, radius, rms in fits):
         return None
     if max(r_low, r_high) > MAX_HALF_RADIUS_RATIO * min(r_low, r_high):
         return None
@@ -144,7 +151,7 @@ def _ring_radius(xy: np.ndarray) -> float | None:
         if keep.sum() < 12:
             return None
         centre, radius, rms = circle_fit_2d(xy[keep])
-    if not np.isfinite(rms) or radius <= 0 or rms > 0.3 * radius + 0.002:
+    if not _circular(radius, rms):
         return None
     rel = xy - centre
     on_ring = np.abs(np.linalg.norm(rel, axis=1) - radius) < max(RING_BAND * radius, 0.005)

@@ -2,7 +2,7 @@
 
 The controller starts the move to the next angle as soon as a view's capture and checks
 are over, writes the view during the motion, and only then waits for the platform to
-arrive (docs/performance.md, fifth pass): the writing costs no time of its own. Whatever the
+arrive (docs/performance.md, sixth pass): the writing costs no time of its own. Whatever the
 move raised (a DeviceError, or KeyboardInterrupt from a stand-in platform) is raised again
 in the controller's thread by `wait`, so errors surface as they did when the move ran
 there. A Ctrl-C reaches the controller's thread (signals always do), which then stops
