@@ -126,8 +126,80 @@ def _post_lines(nodes: np.ndarray, parent: np.ndarray, ground: np.ndarray,
         foot = removed & (line_distances(nodes, centre, axis) <= cfg.clutter_line_radius)
         if foot.sum() >= 4:  # refit on every face's chain: the axis of the post itself
             centre, axis, _ = fit_line(nodes[foot])
-        lines.append((centre, axis))
+        lines.append(_follow_post(nodes, parent, centre, axis, cfg))
     return lines
+
+
+def _post_part(nodes: np.ndarray, parent: np.ndarray, children: list[list[int]],
+               side: list[int], distance: np.ndarray, axis: np.ndarray,
+               cfg: AnalysisConfig) -> list[int]:
+    """What of a subtree on a post's line is the post: all of it, unless a branch in it
+    leaves the post (reaches twice clutter_line_radius from the line over at least
+    clutter_rescue_min_length): the branch touching the post goes on beyond it, and its
+    far part (with the path to it) is kept while the chains webbed over the post around
+    it go (hard tree 4: the post's top, 1.1 m above the contact, stayed whole because a
+    branch's far part hung from it)."""
+    in_side = np.zeros(len(nodes), dtype=bool)
+    in_side[side] = True
+    far = in_side & (distance > 2.0 * cfg.clutter_line_radius)
+    if _edge_length(nodes, parent, list(np.flatnonzero(far))) < cfg.clutter_rescue_min_length:
+        return side
+    keep = np.zeros(len(nodes), dtype=bool)
+    for u in np.flatnonzero(far):  # the far part, its subtree and the path down to it
+        keep[_subtree(children, int(u))] = True
+        w = int(parent[u])
+        while w >= 0 and in_side[w] and not keep[w]:
+            keep[w] = True
+            w = int(parent[w])
+    # The branch's own chain across the post's width: from the subtree's first node on,
+    # the nodes whose edges cross the post's line instead of running along it.
+    crossing = ~_runs_along(nodes, parent, axis, cfg.clutter_post_max_tilt_rad)
+    stack = [side[0]] if crossing[side[0]] else []
+    while stack:
+        u = stack.pop()
+        keep[u] = True
+        stack.extend(int(k) for k in children[u] if in_side[k] and crossing[k] and not keep[k])
+    return [u for u in side if not keep[u]]
+
+
+def _runs_along(nodes: np.ndarray, parent: np.ndarray, axis: np.ndarray,
+                max_angle: float) -> np.ndarray:
+    """Per node: its edge from its parent runs within max_angle of the line's axis (a
+    post's chains run up it; a branch touching the post crosses at its own angle)."""
+    edge = nodes - nodes[np.maximum(parent, 0)]
+    edge_len = np.maximum(np.linalg.norm(edge, axis=1), 1e-12)
+    return (parent >= 0) & (np.abs(edge @ axis) / edge_len >= np.cos(max_angle))
+
+
+def _follow_post(nodes: np.ndarray, parent: np.ndarray, centre: np.ndarray, axis: np.ndarray,
+                 cfg: AnalysisConfig, rounds: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """The post's line refitted through the chains along it, up its whole height, until
+    they stop changing. The foot alone can tilt the line: its chains grow up whichever
+    faces the camera saw, at heights that differ from face to face (hard tree 4: a 10 cm
+    post's foot line leaned 7 degrees and ran 14 cm off the post at its top, so the post
+    above the contact stayed in the skeleton). Only nodes near the line whose edge runs
+    along it (within clutter_post_max_tilt_rad) count: a branch touching the post crosses
+    it at its own angle and must not pull the line off the post. Kept only while the line
+    stays within clutter_post_max_tilt_rad of vertical; otherwise the foot's line."""
+    line = (centre, axis)
+
+    def on_line(c: np.ndarray, a: np.ndarray) -> np.ndarray:
+        return (_runs_along(nodes, parent, a, cfg.clutter_post_max_tilt_rad)
+                & (line_distances(nodes, c, a) <= cfg.clutter_line_radius))
+
+    near = on_line(centre, axis)
+    for _ in range(rounds):
+        if near.sum() < 3:
+            break
+        c, a, _ = fit_line(nodes[near])
+        if abs(float(a[2])) < np.cos(cfg.clutter_post_max_tilt_rad):
+            break
+        line = (c, a)
+        new = on_line(c, a)
+        if (new == near).all():
+            break
+        near = new
+    return line
 
 
 def _rescue_wood(nodes: np.ndarray, parent: np.ndarray, children: list[list[int]],
@@ -145,8 +217,6 @@ def _rescue_wood(nodes: np.ndarray, parent: np.ndarray, children: list[list[int]
     from the kept tree (the path to the post, a wire) stays removed. `parent` and
     `removed` are changed in place; the new parents are returned."""
     clutter = removed & descent
-    edge = nodes - nodes[np.maximum(parent, 0)]
-    edge_len = np.maximum(np.linalg.norm(edge, axis=1), 1e-12)
     post_distance = np.full(len(nodes), np.inf)
     for centre, axis in lines:
         line_distance = line_distances(nodes, centre, axis)
@@ -154,7 +224,7 @@ def _rescue_wood(nodes: np.ndarray, parent: np.ndarray, children: list[list[int]
         near = line_distance <= cfg.clutter_line_radius
         # On the post: near its line and running along it (a branch touching the post is
         # as near, but crosses the line at its own angle).
-        along = np.abs(edge @ axis) / edge_len >= np.cos(cfg.clutter_post_max_tilt_rad)
+        along = _runs_along(nodes, parent, axis, cfg.clutter_post_max_tilt_rad)
         clutter |= removed & along & near
     for v in order:
         p = int(parent[v])
@@ -178,6 +248,28 @@ def _rescue_wood(nodes: np.ndarray, parent: np.ndarray, children: list[list[int]
         removed[part] = False
         junctions.append(anchor)
     return parent
+
+
+def _beside_posts(nodes: np.ndarray, removed: np.ndarray,
+                  lines: list[tuple[np.ndarray, np.ndarray]], cfg: AnalysisConfig) -> list[int]:
+    """Kept nodes within twice clutter_line_radius of a removed post, along the height the
+    post was removed over: a branch that touched the post may have gone on along chains
+    the removal took, so a primary passing here is unsure of its course (held-out hard
+    tree 63: once the post's top was removed, the primary's path turned into a lateral
+    beside the post, away from the junction where the post was cut off)."""
+    out: list[int] = []
+    for centre, axis in lines:
+        distance = line_distances(nodes, centre, axis)
+        on_post = removed & (distance <= cfg.clutter_line_radius)
+        if not on_post.any():
+            continue
+        along = (nodes - centre) @ axis
+        low, high = float(along[on_post].min()), float(along[on_post].max())
+        beside = (~removed & (distance <= 2.0 * cfg.clutter_line_radius)
+                  & (along >= low - cfg.clutter_line_radius)
+                  & (along <= high + cfg.clutter_line_radius))
+        out.extend(int(v) for v in np.flatnonzero(beside))
+    return out
 
 
 def _breadth_first(children: list[list[int]], root: int) -> list[int]:
@@ -231,7 +323,8 @@ def cut_ground_members(skeleton: Skeleton, cfg: AnalysisConfig) -> ClutterCut:
         # The rest of the post: from the root outward, the first node near the post's line
         # whose subtree stays on it over a post's length; a branch crossing the line goes
         # on past it (its subtree leaves the line) and is kept.
-        near = line_distances(nodes, centre, axis) <= cfg.clutter_line_radius
+        distance = line_distances(nodes, centre, axis)
+        near = distance <= cfg.clutter_line_radius
         for v in (u for u in order if near[u] and not removed[u] and parent[u] >= 0):
             side = [u for u in _subtree(children, v) if not removed[u]]
             if near[side].mean() < cfg.clutter_line_fraction or \
@@ -239,8 +332,9 @@ def cut_ground_members(skeleton: Skeleton, cfg: AnalysisConfig) -> ClutterCut:
                 continue
             if on_trunk[side].any():
                 continue
-            removed[side] = True
-            junctions.append(int(parent[v]))
+            take = _post_part(nodes, parent, children, side, distance, axis, cfg)
+            removed[take] = True
+            junctions.extend({int(parent[u]) for u in take if not removed[parent[u]]})
     descent = np.zeros(skeleton.size, dtype=bool)  # the paths from each junction down
     for g in (int(v) for v in ground if removed[v]):
         v = g
@@ -249,6 +343,7 @@ def cut_ground_members(skeleton: Skeleton, cfg: AnalysisConfig) -> ClutterCut:
             v = int(parent[v])
     parent = _rescue_wood(nodes, parent.copy(), children, order, removed, descent,
                           lines, junctions, cfg)
+    junctions.extend(_beside_posts(nodes, removed, lines, cfg))
     if not removed.any():
         return ClutterCut(skeleton, (), 0, 0.0, tuple(doubts))
     cut, new_index = skeleton.without(removed, parent)

@@ -17,8 +17,9 @@
   (`thin_trunk_top`): the trunk top, and so where the primary starts and where it is
   cut, is unsure.
 - `clutter_cut`: a member running down to the ground (a trellis post, weeds) was cut away
-  from the skeleton at a node of this branch (pipeline.clutter_members): the branch
-  touches clutter there, so where it goes on is unsure.
+  from the skeleton at a node of this branch or within analysis.clutter_reattach_distance
+  of it, or the branch passes beside a removed post (pipeline.clutter_members): the
+  branch touches clutter there, so where it goes on is unsure.
 - `under_length_rule`: the primary is shorter than the paper's 50 cm rule
   (`min_primary_length`) yet a scaffold of the tree (skeleton_analysis: short
   primaries): the paper would not cut it; whether a young tree's scaffold is headed back
@@ -217,6 +218,22 @@ def _shared_base_reason(branch: Branch, structure: TreeStructure, skeleton: Skel
             f"unsure, the cut may be up to {run / 3 * 100:.0f} cm off")
 
 
+def _near_clutter_cut(branch: Branch, skeleton: Skeleton, junctions: set[int],
+                      reach: float) -> bool:
+    """The branch passes a node where clutter was cut away, or comes within `reach` of
+    one past its beginning: beside a removed post the path may have turned into a lateral
+    because the branch's own continuation went with the post (held-out hard tree 63)."""
+    if set(branch.nodes) & junctions:
+        return True
+    if not junctions or len(branch.nodes) < 2:
+        return False
+    nodes = skeleton.nodes
+    at = nodes[sorted(junctions)]
+    path = nodes[list(branch.nodes[1:])]
+    d = np.linalg.norm(path[:, None, :] - at[None, :, :], axis=2)
+    return bool(d.min() <= reach)
+
+
 def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np.ndarray,
                         fit: SkeletonFit, search_radius: float,
                         crop_box: Box | None = None,
@@ -254,7 +271,7 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
         if shared is not None:
             flags.append(SHARED_BASE)
             reasons.append(shared)
-        if set(branch.nodes) & junctions:
+        if _near_clutter_cut(branch, skeleton, junctions, cfg.clutter_reattach_distance):
             flags.append(CLUTTER_CUT)
             reasons.append("a member running down to the ground (a post or weeds) touched "
                            "this branch and was cut away: where the branch goes on is unsure")

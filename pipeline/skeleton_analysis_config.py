@@ -278,7 +278,8 @@ class AnalysisConfig:
     )
     clutter_reattach_distance: float = opt(
         0.15, "a chain put back hangs from the nearest kept node if one is this close "
-        "(about the occlusion bridge), else it stays removed, m",
+        "(about the occlusion bridge), else it stays removed; a primary passing this close "
+        "to a node where clutter was cut away is flagged clutter_cut, m",
         min=0.0
     )
     leaf_cluster_max_extent: float = opt(

@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.clutter_members import cut_ground_members
+from pipeline import clutter_members
+from pipeline.clutter_members import _follow_post, cut_ground_members
+from pipeline.line_fit import line_distances
 from pipeline.skeleton_analysis import AnalysisConfig, analyse_skeleton
 from pipeline.space_colonization import Skeleton, grow_skeleton
 from tests.pipeline.synthetic_tree import (
@@ -148,7 +150,7 @@ def test_off_when_the_ground_height_is_zero(post_scene) -> None:
     assert cut.removed_nodes == 0 and cut.skeleton is skel
 
 
-def test_the_post_top_above_the_contact_goes_too() -> None:
+def test_the_post_top_above_the_contact_goes_too(monkeypatch: pytest.MonkeyPatch) -> None:
     # A post (with its flat top) 15 cm higher than where the primary touches it: chains
     # grown over the post's top span less than a post's 30 cm foot (hard trees 44, 50
     # kept 25-53 such nodes). On a found post's line 15 cm is enough.
@@ -166,10 +168,46 @@ def test_the_post_top_above_the_contact_goes_too() -> None:
     def above_contact(nodes: np.ndarray) -> int:
         return int((_near_post(nodes, foot, tree) & (nodes[:, 2] > at[2] + 0.03)).sum())
 
-    old = cut_ground_members(skel, AnalysisConfig(clutter_post_piece_length=0.30))
+    with monkeypatch.context() as m:  # the old rule: 30 cm pieces, the foot's own line
+        m.setattr(clutter_members, "_follow_post", lambda nodes, parent, c, a, cfg: (c, a))
+        old = cut_ground_members(skel, AnalysisConfig(clutter_post_piece_length=0.30))
     assert above_contact(old.skeleton.nodes) >= 20  # the premise: the old rule left them
     cut = cut_ground_members(skel, AnalysisConfig())
     assert above_contact(cut.skeleton.nodes) <= 0.5 * above_contact(old.skeleton.nodes)
-    assert _wood_coverage(tree, cut.skeleton) >= _wood_coverage(tree, skel) - 0.02
+    # Where the primary crosses the post its nodes are part of the web grown over the
+    # post: a few cm of it (3 % of the trunk's and primaries' axes here) go with the
+    # post, while its far part stays (the primaries below are all found).
+    assert _wood_coverage(tree, cut.skeleton) >= _wood_coverage(tree, skel) - 0.04
     structure = analyse_skeleton(cut.skeleton)
     assert len(structure.primaries) == len(tree.of_kind("primary"))
+
+
+def _chains(*chains: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and parents of separate chains, each node's parent the one before it."""
+    nodes = np.vstack(chains)
+    parent = np.arange(-1, len(nodes) - 1)
+    parent[np.cumsum([0, *(len(c) for c in chains[:-1])])] = -1
+    return nodes, parent
+
+
+def _post_faces(centre_xy: tuple[float, float],
+                half_width: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """Skeleton chains up the four faces of a vertical 1.8 m post, each face's chain at
+    its own heights (the skeleton grows up whichever faces the camera saw)."""
+    x, y = centre_xy
+    faces = ((x - half_width, y), (x + half_width, y), (x, y - half_width), (x, y + half_width))
+    return _chains(*(np.array([(fx, fy, z) for z in np.arange(0.01 * k, 1.8, 0.04)])
+                     for k, (fx, fy) in enumerate(faces)))
+
+
+def test_the_post_line_follows_the_whole_post() -> None:
+    # Hard tree 4: the foot's chains tilted the post's line 7 degrees, 14 cm off the post
+    # at its top, so the post above the contact stayed. From such a foot line, refitted
+    # through every node near it, the line stands on the post's axis over its height.
+    nodes, parent = _post_faces((0.5, 0.0))
+    tilt = np.deg2rad(7.0)
+    foot_axis = np.array([np.sin(tilt), 0.0, np.cos(tilt)])
+    centre, axis = _follow_post(nodes, parent, np.array([0.5, 0.0, 0.3]), foot_axis,
+                                AnalysisConfig())
+    assert abs(axis[2]) > np.cos(np.deg2rad(1.0))
+    assert float(line_distances(np.array([[0.5, 0.0, 1.8]]), centre, axis)[0]) < 0.01

@@ -15,10 +15,11 @@ from pipeline.pruning_flags import (
     FORK_AMBIGUOUS,
     GAP_BRIDGED,
     Box,
+    _near_clutter_cut,
     flag_pruning_points,
     taper_ratio,
 )
-from pipeline.skeleton_analysis import TreeStructure, analyse_skeleton
+from pipeline.skeleton_analysis import Branch, TreeStructure, analyse_skeleton
 from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
 from tests.pipeline.synthetic_tree import (
@@ -237,3 +238,17 @@ def test_a_trunk_top_as_thin_as_a_branch_is_measured(top_radius: float, thin_m: 
     skel, st, fit = _trunk_then_primary(top_radius)
     got = thin_trunk_top(st.branches[1], st, skel, fit, AnalysisConfig())  # type: ignore[arg-type]
     assert got == pytest.approx(thin_m)
+
+
+def test_a_primary_beside_a_cut_post_is_flagged_even_off_the_junction() -> None:
+    # Held-out hard tree 63: with the post's top removed, the primary's path turned into a
+    # lateral 8 cm short of where its own continuation was cut off; passing that close to
+    # a clutter junction is as unsure as passing through it.
+    path = np.array([(0.0, 0.0, 1.0), (0.2, 0.0, 1.05), (0.4, 0.0, 1.1), (0.5, 0.2, 1.2)])
+    stub = np.array([(0.48, 0.0, 1.12), (0.8, 0.0, 1.15)])  # nodes 4, 5: toward the post
+    skel = Skeleton(np.vstack([path, stub]), np.array([-1, 0, 1, 2, 2, 4]))
+    branch = Branch(0, "primary", (0, 1, 2, 3), 0.7, path)
+    assert _near_clutter_cut(branch, skel, {2}, 0.15)  # on its path
+    assert _near_clutter_cut(branch, skel, {4}, 0.15)  # 8 cm beside it
+    assert not _near_clutter_cut(branch, skel, {5}, 0.15)  # 40 cm away
+    assert not _near_clutter_cut(branch, skel, set(), 0.15)
