@@ -12,7 +12,9 @@ A cluster is joined to a skeleton node when
   from a node inside a branch (a lateral hidden at its base) the cluster must be
   elongated and point back at the node.
 A cluster just out of reach (within R + D/2: a hole of a few centimetres, at a junction
-where no direction is defined) is joined without the direction tests.
+where no direction is defined) is joined without the direction tests. A cluster that is
+a branch as a whole joins a node its axis, extended back, runs into (the entry may sit in
+leaves that hide the stretch, where the points around it make no line).
 The bridge is a straight chain of nodes at most D apart ending at the cluster's entry;
 growth then resumes from the entry. Bridge nodes are flagged so that the analysis can
 say which parts of a branch were not seen.
@@ -37,6 +39,7 @@ ELONGATED_WEAK = 2.0  # enough to trust the cluster's direction for a wider turn
 AXIS_WINDOW_STEPS = 3.0  # the cluster's direction is taken within this many D of the entry
 CANDIDATE_NODES = 8  # nearest nodes considered per cluster point
 SHORT_JUMP_STEPS = 0.5  # a jump within R + this many D needs no direction agreement
+LINE_MIN_POINTS = 50  # a cluster's whole axis is trusted from this many points
 
 
 @dataclass(frozen=True)
@@ -63,6 +66,61 @@ def _principal_axis(points: np.ndarray) -> tuple[np.ndarray, float]:
     return evecs[:, 2], float(evals[2] / max(evals[1], 1e-12))
 
 
+def _cluster_line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Centre and axis of a cluster that is a branch as a whole (elongated), else None."""
+    axis, ratio = _principal_axis(points)
+    return (points.mean(axis=0), axis) if ratio > ELONGATED else None
+
+
+def _continues(line: tuple[np.ndarray, np.ndarray], node: np.ndarray, tangent: np.ndarray,
+               u: np.ndarray, cos_max: float, reach: float) -> bool:
+    """The cluster's whole axis, extended back, passes within `reach` of the node, and
+    both the jump and the node's own direction run along it: the hidden stretch of one
+    branch. Its entry can sit in a leaf cluster that hides the stretch (the simulated
+    gap's two clusters, 10 cm in front of the branch toward each camera, joined to the
+    far part), where the points around the entry are no line at all (hard trees 19, 30:
+    40-54 cm of a primary beyond a 6 cm hole were never grown)."""
+    centre, axis = line
+    rel = node - centre
+    off = float(np.linalg.norm(rel - (rel @ axis) * axis))
+    return (off <= reach and abs(float(axis @ u)) >= cos_max
+            and abs(float(axis @ tangent)) >= cos_max)
+
+
+def _joined(entry_row: int, node: int, sub: np.ndarray, members: np.ndarray,
+            nodes: np.ndarray, tangents: np.ndarray, is_leaf: np.ndarray,
+            scales: np.ndarray, whole: tuple[np.ndarray, np.ndarray] | None,
+            cfg: SkeletonConfig) -> float | None:
+    """The jump's length when the cluster may be joined to `node` at that entry point
+    (module docstring), else None."""
+    cos_max = math.cos(cfg.bridge_max_angle_rad)
+    cos_wide = math.cos(min(2.0 * cfg.bridge_max_angle_rad, math.pi / 2))
+    jump_vec = sub[entry_row] - nodes[node]
+    jump = float(np.linalg.norm(jump_vec))
+    if jump < 1e-9:
+        return None
+    u = jump_vec / jump
+    near_entry = members[np.linalg.norm(sub[members] - sub[entry_row], axis=1)
+                         < AXIS_WINDOW_STEPS * cfg.step * scales[node]]
+    axis, ratio = _principal_axis(sub[near_entry])
+    elongated = ratio > ELONGATED
+    along = abs(float(axis @ u)) >= cos_max
+    if jump <= (cfg.search_radius + SHORT_JUMP_STEPS * cfg.step) * scales[node]:
+        return jump  # a small hole: whatever lies just beyond reach continues the tree
+    if whole is not None and _continues(whole, nodes[node], tangents[node], u, cos_max,
+                                        cfg.search_radius * scales[node]):
+        return jump  # the branch beyond the gap, extended back, runs into the node
+    if is_leaf[node]:
+        turn = float(tangents[node] @ u)
+        # Straight on; or a cluster running along the jump, within twice the angle (a
+        # leaf's last edges swing where growth ran out of points).
+        if (turn >= cos_max and (along or not elongated)) or \
+                (ratio > ELONGATED_WEAK and along and turn >= cos_wide):
+            return jump
+        return None
+    return jump if elongated and along else None
+
+
 def find_bridges(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
                  tangents: np.ndarray, is_leaf: np.ndarray, scales: np.ndarray,
                  spacing: float, config: SkeletonConfig) -> list[Bridge]:
@@ -76,8 +134,6 @@ def find_bridges(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
     sub = points[unreached]
     labels = _clusters(sub, max(CLUSTER_LINK_SPACINGS * spacing, 0.005))
     max_jump = (cfg.bridge_max_gap + cfg.deletion_radius) * scales
-    cos_max = math.cos(cfg.bridge_max_angle_rad)
-    cos_wide = math.cos(min(2.0 * cfg.bridge_max_angle_rad, math.pi / 2))
     node_tree = cKDTree(nodes)
     k = min(CANDIDATE_NODES, len(nodes))
     dist, idx = node_tree.query(sub, k=k, distance_upper_bound=float(max_jump.max()))
@@ -94,31 +150,14 @@ def find_bridges(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
         if not ok.any():
             continue
         best: tuple[float, int, int] | None = None  # (jump, node, entry member)
+        whole = _cluster_line(sub[members]) if len(members) >= LINE_MIN_POINTS else None
         for node in np.unique(n[ok]).tolist():
             rows, cols = np.nonzero(n == node)
             j = int(np.argmin(d[rows, cols]))
             entry_row = int(members[rows[j]])
-            jump_vec = sub[entry_row] - nodes[node]
-            jump = float(np.linalg.norm(jump_vec))
-            if jump < 1e-9:
-                continue
-            u = jump_vec / jump
-            near_entry = members[np.linalg.norm(sub[members] - sub[entry_row], axis=1)
-                                 < AXIS_WINDOW_STEPS * cfg.step * scales[node]]
-            axis, ratio = _principal_axis(sub[near_entry])
-            elongated = ratio > ELONGATED
-            along = abs(float(axis @ u)) >= cos_max
-            short = jump <= (cfg.search_radius + SHORT_JUMP_STEPS * cfg.step) * scales[node]
-            if short:
-                pass  # a small hole: whatever lies just beyond reach continues the tree
-            elif is_leaf[node]:
-                turn = float(tangents[node] @ u)
-                # Straight on; or a cluster running along the jump, within twice the
-                # angle (a leaf's last edges swing where growth ran out of points).
-                if not ((turn >= cos_max and (along or not elongated))
-                        or (ratio > ELONGATED_WEAK and along and turn >= cos_wide)):
-                    continue
-            elif not (elongated and along):
+            jump = _joined(entry_row, node, sub, members, nodes, tangents, is_leaf, scales,
+                           whole, cfg)
+            if jump is None:
                 continue
             if best is None or (jump, node) < best[:2]:
                 best = (jump, node, entry_row)

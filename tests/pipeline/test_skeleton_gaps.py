@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from benchmarks.skeleton_metrics import against_reference, sample_polylines
+from pipeline import gap_bridging as gb
 from pipeline.space_colonization import SkeletonConfig, grow_skeleton
 from tests.pipeline.synthetic_tree import (
     TrueTree,
@@ -102,3 +103,42 @@ def test_bridged_growth_is_deterministic() -> None:
     assert np.array_equal(a.nodes, b.nodes) and np.array_equal(a.parent, b.parent)
     assert np.array_equal(a.bridged, b.bridged)
     assert a.parameters == b.parameters
+
+
+def _hidden_stretch_behind_leaves(offset: float) -> tuple[np.ndarray, np.ndarray]:
+    """Unreached points beyond a 24 cm hole in a vertical branch: the branch's far part
+    (0.68-1.2 m, 2 cm radius, `offset` sideways from the grown part's axis) and a ball of
+    leaves beside its start, touching it. And the grown nodes below: up the axis to 0.44
+    m, the last one turned sideways (as growth turns into the leaves in front)."""
+    rng = np.random.default_rng(3)
+    z = rng.uniform(0.68, 1.2, 1500)
+    a = rng.uniform(0.0, 2.0 * np.pi, 1500)
+    far = np.c_[offset + 0.02 * np.cos(a), 0.02 * np.sin(a), z]
+    ball = rng.normal(size=(900, 3))
+    ball = np.array([0.055 + offset, 0.0, 0.68]) + 0.04 * ball / np.linalg.norm(
+        ball, axis=1)[:, None] * rng.uniform(0.3, 1.0, (900, 1))
+    nodes = np.array([(0.0, 0.0, z) for z in np.arange(0.0, 0.45, 0.04)] + [(0.05, 0.0, 0.44)])
+    return np.vstack([far, ball]), nodes
+
+
+@pytest.mark.parametrize(("offset", "joined"), [(0.0, True), (0.15, False)])
+def test_a_branch_beyond_a_leaf_cluster_is_joined_by_its_own_axis(
+        offset: float, joined: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Hard tree 30: beyond a hole under a leaf cluster, 54 cm of a primary were never
+    # grown. Its nearest points were the leaves', where the points make no line, so no
+    # rule joined it; the far part as a whole is a line that, extended back, runs into
+    # the grown branch. A line as far to the side as a neighbouring branch is not joined.
+    points, nodes = _hidden_stretch_behind_leaves(offset)
+    tangents = np.diff(nodes, axis=0, prepend=nodes[:1] - [0.0, 0.0, 0.04])
+    tangents /= np.linalg.norm(tangents, axis=1)[:, None]
+    is_leaf = np.zeros(len(nodes), dtype=bool)
+    is_leaf[-1] = True
+    args = (points, np.arange(len(points)), nodes, tangents, is_leaf, np.ones(len(nodes)),
+            0.005, SkeletonConfig())
+    bridges = gb.find_bridges(*args)
+    assert (len(bridges) == 1) == joined
+    if joined:
+        assert bridges[0].chain[-1][2] > 0.6  # across the hole, to the far part
+        with monkeypatch.context() as m:  # the premise: no other rule joins it
+            m.setattr(gb, "_continues", lambda *a, **k: False)
+            assert gb.find_bridges(*args) == []
