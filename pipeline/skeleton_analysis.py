@@ -171,7 +171,11 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         trunk.append(int(kids[best]))
     if cfg.form == "central-leader":
         # The leader is the trunk's continuation: follow it to its top, however it bends.
-        path, _ = _continuation_path(nodes, children, reach, trunk, cfg)
+        # Its straightness rules: with the primaries' weight a scaffold leaving the
+        # leader near its top, longer than the leader above it, took the leader's place
+        # (hard tree 7: the leader ran up a 0.65 m scaffold leaving 39 deg off at 1.32 m).
+        path, _ = _continuation_path(nodes, children, reach, trunk,
+                                     replace(cfg, continuation_turn_weight=cfg.leader_turn_weight))
         return path
     if cfg.trunk_max_length > 0:
         trunk = _cap_trunk(skel, children, trunk, cfg)

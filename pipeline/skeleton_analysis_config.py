@@ -127,6 +127,12 @@ class AnalysisConfig:
         "to the longest child) minus this times its turn (in units of pi)",
         min=0.0
     )
+    leader_turn_weight: float = opt(
+        5.0, "central-leader form: continuation_turn_weight of the walk up the leader (the "
+        "leader is the straightest continuation; a scaffold near its top may be longer "
+        "than the leader above it)",
+        min=0.0
+    )
     continuation_back_length: float = opt(
         0.25, "continuation selection: the incoming direction at a fork is the chord from "
         "at least this far back along the path (and at least turn_window edges), m; 0: "

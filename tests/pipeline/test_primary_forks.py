@@ -189,3 +189,24 @@ def test_a_grown_central_leader_tree_keeps_its_leader_uncut() -> None:
     oc = analyse_skeleton(skel, AnalysisConfig(form="open-center"))
     assert any(axis_distance(TrueTree((leader,)), p.position[None])[0][0] < 0.02
                for p in oc.pruning_points)
+
+
+def test_the_leader_stays_straight_past_a_long_scaffold_near_its_top() -> None:
+    # Hard tree 7: past a bend of the leader (where the trunk walk stops), a 0.65 m
+    # scaffold leaves near the top, where the skeleton's leader above it leads on far
+    # less (its top partly hidden). By the primaries' rule the scaffold scored better and
+    # the leader ran up it: the scaffold lost, its cut never placed.
+    b = _Builder()
+    leader = b.run(0, (0, 0, 1), 0.80)
+    leader += b.run(leader[-1], direction(0, 50), 0.20)  # a 40 deg bend
+    top = b.run(leader[-1], direction(0, 80), 0.20)
+    scaffold = b.run(leader[-1], direction(180, 45), 0.64)
+    lower = b.run(leader[len(leader) // 2], direction(180, 30), 0.60)
+    st = analyse_skeleton(b.skeleton(), AnalysisConfig(form="central-leader"))
+    assert st.trunk == (0, *leader, *top)
+    assert sorted(br.nodes[1:] for br in st.primaries) == sorted([tuple(scaffold),
+                                                                  tuple(lower)])
+    # With the primaries' turn weight the scaffold is taken for the leader.
+    old = analyse_skeleton(b.skeleton(), AnalysisConfig(form="central-leader",
+                                                        leader_turn_weight=2.0))
+    assert old.trunk[-1] == scaffold[-1]
