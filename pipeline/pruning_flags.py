@@ -24,6 +24,9 @@
   (`min_primary_length`) yet a scaffold of the tree (skeleton_analysis: short
   primaries): the paper would not cut it; whether a young tree's scaffold is headed back
   is the grower's decision.
+- `pulled_path`: around the cut the skeleton bends off a straight line by more than
+  `flag_pulled_rms` over `flag_pulled_window` either side: growth pulled it toward a
+  lateral or leaves, so the cut may lie beside the wood.
 A robot cuts unattended only where a point has no flag. The confidence is 1 with no
 flag and each flag multiplies it by its factor below. Pure.
 """
@@ -35,6 +38,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from pipeline.line_fit import fit_line
 from pipeline.polyline import arc_lengths, polyline_length
 from pipeline.shared_base import shared_run
 from pipeline.skeleton_analysis import AnalysisConfig, Branch, PruningPoint, TreeStructure
@@ -49,8 +53,10 @@ FORK_AMBIGUOUS = "fork_ambiguous"
 SHARED_BASE = "shared_base"
 CLUTTER_CUT = "clutter_cut"
 UNDER_LENGTH_RULE = "under_length_rule"
+PULLED_PATH = "pulled_path"
 CONFIDENCE_FACTOR = {FAR_END_UNSEEN: 0.4, GAP_BRIDGED: 0.6, FORK_AMBIGUOUS: 0.6,
-                     SHARED_BASE: 0.6, CLUTTER_CUT: 0.6, UNDER_LENGTH_RULE: 0.5}
+                     SHARED_BASE: 0.6, CLUTTER_CUT: 0.6, UNDER_LENGTH_RULE: 0.5,
+                     PULLED_PATH: 0.6}
 
 
 def end_radii(branch: Branch, fit: SkeletonFit) -> tuple[float, float] | None:
@@ -218,6 +224,29 @@ def _shared_base_reason(branch: Branch, structure: TreeStructure, skeleton: Skel
             f"unsure, the cut may be up to {run / 3 * 100:.0f} cm off")
 
 
+def _pulled_path_reason(branch: Branch, point: PruningPoint, cfg: AnalysisConfig) -> str | None:
+    """The path's nodes within flag_pulled_window of the cut along the branch lie farther
+    from their fitted line than flag_pulled_rms (RMS): growth pulled the skeleton there
+    toward a lateral or leaves whose fork it did not grow, so the cut, placed on that
+    line, may lie beside the wood (held-out hard trees 58 and 72: cuts 1.2-2.2 cm beside
+    the primary's surface, 14.8 and 19.3 mm RMS; every cut of the standard set is under
+    12 mm). Fork nodes count: on trees 58 and 72 the laterals pulling the path were grown
+    as forks, and the cut, kept 3 cm clear of them along the path, still lay beside the
+    wood."""
+    if cfg.flag_pulled_rms <= 0.0:
+        return None
+    arc = arc_lengths(branch.polyline)
+    near = np.abs(arc - point.distance_from_branch_start) <= cfg.flag_pulled_window
+    if near.sum() < 3:
+        return None
+    _, _, rms = fit_line(branch.polyline[near])
+    if rms <= cfg.flag_pulled_rms:
+        return None
+    return (f"the skeleton around the cut bends {rms * 1000:.0f} mm RMS off a straight line "
+            f"over {2 * cfg.flag_pulled_window * 100:.0f} cm: it may be pulled toward a "
+            "lateral or leaves, so the cut may lie beside the wood")
+
+
 def _near_clutter_cut(branch: Branch, skeleton: Skeleton, junctions: set[int],
                       reach: float) -> bool:
     """The branch passes a node where clutter was cut away, or comes within `reach` of
@@ -275,6 +304,10 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
             flags.append(CLUTTER_CUT)
             reasons.append("a member running down to the ground (a post or weeds) touched "
                            "this branch and was cut away: where the branch goes on is unsure")
+        pulled = _pulled_path_reason(branch, p, cfg)
+        if pulled is not None:
+            flags.append(PULLED_PATH)
+            reasons.append(pulled)
         if branch.under_length_rule:
             flags.append(UNDER_LENGTH_RULE)
             reasons.append(f"the primary is {branch.length * 100:.0f} cm long, under the "

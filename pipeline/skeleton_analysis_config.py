@@ -201,6 +201,16 @@ class AnalysisConfig:
         "many trunk radii of it",
         min=0.0
     )
+    flag_pulled_rms: float = opt(
+        0.012, "pulled_path: a cut whose path, within flag_pulled_window either side, lies "
+        "farther than this (RMS) from its fitted line is flagged (the skeleton is pulled "
+        "toward a lateral or leaves there), m; 0: off",
+        min=0.0
+    )
+    flag_pulled_window: float = opt(
+        0.10, "pulled_path: the arc either side of the cut whose straightness is measured, m",
+        min=0.0
+    )
     flag_shared_base_length: float = opt(
         0.15, "shared_base: a primary running beside another for more than this from their "
         "start is flagged (its start, and the cut by a third of this, unsure), m",

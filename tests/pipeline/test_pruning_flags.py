@@ -16,10 +16,17 @@ from pipeline.pruning_flags import (
     GAP_BRIDGED,
     Box,
     _near_clutter_cut,
+    _pulled_path_reason,
     flag_pruning_points,
     taper_ratio,
 )
-from pipeline.skeleton_analysis import Branch, TreeStructure, analyse_skeleton
+from pipeline.skeleton_analysis import (
+    AnalysisConfig,
+    Branch,
+    PruningPoint,
+    TreeStructure,
+    analyse_skeleton,
+)
 from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
 from tests.pipeline.synthetic_tree import (
@@ -252,3 +259,29 @@ def test_a_primary_beside_a_cut_post_is_flagged_even_off_the_junction() -> None:
     assert _near_clutter_cut(branch, skel, {4}, 0.15)  # 8 cm beside it
     assert not _near_clutter_cut(branch, skel, {5}, 0.15)  # 40 cm away
     assert not _near_clutter_cut(branch, skel, set(), 0.15)
+
+
+def _point_on(branch: Branch, s: float) -> PruningPoint:
+    return PruningPoint(id=0, branch_id=branch.id, position=branch.polyline[0],
+                        direction=np.array([1.0, 0.0, 0.0]), distance_from_branch_start=s,
+                        branch_length=branch.length, branch_radius=None, edge=(0, 1),
+                        edge_fraction=0.0)
+
+
+@pytest.mark.parametrize(("bulge", "flagged"), [(0.0, False), (0.006, False), (0.03, True)])
+def test_a_cut_where_the_skeleton_is_pulled_sideways_is_flagged(bulge: float,
+                                                                flagged: bool) -> None:
+    # Held-out hard trees 58 and 72: near the cut the path's nodes were pulled toward a
+    # lateral (or leaves) whose fork was not grown, and the cut lay 1.2-2.2 cm beside the
+    # wood with no flag. A path bent that far around the cut is flagged; a straight one,
+    # or one bent by Kinect-noise millimetres, is not.
+    x = np.arange(0.0, 0.81, 0.02)
+    y = np.where(np.abs(x - 0.54) < 0.05, bulge, 0.0)  # three nodes pulled sideways
+    polyline = np.c_[x, y, np.full_like(x, 1.0)]
+    branch = Branch(1, "primary", tuple(range(len(x))), 0.8, polyline)
+    reason = _pulled_path_reason(branch, _point_on(branch, 0.54), AnalysisConfig())
+    assert (reason is not None) == flagged
+    if flagged:
+        assert "beside the wood" in reason
+    off = AnalysisConfig(flag_pulled_rms=0.0)
+    assert _pulled_path_reason(branch, _point_on(branch, 0.54), off) is None
