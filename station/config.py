@@ -63,6 +63,11 @@ class PlatformConfig:
     banner_timeout_s: float = opt(5.0, "longest wait for the banner after reset/open", min=0.1)
     motion_timeout_s: float = opt(120.0, "longest wait for one move to complete", min=1.0)
     homing_timeout_s: float = opt(120.0, "longest wait for the homing cycle", min=1.0)
+    status_poll_s: float = opt(0.2, "interval of the status polls (`?`) while waiting for a "
+                               "report or a state", min=0.005, max=5.0)
+    banner_settle_s: float = opt(0.15, "after the banner, how long the link must stay quiet "
+                                 "(the lines that follow it, a lock message)", min=0.005,
+                                 max=5.0)
     origin_deg: float = opt(
         0.0, "machine position (degrees) of platform angle 0; moves use machine coordinates "
         "(G53), and with soft limits ($20=1) GRBL allows only [-$130, 0] (docs/hardware.md)",

@@ -37,6 +37,7 @@ def grbl_settings(cfg: PlatformConfig, port: str | None = None) -> GrblPlatformS
         unlock_alarm=cfg.unlock_alarm, response_timeout_s=cfg.response_timeout_s,
         banner_timeout_s=cfg.banner_timeout_s, motion_timeout_s=cfg.motion_timeout_s,
         homing_timeout_s=cfg.homing_timeout_s, origin_deg=cfg.origin_deg,
+        status_poll_s=cfg.status_poll_s, banner_settle_s=cfg.banner_settle_s,
     )
 
 

@@ -58,6 +58,8 @@ class GrblPlatformSettings:
     motion_timeout_s: float = 120.0
     homing_timeout_s: float = 120.0
     origin_deg: float = 0.0  # machine position (deg) of platform angle 0
+    status_poll_s: float = 0.2  # `?` re-sent / state re-polled at this interval
+    banner_settle_s: float = 0.15  # after the banner, the link quiet this long
 
     def __post_init__(self) -> None:
         if self.axis not in AXES:
@@ -67,7 +69,7 @@ class GrblPlatformSettings:
         if not math.isfinite(self.origin_deg):
             raise ValueError(f"origin_deg {self.origin_deg!r} must be a finite number")
         for name in ("response_timeout_s", "banner_timeout_s", "motion_timeout_s",
-                     "homing_timeout_s"):
+                     "homing_timeout_s", "status_poll_s", "banner_settle_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} {getattr(self, name)} must be > 0 seconds")
 
@@ -118,7 +120,8 @@ class GrblPlatform:
         self._warnings, self._notes = [], []
         s = self.settings
         address = resolve_port(s.port)  # usb:VID:PID[:SERIAL] -> today's device path
-        protocol = GrblProtocol(self._factory(address, s.baudrate))
+        protocol = GrblProtocol(self._factory(address, s.baudrate),
+                                settle_s=s.banner_settle_s, status_poll_s=s.status_poll_s)
         self._protocol = protocol
         try:
             with self._io_lock:

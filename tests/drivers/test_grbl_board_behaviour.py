@@ -18,6 +18,7 @@ from drivers.grbl.protocol import GrblProtocol
 from drivers.grbl.transport import SerialTransport
 from drivers.sim.grbl_emulator import Fault, GrblEmulator
 from tests.drivers import grbl_scenarios as scenarios
+from tests.sim_speed import QUICK_LINK, QUICK_PROTOCOL
 
 FAST = {"max_rate_deg_per_min": 360000.0, "accel_deg_per_s2": 100000.0}
 SLOW = {"max_rate_deg_per_min": 3000.0, "accel_deg_per_s2": 3000.0}  # 50 deg/s
@@ -40,7 +41,8 @@ def make() -> Iterator[Callable[..., GrblPlatform]]:
 
     def build(port: str, factory: object = None, **overrides: object) -> GrblPlatform:
         options: dict[str, object] = {"port": port, "response_timeout_s": 0.5,
-                                      "banner_timeout_s": 1.0, "motion_timeout_s": 10.0}
+                                      "banner_timeout_s": 1.0, "motion_timeout_s": 10.0,
+                                      **QUICK_LINK}
         options.update(overrides)
         platform = GrblPlatform(GrblPlatformSettings(**options),  # type: ignore[arg-type]
                                 transport_factory=factory)  # type: ignore[arg-type]
@@ -53,7 +55,7 @@ def make() -> Iterator[Callable[..., GrblPlatform]]:
 
 
 def raw_session(port: str) -> GrblProtocol:
-    protocol = GrblProtocol(SerialTransport(port))
+    protocol = GrblProtocol(SerialTransport(port), **QUICK_PROTOCOL)
     protocol.handshake(1.0)
     return protocol
 
@@ -244,7 +246,7 @@ def test_grbl_0_9_is_refused_with_a_message(make) -> None:
     with GrblEmulator(firmware_version="0.9j", **FAST) as emulator:  # type: ignore[arg-type]
         with pytest.raises(PlatformError, match=r"Grbl 0\.9j.*GRBL 1\.1"):
             make(emulator.port).connect()
-        protocol = GrblProtocol(SerialTransport(emulator.port))
+        protocol = GrblProtocol(SerialTransport(emulator.port), **QUICK_PROTOCOL)
         try:
             protocol.handshake(1.0)
             protocol.realtime(b"?")

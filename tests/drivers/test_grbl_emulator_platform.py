@@ -26,6 +26,7 @@ from drivers.grbl.transport import SerialTransport
 from drivers.sim.grbl_emulator import DisconnectAfter, Fault, GrblEmulator
 from drivers.sim.grbl_emulator_motion import Profile
 from drivers.sim.rig import RigMechanics, SimRig
+from tests.sim_speed import QUICK_LINK, QUICK_PROTOCOL
 
 FAST = {"max_rate_deg_per_min": 360000.0, "accel_deg_per_s2": 100000.0}
 SLOW = {"max_rate_deg_per_min": 9000.0, "accel_deg_per_s2": 3000.0}  # 150 deg/s
@@ -67,7 +68,8 @@ def platforms() -> Iterator[Callable[..., GrblPlatform]]:
 
     def make(port: str, **overrides: object) -> GrblPlatform:
         options: dict[str, object] = {"port": port, "response_timeout_s": 0.5,
-                                      "banner_timeout_s": 1.0, "motion_timeout_s": 10.0}
+                                      "banner_timeout_s": 1.0, "motion_timeout_s": 10.0,
+                                      **QUICK_LINK}
         options.update(overrides)
         platform = GrblPlatform(GrblPlatformSettings(**options))  # type: ignore[arg-type]
         made.append(platform)
@@ -277,7 +279,7 @@ def test_stop_during_a_move_leaves_the_board_idle(make_emulator, platforms) -> N
 
 def test_reset_during_motion_raises_alarm_3(make_emulator) -> None:
     emulator = make_emulator(**SLOW)
-    protocol = GrblProtocol(SerialTransport(emulator.port))
+    protocol = GrblProtocol(SerialTransport(emulator.port), **QUICK_PROTOCOL)
     try:
         protocol.handshake(1.0)
         protocol.command("G0 X90", 0.5)
@@ -297,7 +299,7 @@ def test_reset_during_motion_raises_alarm_3(make_emulator) -> None:
 )
 def test_emulator_answers_errors_as_grbl(make_emulator, line: str, code: int) -> None:
     emulator = make_emulator()
-    protocol = GrblProtocol(SerialTransport(emulator.port))
+    protocol = GrblProtocol(SerialTransport(emulator.port), **QUICK_PROTOCOL)
     try:
         protocol.handshake(1.0)
         with pytest.raises(GrblError) as info:
@@ -332,7 +334,7 @@ def test_emulator_line_rules(make_emulator) -> None:
 
 def test_feed_hold_and_resume(make_emulator) -> None:
     emulator = make_emulator(**SLOW)
-    protocol = GrblProtocol(SerialTransport(emulator.port))
+    protocol = GrblProtocol(SerialTransport(emulator.port), **QUICK_PROTOCOL)
     try:
         protocol.handshake(1.0)
         protocol.command("G0 X60", 0.5)
@@ -357,7 +359,7 @@ def test_emulator_stop_is_idempotent() -> None:
 
 def test_jog_and_jog_cancel(make_emulator) -> None:
     emulator = make_emulator(**SLOW)
-    protocol = GrblProtocol(SerialTransport(emulator.port))
+    protocol = GrblProtocol(SerialTransport(emulator.port), **QUICK_PROTOCOL)
     try:
         protocol.handshake(1.0)
         protocol.command("$J=G91 X100 F6000", 0.5)
@@ -376,7 +378,7 @@ def test_jog_and_jog_cancel(make_emulator) -> None:
 
 def test_gcode_is_locked_in_alarm(make_emulator) -> None:
     emulator = make_emulator(homing_enabled=True)
-    protocol = GrblProtocol(SerialTransport(emulator.port))
+    protocol = GrblProtocol(SerialTransport(emulator.port), **QUICK_PROTOCOL)
     try:
         protocol.handshake(1.0)
         assert protocol.locked

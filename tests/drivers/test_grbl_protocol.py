@@ -21,6 +21,7 @@ from drivers.errors import (
 from drivers.grbl.platform import GrblPlatform, GrblPlatformSettings, move_duration_s
 from drivers.grbl.protocol import GrblProtocol
 from drivers.grbl.transport import SerialTransport
+from tests.sim_speed import QUICK_LINK
 
 Pair = tuple[bytes, list[bytes]]
 
@@ -97,7 +98,7 @@ def connected(script: list[Pair], **overrides: object) -> tuple[GrblPlatform, Sc
 
 def make_platform(transport: ScriptedTransport, **overrides: object) -> GrblPlatform:
     options: dict[str, object] = {"port": "/dev/fake", "response_timeout_s": 0.3,
-                                  "banner_timeout_s": 0.3}
+                                  "banner_timeout_s": 0.3, **QUICK_LINK}
     options.update(overrides)
     settings = GrblPlatformSettings(**options)  # type: ignore[arg-type]
     return GrblPlatform(settings, transport_factory=lambda port, baud: transport)
