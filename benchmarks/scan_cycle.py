@@ -40,6 +40,7 @@ from typing import Any
 from benchmarks.replay_freenect2 import PoseFrames, ReplayModule, ReplaySource, to_sensor_layout
 from drivers.kinect.freenect2_camera import Freenect2Camera
 from drivers.sim.kinect_sim import SHARED_RENDERS
+from drivers.sim.scene_cache import SHARED_SCENES
 from station.burst_checks import CheckResult
 from station.cli.sim_wiring import sim_devices
 from station.config import StationConfig, load_config
@@ -184,9 +185,11 @@ def prerender(cfg: StationConfig, tree: int, frames: int) -> list[PoseFrames]:
 def one_scan(tree: int, frames: int, root: Path, kind: str,
              replay: list[PoseFrames] | None = None) -> dict[str, float] | str:
     """The figures of one scan, or why it failed (a string)."""
-    # Every run ray-casts its views, as a station's one scan in its own process does: the
-    # simulator would otherwise reuse the previous run's renders of the same tree and pose.
+    # Every run builds its scene and ray-casts its views, as a station's one scan in its own
+    # process does: the simulator would otherwise reuse the previous run's scene of the same
+    # tree and its renders from the same pose.
     SHARED_RENDERS.clear()
+    SHARED_SCENES.clear()
     cfg = load_config(overrides=[f"scan.burst_frames={frames}"])
     devices = sim_devices(cfg, tree, None)
     source = None

@@ -12,10 +12,11 @@ itself, installs its own handlers, is killed by SIGKILL. What is not exercised i
 fresh interpreter's start-up, which one matrix case (`run_fresh`: the installed script)
 and tests/station/test_cli_reliability.py (`python -m station.cli.app`) still cover.
 
-The simulated camera's renders (drivers/sim/render_cache.py) are shared the same way: a
-child hands the renders it made back to the server as it exits, and the server keeps them
-(the cache's own exact keys and byte bound), so the next children inherit them with the
-rest of its memory instead of ray-casting the same tree from the same pose again.
+The simulated camera's renders (drivers/sim/render_cache.py) and the procedural scenes
+(drivers/sim/scene_cache.py) are shared the same way: a child hands the renders and scenes
+it made back to the server as it exits, and the server keeps them (the caches' own exact
+keys and bounds), so the next children inherit them with the rest of its memory instead
+of building the same tree's scene and ray-casting it from the same pose again.
 
 The server is started on first use, one per test process (xdist worker), with the
 environment of that first call: a console's width is fixed when rich creates it at
@@ -52,7 +53,7 @@ PRELOAD = ("station.cli.commands", "station.cli.scan_cmd", "station.cli.scan_run
            "pipeline.sphere_detection", "pipeline.two_ball_registration",
            "geometry.kinect_color_map", "rich.live", "rich.table", "rich.panel",
            "rich.logging", "rich.status", "zoneinfo", "drivers.sim.open3d_import",
-           "station.cli.scan_display")
+           "drivers.sim.scene_cache", "station.cli.scan_display")
 # Private modules a run imports that differ between releases of the library (typer 0.29+
 # has `_adapters`, 0.28 a vendored click): preloaded where the installed one has them. A
 # required name that is missing stops the server, and every run then falls back to a
@@ -67,6 +68,7 @@ class Completed:
     stderr: str
     cpu_s: float | None = None  # user + sys of the run (a forked one), for measuring
     renders_inherited: int | None = None  # simulated renders the forked run started with
+    scenes_inherited: int | None = None  # simulated scenes the forked run started with
 
 
 def run_fresh(args: list[str], env: dict[str, str], cwd: Path, timeout: float) -> Completed:
@@ -125,7 +127,7 @@ class _Server:
                 raise subprocess.TimeoutExpired(["station", *args], timeout) from None
             reply = json.loads(line)
         return Completed(reply["returncode"], out.read_text(), err.read_text(), reply["cpu_s"],
-                         reply["renders"])
+                         reply["renders"], reply["scenes"])
 
     def stop(self) -> None:
         self.proc.terminate()
@@ -166,6 +168,7 @@ def _serve(address: str) -> None:
     from drivers.sim import kinect_sim
     from drivers.sim.kinect_sim import SHARED_RENDERS
     from drivers.sim.open3d_import import import_open3d
+    from drivers.sim.scene_cache import SHARED_SCENES
     from geometry.kinect_color_map import color_rays
     from geometry.kinect_params import default_camera_params
     from geometry.kinect_undistort import raw_pixel_coordinates, undistortion_map
@@ -193,7 +196,7 @@ def _serve(address: str) -> None:
         with conn:
             conn.settimeout(None)
             request = json.loads(conn.makefile("r").readline())
-            renders = len(SHARED_RENDERS)
+            renders, scenes = len(SHARED_RENDERS), len(SHARED_SCENES)
             pid = os.fork()
             if pid == 0:
                 listener.close()
@@ -202,40 +205,47 @@ def _serve(address: str) -> None:
             _, status, usage = os.wait4(pid, 0)
             conn.sendall(json.dumps({"returncode": _returncode(status),
                                      "cpu_s": usage.ru_utime + usage.ru_stime,
-                                     "renders": renders}).encode()
+                                     "renders": renders, "scenes": scenes}).encode()
                          + b"\n")
         _keep_renders(Path(address).with_name(f"renders-{pid}"))
 
 
 def _keep_renders(handed_back: Path) -> None:
-    """Keep the renders a child handed back (pure arrays: no thread, no Open3D scene)."""
+    """Keep the renders and scenes a child handed back (pure arrays: no thread, no Open3D
+    scene)."""
     if not handed_back.is_file():
         return
     from drivers.sim.kinect_sim import SHARED_RENDERS
+    from drivers.sim.scene_cache import SHARED_SCENES
 
     try:
         with handed_back.open("rb") as f:
-            made = pickle.load(f)
+            renders, scenes = pickle.load(f)
     except (OSError, EOFError, pickle.UnpicklingError) as exc:  # the next runs render again
         sys.stderr.write(f"renders of {handed_back.name} not kept: {exc}\n")
-        made = []
+        renders, scenes = [], []
     handed_back.unlink(missing_ok=True)
-    for key, render in made:
+    for key, render in renders:
         SHARED_RENDERS.put(key, render, render.arrays())
+    for key, scene in scenes:
+        SHARED_SCENES.put(key, scene)
 
 
 def _hand_back_renders(address: str, inherited: set[object]) -> None:
-    """Write the renders this child made for the server (atomically: it reads the file
-    only once the child has exited, but a child killed while writing leaves no file)."""
+    """Write the renders and scenes this child made for the server (atomically: it reads
+    the file only once the child has exited, but a child killed while writing leaves no
+    file)."""
     from drivers.sim.kinect_sim import SHARED_RENDERS
+    from drivers.sim.scene_cache import SHARED_SCENES
 
-    made = [(k, v) for k, v in SHARED_RENDERS.items() if k not in inherited]
-    if not made:
+    renders = [(k, v) for k, v in SHARED_RENDERS.items() if k not in inherited]
+    scenes = [(k, v) for k, v in SHARED_SCENES.items() if ("scene", k) not in inherited]
+    if not renders and not scenes:
         return
     final = Path(address).with_name(f"renders-{os.getpid()}")
     partial = final.with_suffix(".partial")
     with partial.open("wb") as f:
-        pickle.dump(made, f, protocol=pickle.HIGHEST_PROTOCOL)
+        pickle.dump((renders, scenes), f, protocol=pickle.HIGHEST_PROTOCOL)
     partial.rename(final)
 
 
@@ -248,8 +258,10 @@ def _child(request: dict, conn: socket.socket, address: str) -> None:
     code = 1
     try:
         from drivers.sim.kinect_sim import SHARED_RENDERS
+        from drivers.sim.scene_cache import SHARED_SCENES
 
         inherited = {k for k, _ in SHARED_RENDERS.items()}
+        inherited |= {("scene", k) for k, _ in SHARED_SCENES.items()}
         conn.close()
         os.chdir(request["cwd"])
         os.environ.clear()

@@ -25,7 +25,7 @@ from drivers.sim.grbl_emulator import Fault, GrblEmulator
 from drivers.sim.kinect_sim import SimKinectSettings, SimulatedKinect
 from drivers.sim.mesh_scene import load_mesh_scene
 from drivers.sim.rig import RigMechanics, SimRig
-from drivers.sim.scene_sets import build_scene
+from drivers.sim.scene_cache import shared_scene
 from geometry.station_pose import view0_camera_pose
 from station.burst_checks import CheckResult
 from station.config import StationConfig
@@ -254,9 +254,9 @@ def sim_devices(
         else:
             # Balls are placed where the configured camera sees them from 0 and 180 deg.
             x, y, z = cfg.rig.camera_position_m
-            scene = build_scene(tree_id, ball_radius=cfg.targets.ball_radius,
-                                view_positions=((x, y, z), (-x, -y, z)),
-                                scene_set=cfg.sim.scene_set)
+            scene = shared_scene(tree_id, ball_radius=cfg.targets.ball_radius,
+                                 view_positions=((x, y, z), (-x, -y, z)),
+                                 scene_set=cfg.sim.scene_set)
         camera = SimulatedKinect(
             scene, rig,
             SimKinectSettings(

@@ -23,6 +23,7 @@ class Run:
     stderr: str
     board: dict | None  # the emulator's state when the station let go of it
     renders_inherited: int | None = None  # simulated renders a forked run started with
+    scenes_inherited: int | None = None  # simulated scenes a forked run started with
 
     @property
     def error_lines(self) -> list[str]:
@@ -44,7 +45,8 @@ def station(args: list[str], tmp: Path, fault: str | None = None, timeout: float
         env["JUJUBE_SIM_FAULT_AT"] = fault
     proc = (run_fresh if fresh else run_station)(args, env, tmp, timeout)
     state = json.loads(board.read_text()) if board.is_file() else None
-    return Run(proc.returncode, proc.stdout, proc.stderr, state, proc.renders_inherited)
+    return Run(proc.returncode, proc.stdout, proc.stderr, state, proc.renders_inherited,
+               proc.scenes_inherited)
 
 
 def status_of(session: Path) -> str:

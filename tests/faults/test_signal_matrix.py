@@ -108,11 +108,13 @@ def test_the_runs_are_forked_from_the_preloaded_server(tmp_path: Path) -> None:
     assert server.columns == "100"  # the matrix's width: its runs are forked
     run = station(["sessions", "--sessions", str(tmp_path)], tmp_path)
     assert run.code == 0, run.stderr
-    # The renders a run made go back to the server, and the runs after it start with them
-    # (the matrix's scans of tree 4 ray-cast its two views once, not once a run).
+    # The renders and the scene a run made go back to the server, and the runs after it
+    # start with them (the matrix's scans of tree 4 build its scene and ray-cast its two
+    # views once, not once a run).
     scan = station(["scan", "--tree", "4", "--sim", "--no-process", "--sessions",
                     str(tmp_path / "sessions"), *FAST], tmp_path)
     assert scan.code == 0, scan.stderr
     after = station(["sessions", "--sessions", str(tmp_path)], tmp_path)
     assert after.code == 0 and after.renders_inherited is not None
     assert after.renders_inherited >= 2
+    assert after.scenes_inherited is not None and after.scenes_inherited >= 1
