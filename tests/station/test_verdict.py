@@ -18,6 +18,7 @@ from typer.testing import CliRunner
 from benchmarks import non_tree_clouds as nt
 from station.cli import exit_codes
 from station.cli.app import app
+from station.ply_io import write_cloud_ply
 from tests.pipeline.synthetic_tree import TrueTree, sample_cloud
 from tests.pipeline.tapered_tree import tapered_tree
 
@@ -66,9 +67,12 @@ def test_a_session_still_in_progress_is_check(sim_session_12: Path, tmp_path: Pa
     assert code == exit_codes.OK and "CHECK" in err and "still in progress" in err
 
 
-def _tree_file(tmp_path: Path, points: np.ndarray, name: str = "tree.xyz") -> Path:
+def _tree_file(tmp_path: Path, points: np.ndarray, name: str = "tree.ply") -> Path:
+    # Binary PLY (float32, as the station writes its clouds): the verdict does not depend
+    # on the file format, and text took about 0.25 s of CPU a cloud to write and read
+    # (test_process_cloud.py reads text clouds).
     cloud = tmp_path / name
-    np.savetxt(cloud, points, fmt="%.5f")
+    write_cloud_ply(cloud, points)
     return cloud
 
 
@@ -160,7 +164,7 @@ def test_a_small_tree_in_a_mostly_unreached_cloud_is_check_not_fail() -> None:
 ])
 def test_a_cloud_that_is_not_a_tree_fails(tmp_path: Path, name: str,
                                           points: np.ndarray) -> None:
-    code, err = _run("--cloud", str(_tree_file(tmp_path, points, f"{name}.xyz")),
+    code, err = _run("--cloud", str(_tree_file(tmp_path, points, f"{name}.ply")),
                      "--out", str(tmp_path / "out"))
     assert code == exit_codes.QUALITY, err
     assert "tree" in err  # "not a tree: ..." or "no tree: ..."
@@ -191,7 +195,7 @@ def test_a_tall_tree_cloud_is_not_cropped(tmp_path: Path) -> None:
     nodes = np.array(json.loads((out / "skeleton.json").read_text())["nodes"])
     assert nodes[:, 2].max() > 2.9  # the skeleton reaches the top, above the station's box
     # The station's box, given explicitly, is applied and the verdict says what it cut.
-    code, err = _run("--cloud", str(tmp_path / "tree.xyz"), "--out", str(tmp_path / "box"),
+    code, err = _run("--cloud", str(tmp_path / "tree.ply"), "--out", str(tmp_path / "box"),
                      "--set", "cleaning.box_max=[1.2, 1.2, 2.2]")
     source = _result(tmp_path / "box")["source"]
     assert source["pass_through_box"]["source"] == "configured"
