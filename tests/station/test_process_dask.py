@@ -159,13 +159,15 @@ def test_scheduler_address_matches_jobs_1(root: Path, serial: dict[str, str],
         assert f"Dask scheduler {address}" in result.stderr
         assert _results(copy) == serial
     finally:
+        # The worker first, while its scheduler is still there: stopped together, the
+        # worker process hung for its nanny's 8 s before being killed (idle wall time).
         for proc in reversed(procs):
             proc.terminate()
-        for proc in procs:
             try:
                 proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 proc.kill()
+                proc.wait()
         logs.close()
 
 
