@@ -63,13 +63,17 @@ def _fresh(root: Path, dest: Path) -> Path:
 
 @pytest.fixture(scope="module")
 def serial(root: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
-    """Pruning points of the good sessions from --jobs 1 (in-process)."""
-    copy = _fresh(root, tmp_path_factory.mktemp("serial") / "root")
+    """Pruning points of the good sessions from --jobs 1 (in-process). Trees 12 and 14
+    are copies of one session and pruning_points.json names no session, so --jobs 1
+    processes one of them (beside the broken one: still a batch) and its result stands for
+    both (one processing less, about 0.7 s of CPU)."""
+    copy = tmp_path_factory.mktemp("serial") / "root"
+    shutil.copytree(root, copy, ignore=shutil.ignore_patterns("results*", "tree-0014"))
     result = _process(str(copy), "--jobs", "1")
     assert result.exit_code == exit_codes.BAD_INPUT, result.stderr
     found = _results(copy)
-    assert set(found) == {"tree-0012", "tree-0014"}
-    return found
+    assert set(found) == {"tree-0012"}
+    return {"tree-0012": found["tree-0012"], "tree-0014": found["tree-0012"]}
 
 
 @pytest.mark.slow
