@@ -115,9 +115,7 @@ def test_a_cut_at_the_box_face_is_flagged_and_check(tmp_path: Path) -> None:
     assert "far end not in the cloud" in err and "pass-through box" in err
     pruning = json.loads((out / "pruning_points.json").read_text())
     flagged = [p for p in pruning["points"] if p["flags"]]
-    # The cut also carries pulled_path: 2 cm before it the path bends 15-24 mm toward a
-    # lateral's fork (13 mm RMS over 20 cm), though the cut itself is 2 mm off the axis.
-    assert len(flagged) == 1 and flagged[0]["flags"] == ["far_end_unseen", "pulled_path"]
+    assert len(flagged) == 1 and flagged[0]["flags"] == ["far_end_unseen"]
     assert flagged[0]["confidence"] < 1.0
     assert _result(out)["outcome"]["flagged_points"] == 1
 
