@@ -39,7 +39,7 @@ def test_platform_fault_at_phase(phase: str, fault: str, tmp_path: Path,
                                  "--set", "platform.motion_timeout_s=3",
                                  # a silent board is waited for: keep those waits short
                                  "--set", "platform.response_timeout_s=0.5",
-                                 "--set", "platform.banner_timeout_s=1"])
+                                 "--set", "platform.banner_timeout_s=0.5"])
     [session] = [p.parent for p in (tmp_path / "s").glob("tree-0006/*/manifest.json")]
     m = load_session(session, verify_checksums=True).manifest
     stored = [lbl for lbl, v in m["views"].items() if v["accepted"]]
