@@ -13,13 +13,12 @@ read-only. The cache is bounded in bytes (least recently used renders go first).
 from __future__ import annotations
 
 import hashlib
-import threading
-from collections import OrderedDict
 from collections.abc import Hashable
-from typing import Generic, TypeVar
+from typing import TypeVar
 
 import numpy as np
 
+from drivers.sim.lru_cache import CostBoundedLru
 from drivers.sim.scene_model import SimScene
 
 V = TypeVar("V")
@@ -48,55 +47,22 @@ def pose_key(pose: np.ndarray) -> bytes:
     return np.ascontiguousarray(pose, dtype=np.float64).tobytes()
 
 
-class RenderCache(Generic[V]):
+class RenderCache(CostBoundedLru[V]):
     """A byte-bounded LRU map from a render's key to the render."""
 
     def __init__(self, max_bytes: int = DEFAULT_MAX_BYTES) -> None:
-        self.max_bytes = max_bytes
-        self._items: OrderedDict[Hashable, tuple[V, int]] = OrderedDict()
-        self._bytes = 0
-        self._lock = threading.Lock()
-        self.hits = self.misses = 0
+        super().__init__(max_bytes)
 
-    def get(self, key: Hashable) -> V | None:
-        with self._lock:
-            item = self._items.get(key)
-            if item is None:
-                self.misses += 1
-                return None
-            self._items.move_to_end(key)
-            self.hits += 1
-            return item[0]
+    @property
+    def max_bytes(self) -> int:
+        return self.capacity
 
     def put(self, key: Hashable, value: V, arrays: tuple[np.ndarray, ...]) -> None:
         """Keep `value`, whose memory is `arrays` (made read-only here)."""
-        size = sum(a.nbytes for a in arrays)
         for a in arrays:
             a.setflags(write=False)
-        with self._lock:
-            if size > self.max_bytes:
-                return
-            old = self._items.pop(key, None)
-            if old is not None:
-                self._bytes -= old[1]
-            self._items[key] = (value, size)
-            self._bytes += size
-            while self._bytes > self.max_bytes:
-                _, (_, dropped) = self._items.popitem(last=False)
-                self._bytes -= dropped
-
-    def items(self) -> list[tuple[Hashable, V]]:
-        with self._lock:
-            return [(k, v) for k, (v, _) in self._items.items()]
-
-    def __len__(self) -> int:
-        return len(self._items)
+        self._keep(key, value, sum(a.nbytes for a in arrays))
 
     @property
     def nbytes(self) -> int:
-        return self._bytes
-
-    def clear(self) -> None:
-        with self._lock:
-            self._items.clear()
-            self._bytes = 0
+        return self._cost

@@ -13,12 +13,11 @@ MB. `build_scene` itself never caches (its determinism is tested by building twi
 from __future__ import annotations
 
 import dataclasses
-import threading
-from collections import OrderedDict
 from typing import Any
 
 import numpy as np
 
+from drivers.sim.lru_cache import CostBoundedLru
 from drivers.sim.orchard_scene import NOMINAL_VIEW_POSITIONS
 from drivers.sim.scene_model import SimScene
 from drivers.sim.scene_sets import build_scene
@@ -28,44 +27,20 @@ MAX_SCENES = 8
 SceneKey = tuple[int, float, tuple[tuple[float, ...], ...], str]
 
 
-class SceneCache:
+class SceneCache(CostBoundedLru[SimScene]):
     """A small LRU map from `build_scene`'s arguments to its read-only scene."""
 
     def __init__(self, max_scenes: int = MAX_SCENES) -> None:
-        self.max_scenes = max_scenes
-        self._items: OrderedDict[SceneKey, SimScene] = OrderedDict()
-        self._lock = threading.Lock()
-        self.hits = self.misses = 0
+        super().__init__(max_scenes)
 
-    def get(self, key: SceneKey) -> SimScene | None:
-        with self._lock:
-            scene = self._items.get(key)
-            if scene is None:
-                self.misses += 1
-                return None
-            self._items.move_to_end(key)
-            self.hits += 1
-            return scene
+    @property
+    def max_scenes(self) -> int:
+        return self.capacity
 
     def put(self, key: SceneKey, scene: SimScene) -> SimScene:
         _freeze(scene)
-        with self._lock:
-            self._items[key] = scene
-            self._items.move_to_end(key)
-            while len(self._items) > self.max_scenes:
-                self._items.popitem(last=False)
+        self._keep(key, scene, 1)
         return scene
-
-    def items(self) -> list[tuple[SceneKey, SimScene]]:
-        with self._lock:
-            return list(self._items.items())
-
-    def clear(self) -> None:
-        with self._lock:
-            self._items.clear()
-
-    def __len__(self) -> int:
-        return len(self._items)
 
 
 SHARED_SCENES = SceneCache()
