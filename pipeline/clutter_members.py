@@ -131,8 +131,7 @@ def _post_lines(nodes: np.ndarray, parent: np.ndarray, ground: np.ndarray,
 
 
 def _post_part(nodes: np.ndarray, parent: np.ndarray, children: list[list[int]],
-               side: list[int], distance: np.ndarray, axis: np.ndarray,
-               cfg: AnalysisConfig) -> list[int]:
+               side: list[int], distance: np.ndarray, cfg: AnalysisConfig) -> list[int]:
     """What of a subtree on a post's line is the post: all of it, unless a branch in it
     leaves the post (reaches twice clutter_line_radius from the line over at least
     clutter_rescue_min_length): the branch touching the post goes on beyond it, and its
@@ -151,14 +150,6 @@ def _post_part(nodes: np.ndarray, parent: np.ndarray, children: list[list[int]],
         while w >= 0 and in_side[w] and not keep[w]:
             keep[w] = True
             w = int(parent[w])
-    # The branch's own chain across the post's width: from the subtree's first node on,
-    # the nodes whose edges cross the post's line instead of running along it.
-    crossing = ~_runs_along(nodes, parent, axis, cfg.clutter_post_max_tilt_rad)
-    stack = [side[0]] if crossing[side[0]] else []
-    while stack:
-        u = stack.pop()
-        keep[u] = True
-        stack.extend(int(k) for k in children[u] if in_side[k] and crossing[k] and not keep[k])
     return [u for u in side if not keep[u]]
 
 
@@ -332,7 +323,7 @@ def cut_ground_members(skeleton: Skeleton, cfg: AnalysisConfig) -> ClutterCut:
                 continue
             if on_trunk[side].any():
                 continue
-            take = _post_part(nodes, parent, children, side, distance, axis, cfg)
+            take = _post_part(nodes, parent, children, side, distance, cfg)
             removed[take] = True
             junctions.extend({int(parent[u]) for u in take if not removed[parent[u]]})
     descent = np.zeros(skeleton.size, dtype=bool)  # the paths from each junction down
