@@ -78,8 +78,8 @@ def _continues(line: tuple[np.ndarray, np.ndarray], node: np.ndarray, tangent: n
     both the jump and the node's own direction run along it: the hidden stretch of one
     branch. Its entry can sit in a leaf cluster that hides the stretch (the simulated
     gap's two clusters, 10 cm in front of the branch toward each camera, joined to the
-    far part), where the points around the entry are no line at all (hard trees 19, 30:
-    40-54 cm of a primary beyond a 6 cm hole were never grown)."""
+    far part), where the points around the entry are no line at all (hard tree 30: 54 cm
+    of a primary beyond the hole were never grown)."""
     centre, axis = line
     rel = node - centre
     off = float(np.linalg.norm(rel - (rel @ axis) * axis))
@@ -100,16 +100,16 @@ def _joined(entry_row: int, node: int, sub: np.ndarray, members: np.ndarray,
     if jump < 1e-9:
         return None
     u = jump_vec / jump
-    near_entry = members[np.linalg.norm(sub[members] - sub[entry_row], axis=1)
-                         < AXIS_WINDOW_STEPS * cfg.step * scales[node]]
-    axis, ratio = _principal_axis(sub[near_entry])
-    elongated = ratio > ELONGATED
-    along = abs(float(axis @ u)) >= cos_max
     if jump <= (cfg.search_radius + SHORT_JUMP_STEPS * cfg.step) * scales[node]:
         return jump  # a small hole: whatever lies just beyond reach continues the tree
     if whole is not None and _continues(whole, nodes[node], tangents[node], u, cos_max,
                                         cfg.search_radius * scales[node]):
         return jump  # the branch beyond the gap, extended back, runs into the node
+    near_entry = members[np.linalg.norm(sub[members] - sub[entry_row], axis=1)
+                         < AXIS_WINDOW_STEPS * cfg.step * scales[node]]
+    axis, ratio = _principal_axis(sub[near_entry])
+    elongated = ratio > ELONGATED
+    along = abs(float(axis @ u)) >= cos_max
     if is_leaf[node]:
         turn = float(tangents[node] @ u)
         # Straight on; or a cluster running along the jump, within twice the angle (a

@@ -173,7 +173,7 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         # The leader is the trunk's continuation: follow it to its top, however it bends.
         # Its straightness rules: with the primaries' weight a scaffold leaving the
         # leader near its top, longer than the leader above it, took the leader's place
-        # (hard tree 7: the leader ran up a 0.65 m scaffold leaving 39 deg off at 1.32 m).
+        # (hard tree 7: the leader ran up a 0.65 m scaffold leaving about 45 deg off).
         path, _ = _continuation_path(nodes, children, reach, trunk,
                                      replace(cfg, continuation_turn_weight=cfg.leader_turn_weight))
         return path
