@@ -181,3 +181,26 @@ def find_bridges(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
         t = np.arange(1, steps + 1)[:, None] / steps
         bridges.append(Bridge(node, nodes[node] + t * (entry - nodes[node]), len(members)))
     return bridges
+
+
+def apart_points(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
+                 scales: np.ndarray, spacing: float, config: SkeletonConfig) -> int:
+    """How many of the `unreached` point indices lie in clusters (the bridging's own)
+    with no point within reach of a node: `apart_distance`, or the longest bridge jump
+    (bridge_max_gap + Rd, times the node's scale) where that is longer. Such a cluster
+    is no hidden part of this tree the growth or a bridge could have joined, nor what
+    the far-end flag looks for beyond a tip, but something apart from it (a neighbour's
+    crown, a post, weeds). The clusters within reach that were not joined may be this
+    tree's own missed parts. Deterministic."""
+    if len(unreached) == 0 or len(nodes) == 0:
+        return 0
+    sub = points[unreached]
+    labels = _clusters(sub, max(CLUSTER_LINK_SPACINGS * spacing, 0.005))
+    jump = (config.bridge_max_gap + config.deletion_radius) * np.asarray(scales, float)
+    reach = np.maximum(config.apart_distance, jump)
+    dist, idx = cKDTree(nodes).query(sub, distance_upper_bound=float(reach.max()))
+    within = np.isfinite(dist)
+    within[within] = dist[within] <= reach[idx[within]]
+    near_cluster = np.zeros(int(labels.max()) + 1, dtype=bool)
+    near_cluster[labels[within]] = True
+    return int(np.count_nonzero(~near_cluster[labels]))

@@ -99,6 +99,13 @@ class SkeletonConfig:
     bridge_min_points: int = opt(
         8, "unreached clusters with fewer points than this are not bridged to (noise)", min=1
     )
+    apart_distance: float = opt(
+        0.30, "unreached clusters with no point this close to a node (or within the "
+        "longest bridge jump, where that is longer) lie apart from the tree: neighbours, "
+        "clutter, left out of the tree's unreached fraction, m (as far as the far-end "
+        "flag looks beyond a tip, analysis.flag_tip_reach)",
+        min=0.0, max=10.0
+    )
     revive_rounds: int = opt(
         2, "after growth, deleted points farther than revive_margin*D beyond the branch "
         "surface of the nearest skeleton edge (a lateral consumed by its parent's "

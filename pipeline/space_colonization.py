@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.spatial import cKDTree
 
-from pipeline.gap_bridging import find_bridges
+from pipeline.gap_bridging import apart_points, find_bridges
 from pipeline.lateral_recovery import unrepresented_points
 from pipeline.neighbour_pairs import ball_pairs
 from pipeline.skeleton_config import SkeletonConfig
@@ -63,6 +63,7 @@ class Skeleton:
     iterations: int = 0
     stop_reason: str = "given"  # converged | stalled | iteration_cap | node_cap | given
     unreached_points: int = 0  # cloud points no node ever reached (influenced)
+    apart_points: int = 0  # of those, in clusters no bridge could reach (not this tree)
     retired_points: int = 0  # points that asked for a duplicate child
     bridged: np.ndarray | None = None  # (N,) bool: node reached across an occlusion gap
     input_points: int = 0  # points of the cloud it was grown on (0: not grown)
@@ -90,6 +91,14 @@ class Skeleton:
     def unreached_fraction(self) -> float:
         """Share of the input cloud that no node ever reached (0 when not grown)."""
         return self.unreached_points / self.input_points if self.input_points else 0.0
+
+    @property
+    def tree_unreached_fraction(self) -> float:
+        """Share of the tree's points (the cloud less what lies apart from it) that no
+        node reached: parts of this tree the skeleton may be missing."""
+        tree_points = self.input_points - self.apart_points
+        return (self.unreached_points - self.apart_points) / tree_points if tree_points > 0 \
+            else 0.0
 
     @property
     def bridged_count(self) -> int:
@@ -497,7 +506,10 @@ def grow_skeleton(points: np.ndarray, config: SkeletonConfig | None = None) -> S
         nodes, parent = extend_tips(nodes, parent, state.tree, pts, cfg,
                                     np.asarray(state.scale))
         bridged = np.concatenate([bridged, np.zeros(len(nodes) - len(bridged), dtype=bool)])
-    unreached = int(np.count_nonzero(state.alive & (state.near < 0)))
+    unreached_idx = np.flatnonzero(state.alive & (state.near < 0))
+    apart = apart_points(pts, unreached_idx, np.asarray(state.nodes),
+                         np.asarray(state.scale), state.spacing, cfg)
     return Skeleton(nodes, parent, iterations=iterations, stop_reason=reason,
-                    unreached_points=unreached, retired_points=state.retired,
+                    unreached_points=len(unreached_idx), apart_points=apart,
+                    retired_points=state.retired,
                     bridged=bridged, input_points=len(pts), parameters=parameters)

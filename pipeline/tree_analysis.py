@@ -52,6 +52,8 @@ class TreeResult:
     surface: Mesh | None
     likeness: TreeLikeness | None = None
     unreached_fraction: float = 0.0  # of the cloud's points, no node ever reached them
+    apart_fraction: float = 0.0  # of the cloud's points, in clusters no bridge could reach
+    tree_unreached_fraction: float = 0.0  # of the rest (the tree's), not reached
     timings_s: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -86,9 +88,14 @@ def analyse_tree(
     tick("skeleton")
     if skeleton.stop_reason != "converged":
         notes.append(f"skeleton growth ended by {skeleton.stop_reason}")
-    if skeleton.unreached_points:
-        notes.append(f"{skeleton.unreached_points} points not connected to the tree were left "
-                     "out (neighbouring branches, clutter)")
+    if skeleton.apart_points:
+        notes.append(f"{skeleton.apart_points} points apart from the tree (more than "
+                     f"{skeleton_cfg.apart_distance * 100:.0f} cm from the skeleton: "
+                     "neighbouring trees, clutter) were left out")
+    if skeleton.unreached_points > skeleton.apart_points:
+        notes.append(f"{skeleton.unreached_points - skeleton.apart_points} points within "
+                     "reach of the skeleton were not grown into (hidden or unbridged parts, "
+                     "leaves, clutter beside the tree)")
     grown = skeleton
     clutter = cut_ground_members(skeleton, analysis_cfg)
     skeleton = clutter.skeleton
@@ -138,6 +145,8 @@ def analyse_tree(
         root_radius_source=source, root_fit=fit, model=model, pruned_skeleton=pruned,
         pruned_radii=pruned_radii, pruned_model=pruned_model, surface=surface,
         likeness=likeness, unreached_fraction=skeleton.unreached_points / max(len(points), 1),
+        apart_fraction=skeleton.apart_points / max(len(points), 1),
+        tree_unreached_fraction=skeleton.tree_unreached_fraction,
         timings_s=timings, notes=notes,
     )
 

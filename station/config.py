@@ -199,7 +199,8 @@ class ProcessingConfig:
         "(hard set: estimated 0.4-2.4 mm where the true error was 0.2-0.7 mm)", min=0.0
     )
     max_unreached_ok: float = opt(
-        0.20, "fraction of the cloud no skeleton node reached above which the verdict is "
+        0.20, "fraction of the tree's points (the cloud less the clusters apart from it, "
+        "beyond any bridged gap) no skeleton node reached above which the verdict is "
         "'check' (8 simulated trees: 0.02-0.14)", min=0.0, max=1.0
     )
     max_unreached_tree: float = opt(

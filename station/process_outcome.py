@@ -18,6 +18,8 @@ class ProcessOutcome:
     pruning_points: int = 0
     flagged_points: int = 0  # pruning points with a flag: not for unattended cutting
     unreached_fraction: float = 0.0  # of the cloud, never reached by the skeleton
+    apart_fraction: float = 0.0  # of the cloud, apart from the tree (neighbours, clutter)
+    tree_unreached_fraction: float = 0.0  # of the tree's points, not reached: the check
     checks: list[str] = field(default_factory=list)  # each reason for CHECK / FAIL
     registration: str = "none"
     max_ball_residual_m: float | None = None

@@ -430,12 +430,17 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
     if tree.root_radius_source == "fallback":
         checks.append("root radius not measured")
     unreached = tree.unreached_fraction
+    own = tree.tree_unreached_fraction
     small_tree = _small_tree_among_clutter(tree, unreached, cfg)
-    if cfg.processing.max_unreached_ok < unreached <= cfg.processing.max_unreached_tree:
-        checks.append(f"{unreached:.0%} of the cloud was not reached by the skeleton "
-                      f"(above {cfg.processing.max_unreached_ok:.0%}): parts of the tree may "
-                      "be missing")
-    elif small_tree:
+    # What lies apart from the tree (beyond any bridged gap: neighbours, clutter) is not
+    # a part the skeleton missed; what is within reach and not grown may be.
+    no_tree = unreached > cfg.processing.max_unreached_tree and not small_tree
+    if own > cfg.processing.max_unreached_ok and not no_tree:
+        checks.append(f"{own:.0%} of the tree's points (the cloud less what lies apart "
+                      "from it) were not reached by the skeleton (above "
+                      f"{cfg.processing.max_unreached_ok:.0%}): parts of the tree may be "
+                      "missing")
+    if small_tree:
         checks.append(f"{unreached:.0%} of the cloud was not reached by the skeleton: the "
                       "tree grown from the base is a small part of the cloud (a young tree "
                       "among neighbours and clutter?); check that it is the scanned tree")
@@ -445,6 +450,8 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
     if flagged:
         summary += f" ({flagged} flagged)"
     summary += f"; {unreached:.1%} of the cloud unreached"
+    if tree.apart_fraction > 0.0:
+        summary += f" ({tree.apart_fraction:.1%} apart from the tree, {own:.1%} of the tree)"
     if rec is not None:
         summary += f"; registration: {method}"
         summary += _registration_figure(rec)
@@ -452,7 +459,7 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
     flat = _flatness(tree)
     likeness = tree.likeness
     fails: list[str] = []
-    if unreached > cfg.processing.max_unreached_tree and not small_tree:
+    if no_tree:
         fails.append(f"no tree: the skeleton grew through only {1 - unreached:.0%} of the "
                      "cloud from its lowest points")
     if likeness is not None and not likeness.is_tree:
@@ -476,7 +483,8 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
     return ProcessOutcome(
         source=label, out_dir=out, tree_id=tree_id, verdict_level=level, verdict=verdict,
         primaries=primaries, pruning_points=points, flagged_points=flagged,
-        unreached_fraction=round(unreached, 4), checks=checks, registration=method,
+        unreached_fraction=round(unreached, 4), apart_fraction=round(tree.apart_fraction, 4),
+        tree_unreached_fraction=round(own, 4), checks=checks, registration=method,
         max_ball_residual_m=worst, notes=notes,
     )
 

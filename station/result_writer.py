@@ -94,6 +94,10 @@ def tree_record(tree: TreeResult) -> dict[str, Any]:
     return {
         "unreached_fraction": round(tree.unreached_fraction, 4),
         "unreached_points": int(sk.unreached_points),
+        # Of those, in clusters no bridge could reach (neighbours, clutter), and the share
+        # of the rest of the cloud (the tree's) not reached: what the verdict checks.
+        "apart_points": int(sk.apart_points),
+        "tree_unreached_fraction": round(tree.tree_unreached_fraction, 4),
         "bridged_nodes": None if sk.bridged is None else int(np.count_nonzero(sk.bridged)),
         "skeleton_parameters": skeleton_parameters(sk),
         "tree_likeness": None if tree.likeness is None else tree.likeness.as_record(),

@@ -61,6 +61,9 @@ def build_report_data(outcome: ProcessOutcome, points: np.ndarray, colors: np.nd
         ("pruning points", outcome.pruning_points),
         ("flagged pruning points (not for unattended cutting)", outcome.flagged_points),
         ("cloud not reached by the skeleton (%)", round(100 * outcome.unreached_fraction, 1)),
+        ("  of it apart from the tree: neighbours, clutter (% of the cloud)",
+         round(100 * outcome.apart_fraction, 1)),
+        ("tree's points not reached (%)", round(100 * outcome.tree_unreached_fraction, 1)),
     ]
     for b in branches:
         if b["kind"] == "trunk":

@@ -142,3 +142,20 @@ def test_a_branch_beyond_a_leaf_cluster_is_joined_by_its_own_axis(
         with monkeypatch.context() as m:  # the premise: no other rule joins it
             m.setattr(gb, "_continues", lambda *a, **k: False)
             assert gb.find_bridges(*args) == []
+
+
+@pytest.mark.parametrize(("offset", "apart"), [(0.2, False), (0.6, True)])
+def test_an_unreached_clump_beyond_reach_lies_apart_from_the_tree(offset: float,
+                                                                   apart: bool) -> None:
+    # A clump beside a branch, out of the growth's reach: 20 cm off, within
+    # apart_distance (30 cm), it may be a part of this tree the skeleton missed; 60 cm
+    # off it lies apart (a neighbour, clutter) and leaves the tree's fraction alone.
+    cloud = sample_cloud(straight_branch(1.2, 0.02), seed=0, n_holes=0)
+    clump = np.random.default_rng(3).normal(0.0, 0.01, (200, 3)) + np.array([offset, 0.0, 0.6])
+    skel = grow_skeleton(np.vstack([cloud, clump]))
+    assert skel.unreached_points == 200
+    assert skel.apart_points == (200 if apart else 0)
+    expected = 0.0 if apart else 200 / (len(cloud) + 200)
+    assert skel.tree_unreached_fraction == pytest.approx(expected)
+    wider = grow_skeleton(np.vstack([cloud, clump]), SkeletonConfig(apart_distance=1.0))
+    assert wider.apart_points == 0  # the distance is the option's

@@ -120,14 +120,54 @@ def test_a_cut_at_the_box_face_is_flagged_and_check(tmp_path: Path) -> None:
     assert _result(out)["outcome"]["flagged_points"] == 1
 
 
-def test_an_unreached_cloud_is_check(tmp_path: Path) -> None:
+def test_a_neighbour_apart_from_the_tree_is_no_missing_part(tmp_path: Path) -> None:
     out = tmp_path / "out"
     tree = sample_cloud(tapered_tree(), seed=1)
-    # A neighbouring tree 1.5 m away: beyond any gap the skeleton bridges, so unreached.
-    points = np.vstack([tree, tree[::4] + np.array([1.5, 0.0, 0.0])])
-    code, err = _run("--cloud", str(_tree_file(tmp_path, points)),
-                     "--out", str(out), "--set", "processing.max_unreached_ok=0.0")
-    assert code == exit_codes.OK and "CHECK" in err and "not reached by the skeleton" in err
+    # A neighbouring tree 1.5 m away: beyond any gap the skeleton bridges, so unreached,
+    # but apart from this tree: it says nothing about parts of this tree being missed.
+    neighbour = tree[::2] + np.array([1.5, 0.0, 0.0])
+    points = np.vstack([tree, neighbour])
+    code, err = _run("--cloud", str(_tree_file(tmp_path, points)), "--out", str(out))
+    assert code == exit_codes.OK, err
+    assert "not reached by the skeleton" not in err
+    result = _result(out)
+    assert result["outcome"]["unreached_fraction"] > 0.15  # the neighbour, once thinned
+    assert result["tree"]["apart_points"] == result["tree"]["unreached_points"]
+    assert result["outcome"]["tree_unreached_fraction"] < 0.05
+    assert "apart from the tree" in result["outcome"]["verdict"]
+
+
+def test_only_the_unreached_share_of_the_tree_makes_check(tmp_path: Path) -> None:
+    # The same tree, a third of its cloud unreached: within reach of the skeleton (a
+    # part it may have missed) is CHECK; apart from the tree (neighbours) is not.
+    from dataclasses import replace
+
+    from pipeline.cylinder_mesh import MeshConfig
+    from pipeline.pipe_model import ModelConfig
+    from pipeline.skeleton_analysis import AnalysisConfig
+    from pipeline.space_colonization import SkeletonConfig
+    from pipeline.tree_analysis import analyse_tree
+    from station.config import load_config
+    from station.processing import _verdict
+
+    cfg = load_config(None, [])
+    tree = analyse_tree(sample_cloud(tapered_tree(), seed=1), SkeletonConfig(),
+                        AnalysisConfig(), ModelConfig(), MeshConfig(alpha_shape=False))
+
+    def verdict(apart: float, own: float):
+        return _verdict(None, replace(tree, unreached_fraction=0.35, apart_fraction=apart,
+                                      tree_unreached_fraction=own),
+                        cfg, "cloud", tmp_path, None, [], [])
+
+    missed = verdict(apart=0.0, own=0.35)
+    assert missed.verdict_level == "check"
+    assert any("35% of the tree's points" in c and "parts of the tree may be missing" in c
+               for c in missed.checks)
+    neighbours = verdict(apart=0.35, own=0.0)
+    assert not any("not reached" in c for c in neighbours.checks)
+    baseline = _verdict(None, tree, cfg, "cloud", tmp_path, None, [], [])
+    assert neighbours.verdict_level == baseline.verdict_level
+    assert "(35.0% apart from the tree, 0.0% of the tree)" in neighbours.verdict
 
 
 def test_a_small_tree_in_a_mostly_unreached_cloud_is_check_not_fail() -> None:
