@@ -637,7 +637,8 @@ def _off_the_trunk(nodes: np.ndarray, trunk: list[int], path: list[int], length:
     return [anchor, *path[k:]], new_length, run, beside
 
 
-def _short_primary(length: float, longest: float, cfg: AnalysisConfig) -> bool:
+def _short_primary(length: float, longest: float, cfg: AnalysisConfig,
+                   near_rule: bool = True) -> bool:
     """A candidate under the 50 cm rule that is a real scaffold, not a stub: at least
     short_primary_min_length and short_primary_ratio of the tree's longest candidate.
 
@@ -645,10 +646,16 @@ def _short_primary(length: float, longest: float, cfg: AnalysisConfig) -> bool:
     are 0.3-0.6 m (docs/simulator.md) and the rule would drop every one of them, leaving
     "no primary" or, worse, an OK verdict over the ones just above it. Kept, their cuts
     are flagged under_length_rule (the operator decides), so nothing is dropped
-    silently; beside 1 m primaries a 30 cm stub or dead branch stays rejected."""
+    silently; beside 1 m primaries a 30 cm stub or dead branch stays rejected. Near the
+    rule (short_primary_near_length) a smaller ratio does: a central leader's scaffolds of
+    0.4-0.5 m above one 1.1 m scaffold are primaries."""
     if cfg.short_primary_min_length <= 0.0:
         return False
-    return length >= cfg.short_primary_min_length and length >= cfg.short_primary_ratio * longest
+    if length < cfg.short_primary_min_length:
+        return False
+    near = near_rule and 0.0 < cfg.short_primary_near_length <= length
+    ratio = cfg.short_primary_near_ratio if near else cfg.short_primary_ratio
+    return length >= ratio * longest
 
 
 def _promote_junction_primaries(skeleton: Skeleton, children: list[np.ndarray],
@@ -678,7 +685,7 @@ def _promote_junction_primaries(skeleton: Skeleton, children: list[np.ndarray],
                 # The side branch itself must be of (short) primary length: a lateral
                 # leaving 10 cm up a young primary is not one.
                 short = side_length < cfg.min_primary_length
-                if short and not _short_primary(side_length, longest, cfg):
+                if short and not _short_primary(side_length, longest, cfg, near_rule=False):
                     continue
                 path = [*branch.nodes[:i], *side]
                 new = Branch(len(branches), "primary", tuple(path), length, polyline,

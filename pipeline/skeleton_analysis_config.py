@@ -105,6 +105,18 @@ class AnalysisConfig:
         "(a stub or a dead branch beside 1 m primaries stays rejected)",
         min=0.0, max=1.0
     )
+    short_primary_near_length: float = opt(
+        0.40, "a candidate at least this long (near the 50 cm rule) is a short primary at "
+        "short_primary_near_ratio of the longest candidate already: beside one long "
+        "scaffold a tree's other scaffolds of 0.4-0.5 m are primaries, m; 0: off",
+        min=0.0
+    )
+    short_primary_near_ratio: float = opt(
+        0.35, "... the fraction of the longest candidate such a candidate needs (stubs, "
+        "dead branches and chains up the trunk's surface of 0.3-0.5 m beside 1.1-1.7 m "
+        "primaries: 0.19-0.30 on the hard set)",
+        min=0.0, max=1.0
+    )
     pruning_fraction: float = opt(
         2.0 / 3.0, "pruning point at this fraction of the primary's length from its start",
         min=0.0, max=1.0

@@ -94,3 +94,37 @@ def test_a_stub_beside_long_primaries_stays_rejected_and_is_noted() -> None:
     assert any(abs(r.length - 0.30) < 0.08 for r in st.rejected)
     notes = _rejected_notes(st, AnalysisConfig())
     assert len(notes) == 1 and "no cut" in notes[0]
+
+
+def _tree_with_side_scaffold(long: float, side: float, seed: int) -> Skeleton:
+    """Trunk 0.45 m; two primaries of `long` from its top; a scaffold of `side` from
+    0.25 m up (a central leader's shorter scaffold beside one long one)."""
+    top = np.array([0.0, 0.0, 0.45])
+    tree = TrueTree((
+        line_branch(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.45, 0.038, 0.032, "trunk"),
+        line_branch(top, direction(0, 45), long, 0.02, 0.005, "primary"),
+        line_branch(top, direction(180, 45), long, 0.02, 0.005, "primary"),
+        line_branch(np.array([0.0, 0.0, 0.25]), direction(90, 30), side, 0.012, 0.005,
+                    "primary"),
+    ))
+    return grow_skeleton(sample_cloud(tree, seed=seed, density=100_000, n_holes=0))
+
+
+def test_a_scaffold_near_the_rule_beside_a_long_one_is_a_short_primary() -> None:
+    # 0.47 m beside 1.1 m (ratio ~0.43, under short_primary_ratio 0.5): near the 50 cm
+    # rule, so short_primary_near_ratio (0.35) applies: kept, its cut flagged.
+    skel = _tree_with_side_scaffold(1.1, 0.47, seed=3)
+    st = analyse_skeleton(skel)
+    short = [b for b in st.primaries if b.under_length_rule]
+    assert len(st.primaries) == 3 and len(short) == 1
+    assert 0.40 <= short[0].length < 0.5
+    off = analyse_skeleton(skel, AnalysisConfig(short_primary_near_length=0.0))
+    assert len(off.primaries) == 2  # the plain ratio rule rejects it
+    assert any(0.40 <= r.length < 0.5 for r in off.rejected)
+
+
+def test_a_scaffold_near_the_rule_beside_much_longer_ones_stays_rejected() -> None:
+    # 0.45 m beside 1.7 m (ratio ~0.27): a stub or a dead branch, no cut.
+    st = analyse_skeleton(_tree_with_side_scaffold(1.7, 0.45, seed=4))
+    assert len(st.primaries) == 2 and not any(b.under_length_rule for b in st.primaries)
+    assert any(0.38 <= r.length < 0.5 for r in st.rejected)
