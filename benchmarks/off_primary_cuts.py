@@ -1,6 +1,7 @@
 """What every pruning point that is not on a true primary sits on, per the simulator's truth.
 
     .venv/bin/python -m benchmarks.off_primary_cuts --sessions DIR [--set hard|standard]
+        [--first K] [--trees N]
 
 Reads the results `benchmarks/pruning.py --sessions DIR` left in each session (run that
 first) and rebuilds each scene (drivers/sim) to place the cut: on a lateral, the trunk or

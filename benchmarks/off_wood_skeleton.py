@@ -1,6 +1,7 @@
 """What the skeleton's length off the wood lies on, per the simulator's truth.
 
     .venv/bin/python -m benchmarks.off_wood_skeleton --sessions DIR [--set hard|standard]
+        [--first K] [--trees N]
 
 Reads skeleton.json that `benchmarks/pruning.py --sessions DIR` left in each session and
 rebuilds each scene (drivers/sim): every 5 mm skeleton sample more than 3 cm from the

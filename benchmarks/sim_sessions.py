@@ -58,16 +58,19 @@ SET_SIZES = {"standard": 30, "hard": 50}  # trees in each scene set
 
 def processed_sessions(description: str, result_file: str) -> tuple[str, list[tuple[int, Path]]]:
     """For the scripts that read a benchmark run's kept sessions (`--sessions DIR
-    [--set standard|hard] [--trees N]`): the scene set and, tree by tree, the newest
-    session whose results hold `result_file`."""
+    [--set standard|hard] [--first K] [--trees N]`, as benchmarks/pruning.py was run):
+    the scene set and, tree by tree, the newest session whose results hold
+    `result_file`."""
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--sessions", type=Path, required=True)
     parser.add_argument("--set", dest="scene_set", choices=tuple(SET_SIZES), default="hard")
+    parser.add_argument("--first", type=int, default=1)
     parser.add_argument("--trees", type=int, default=None)
     args = parser.parse_args()
     root = args.sessions if args.scene_set == "standard" else args.sessions / args.scene_set
     found = []
-    for tree_id in range(1, (args.trees or SET_SIZES[args.scene_set]) + 1):
+    count = args.trees or SET_SIZES[args.scene_set]
+    for tree_id in range(args.first, args.first + count):
         results = sorted((root / f"tree-{tree_id:04d}").glob(f"*/results/{result_file}"))
         if results:
             found.append((tree_id, results[-1].parent.parent))
