@@ -56,17 +56,17 @@ def sessions_for(tree_ids: list[int], root: Path, frames: int = 10,
 SET_SIZES = {"standard": 30, "hard": 50}  # trees in each scene set
 
 
-def processed_sessions(description: str, result_file: str) -> tuple[str, list[tuple[int, Path]]]:
-    """For the scripts that read a benchmark run's kept sessions (`--sessions DIR
-    [--set standard|hard] [--first K] [--trees N]`, as benchmarks/pruning.py was run):
-    the scene set and, tree by tree, the newest session whose results hold
-    `result_file`."""
-    parser = argparse.ArgumentParser(description=description)
+def add_session_arguments(parser: argparse.ArgumentParser) -> None:
+    """`--sessions DIR [--set standard|hard] [--first K] [--trees N]`, as
+    benchmarks/pruning.py was run."""
     parser.add_argument("--sessions", type=Path, required=True)
     parser.add_argument("--set", dest="scene_set", choices=tuple(SET_SIZES), default="hard")
     parser.add_argument("--first", type=int, default=1)
     parser.add_argument("--trees", type=int, default=None)
-    args = parser.parse_args()
+
+
+def sessions_from_args(args: argparse.Namespace, result_file: str) -> list[tuple[int, Path]]:
+    """Tree by tree, the newest kept session whose results hold `result_file`."""
     root = args.sessions if args.scene_set == "standard" else args.sessions / args.scene_set
     found = []
     count = args.trees or SET_SIZES[args.scene_set]
@@ -74,4 +74,14 @@ def processed_sessions(description: str, result_file: str) -> tuple[str, list[tu
         results = sorted((root / f"tree-{tree_id:04d}").glob(f"*/results/{result_file}"))
         if results:
             found.append((tree_id, results[-1].parent.parent))
-    return args.scene_set, found
+    return found
+
+
+def processed_sessions(description: str, result_file: str) -> tuple[str, list[tuple[int, Path]]]:
+    """For the scripts that read a benchmark run's kept sessions (`add_session_arguments`):
+    the scene set and, tree by tree, the newest session whose results hold
+    `result_file`."""
+    parser = argparse.ArgumentParser(description=description)
+    add_session_arguments(parser)
+    args = parser.parse_args()
+    return args.scene_set, sessions_from_args(args, result_file)

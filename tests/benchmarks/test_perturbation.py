@@ -1,0 +1,51 @@
+"""The perturbation benchmark's perturbations: what each does to a cloud, and the yaw
+control (the analysis does not depend on the azimuth)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from benchmarks.perturbation import Perturbation, parse_perturbations
+from pipeline.cylinder_mesh import MeshConfig
+from pipeline.pipe_model import ModelConfig
+from pipeline.skeleton_analysis import AnalysisConfig
+from pipeline.space_colonization import SkeletonConfig
+from pipeline.tree_analysis import analyse_tree
+from tests.pipeline.synthetic_tree import sample_cloud
+from tests.pipeline.tapered_tree import tapered_tree
+
+
+def test_tilt_turns_about_x_and_gives_the_rotation_back() -> None:
+    pts = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    turned, back = Perturbation("tilt", 90.0).apply(pts, seed=0)
+    assert np.allclose(turned, [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    assert np.allclose(turned @ back, pts)
+
+
+def test_drop_removes_the_seeded_fraction() -> None:
+    pts = np.random.default_rng(0).random((10_000, 3))
+    kept, back = Perturbation("drop", 0.1).apply(pts, seed=4)
+    assert 8_800 < len(kept) < 9_200 and np.array_equal(back, np.eye(3))
+    again, _ = Perturbation("drop", 0.1).apply(pts, seed=4)
+    assert np.array_equal(kept, again)
+
+
+def test_the_list_starts_with_the_kept_cloud_and_rejects_unknown_kinds() -> None:
+    got = parse_perturbations("drop:0.02, tilt:3")
+    assert [p.name for p in got] == ["as kept", "drop 0.02", "tilt 3"]
+    with pytest.raises(SystemExit):
+        parse_perturbations("shear:2")
+
+
+def test_the_analysis_does_not_depend_on_the_azimuth() -> None:
+    cloud = sample_cloud(tapered_tree(), seed=1)
+    turned, back = Perturbation("yaw", 17.0).apply(cloud, seed=0)
+    cuts = []
+    for pts, rot in ((cloud, np.eye(3)), (turned, back)):
+        tree = analyse_tree(pts, SkeletonConfig(), AnalysisConfig(), ModelConfig(),
+                            MeshConfig(alpha_shape=False))
+        cuts.append(sorted(tuple(np.round(np.asarray(p.position) @ rot, 4))
+                           for p in tree.structure.pruning_points))
+    assert len(cuts[0]) == 3
+    assert np.allclose(cuts[0], cuts[1], atol=2e-3)
