@@ -158,10 +158,14 @@ def thin_trunk_top(branch: Branch, structure: TreeStructure, skeleton: Skeleton,
     if len(trunk) < 2 or not np.isfinite(radius) or branch.fork != trunk[-1]:
         return 0.0
     thin = fit.node_radius[trunk] < cfg.flag_thin_trunk_ratio * radius  # NaN: not thin
-    k = len(trunk)
+    # The fork's own radius mixes the points of the branches that part there (standard
+    # tree 9 with 1 % of its points dropped: 15-19 mm up the primary, 26 mm at the fork):
+    # the thin run may end one node below the top.
+    end = len(trunk) - 1 if len(trunk) > 2 and not thin[-1] else len(trunk)
+    k = end
     while k > 0 and thin[k - 1]:
         k -= 1
-    if k == len(trunk):
+    if k == end:
         return 0.0
     top = np.asarray(skeleton.nodes)[trunk[max(k - 1, 0):]]
     return polyline_length(top)

@@ -247,6 +247,21 @@ def test_a_trunk_top_as_thin_as_a_branch_is_measured(top_radius: float, thin_m: 
     assert got == pytest.approx(thin_m)
 
 
+def test_a_thin_trunk_top_counts_when_the_fork_itself_measures_thick() -> None:
+    # Standard tree 9 with 1 % of its points dropped: the trunk path ran 24 cm up a
+    # primary at 15-19 mm, but the fork node at its top measured 26 mm (the points of
+    # the branches parting there): the thin run ends one node below the top.
+    from pipeline.pruning_flags import thin_trunk_top
+    from pipeline.skeleton_analysis import AnalysisConfig
+
+    skel, st, fit = _trunk_then_primary(0.025)
+    fit.node_radius[10] = 0.05  # the fork
+    got = thin_trunk_top(st.branches[1], st, skel, fit, AnalysisConfig())  # type: ignore[arg-type]
+    assert got == pytest.approx(0.24)
+    fit.node_radius[7:10] = 0.05  # a tapering trunk, a thick fork: nothing thin
+    assert thin_trunk_top(st.branches[1], st, skel, fit, AnalysisConfig()) == 0.0  # type: ignore[arg-type]
+
+
 def test_a_primary_beside_a_cut_post_is_flagged_even_off_the_junction() -> None:
     # Held-out hard tree 63: with the post's top removed, the primary's path turned into a
     # lateral 8 cm short of where its own continuation was cut off; passing that close to
