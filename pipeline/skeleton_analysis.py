@@ -138,11 +138,16 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
     reach = subtree_reach(skel, children)
 
     def followable(v: int) -> np.ndarray:
-        """Children worth following: spurs shorter than trunk_spur_length are not."""
+        """Children worth following: spurs shorter than trunk_spur_length are not, nor
+        children leading on less than trunk_spur_share of the farthest-leading one (a
+        side chain near the base that dead-ends a few centimetres on is no trunk while
+        the trunk's continuation carries the crown)."""
         kids = children[v]
-        long = [k for k in kids if reach[k] + float(np.linalg.norm(nodes[k] - nodes[v]))
-                >= cfg.trunk_spur_length]
-        return np.asarray(long, dtype=np.int64) if long else kids
+        lead = np.array([reach[k] + float(np.linalg.norm(nodes[k] - nodes[v])) for k in kids])
+        if len(kids) == 0:
+            return kids
+        keep = (lead >= cfg.trunk_spur_length) & (lead >= cfg.trunk_spur_share * lead.max())
+        return np.asarray(kids)[keep] if keep.any() else kids
 
     # The beginning edge: the root's most upward edge (the trunk is near vertical).
     kids = followable(root)

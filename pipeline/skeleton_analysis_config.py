@@ -29,6 +29,10 @@ class AnalysisConfig:
         "noise spur or a stub), while a longer one exists, m",
         min=0.0
     )
+    trunk_spur_share: float = opt(
+        0.2, "nor a child leading on less than this share of the farthest-leading child "
+        "(0: off)", min=0.0, max=1.0
+    )
     junction_reach: float = opt(
         0.25, "beyond the trunk top, a fork this close (path length) where two "
         "primary-length branches part, in the trunk's direction, continues the trunk "

@@ -199,3 +199,38 @@ def test_a_root_off_the_trunk_axis_does_not_end_the_trunk() -> None:
     assert st.trunk[-1] == top
     assert len(st.primaries) == 3
     assert all(b.length == pytest.approx(0.72, abs=0.01) for b in st.primaries)
+
+
+@pytest.mark.parametrize("form", ["open-center", "central-leader"])
+def test_a_short_chain_beside_the_trunk_at_the_root_is_not_taken_for_it(form: str) -> None:
+    # Hard tree 40 tilted 3 deg: the root had two children, the trunk (reaching 1.9 m)
+    # and a 13 cm chain grown beside it that rose a little more steeply; the trunk walk
+    # took the chain, ended 16 cm up, and the leader became a 1.75 m "primary" with a
+    # cut on it. A child leading on under trunk_spur_share of its farthest sibling is
+    # not followed.
+    step = 0.04
+    nodes = [np.zeros(3)]
+    parent = [-1]
+    for _ in range(9):  # the trunk, up to z = 0.36, leaning 4 deg
+        nodes.append(nodes[-1] + step * np.array([0.07, 0.0, 1.0]) / math.hypot(0.07, 1.0))
+        parent.append(len(nodes) - 1 - 1)
+    top = len(nodes) - 1
+    for k in range(3):  # the side chain: straight up from the root, 3 x 4.3 cm
+        nodes.append(np.array([0.0, 0.0, 0.043 * (k + 1)]))
+        parent.append(0 if k == 0 else len(nodes) - 2)
+    for azimuth in (0.0, 2.1, 4.2):  # three 0.72 m primaries at 45 deg from its top
+        cur = top
+        d = np.array([math.cos(azimuth), math.sin(azimuth), 1.0]) / math.sqrt(2.0)
+        for _ in range(18):
+            nodes.append(nodes[cur] + step * d)
+            parent.append(cur)
+            cur = len(nodes) - 1
+    skel = Skeleton(np.array(nodes), np.array(parent))
+    st = analyse_skeleton(skel, AnalysisConfig(form=form))
+    assert st.trunk[:2] == (0, 1)
+    if form == "open-center":
+        assert st.trunk[-1] == top and len(st.primaries) == 3
+    else:  # the leader goes on up one of the three
+        assert len(st.trunk) > 10
+    before = analyse_skeleton(skel, AnalysisConfig(form=form, trunk_spur_share=0.0))
+    assert before.trunk[1] == top + 1  # the chain, without the share rule
