@@ -40,7 +40,7 @@ import numpy as np
 
 from pipeline.line_fit import fit_line
 from pipeline.polyline import arc_lengths, polyline_length
-from pipeline.shared_base import shared_run
+from pipeline.shared_base import shared_run, trunk_parallel_run
 from pipeline.skeleton_analysis import AnalysisConfig, Branch, PruningPoint, TreeStructure
 from pipeline.skeleton_fit import SkeletonFit
 from pipeline.space_colonization import Skeleton
@@ -197,6 +197,9 @@ def _shared_base_reason(branch: Branch, structure: TreeStructure, skeleton: Skel
         return (f"its skeleton ran {branch.trunk_run * 100:.0f} cm beside the trunk (a chain "
                 "on the trunk's surface, taken as trunk): where it leaves the trunk is "
                 "unsure")
+    parallel = _trunk_parallel_reason(branch, structure, skeleton, cfg)
+    if parallel is not None:
+        return parallel
     chain, other_id = shared_chain(branch, structure.primaries)
     if cfg.flag_shared_chain_nodes > 0 and chain >= cfg.flag_shared_chain_nodes:
         return (f"its first {chain} skeleton nodes are primary {other_id}'s too (one chain "
@@ -225,6 +228,27 @@ def _shared_base_reason(branch: Branch, structure: TreeStructure, skeleton: Skel
         return None
     return (f"its first {run * 100:.0f} cm run beside primary {other}'s (within "
             f"{cfg.flag_shared_base_width:.0f} trunk radii): where it leaves the trunk is "
+            f"unsure, the cut may be up to {run / 3 * 100:.0f} cm off")
+
+
+def _trunk_parallel_reason(branch: Branch, structure: TreeStructure, skeleton: Skeleton,
+                           cfg: AnalysisConfig) -> str | None:
+    """Its first part runs up along the trunk, within flag_parallel_trunk_width trunk
+    radii of the trunk's path and within flag_parallel_trunk_angle of its direction, for
+    more than flag_parallel_trunk_length: two chains up a thick trunk, this one taken for
+    a primary from low down (its start, length and cut unsure)."""
+    radius = float(skeleton.parameters.get("trunk_radius", float("nan")))
+    if cfg.flag_parallel_trunk_length <= 0.0 or not np.isfinite(radius):
+        return None
+    nodes = np.asarray(skeleton.nodes)
+    trunk = nodes[np.asarray(structure.trunk, dtype=np.int64)]
+    grown = replace(branch, polyline=branch.grown_polyline(nodes))
+    run, angle = trunk_parallel_run(grown, trunk, cfg.flag_parallel_trunk_width * radius)
+    if run <= cfg.flag_parallel_trunk_length or not angle <= cfg.flag_parallel_trunk_angle_rad:
+        return None
+    return (f"its first {run * 100:.0f} cm run up along the trunk (within "
+            f"{cfg.flag_parallel_trunk_width:.0f} trunk radii, {np.degrees(angle):.0f} deg off "
+            "its direction): a second chain up the trunk; where it leaves the trunk is "
             f"unsure, the cut may be up to {run / 3 * 100:.0f} cm off")
 
 

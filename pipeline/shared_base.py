@@ -33,3 +33,25 @@ def shared_run(branch: Branch, others: list[Branch], width: float) -> tuple[floa
         if run > best:
             best, best_id = run, other.id
     return best, best_id
+
+
+def trunk_parallel_run(branch: Branch, trunk_polyline: np.ndarray,
+                       width: float) -> tuple[float, float]:
+    """(arc, angle): the arc from `branch`'s start over which it stays within `width` of
+    the trunk's polyline (its vertices), and the angle (rad) between that part's chord and
+    the trunk's chord. A long, near-parallel run is a second chain up a thick trunk: the
+    trunk's path may run up one surface while the candidate takes the other (hard tree
+    46 with 1 % of its points dropped: a 0.4 m run 5-12 cm from a surface trunk path)."""
+    pl = np.asarray(branch.polyline, dtype=float)
+    trunk = np.asarray(trunk_polyline, dtype=float)
+    if len(pl) < 2 or len(trunk) < 2:
+        return 0.0, float("nan")
+    d = np.min(np.linalg.norm(pl[:, None, :] - trunk[None, :, :], axis=2), axis=1)
+    apart = np.flatnonzero(d > width)
+    end = int(apart[0]) if len(apart) else len(pl)
+    if end < 2:
+        return 0.0, float("nan")
+    run = float(arc_lengths(pl)[end - 1])
+    chord, axis = pl[end - 1] - pl[0], trunk[-1] - trunk[0]
+    cos = float(chord @ axis) / max(float(np.linalg.norm(chord) * np.linalg.norm(axis)), 1e-12)
+    return run, float(np.arccos(np.clip(cos, -1.0, 1.0)))

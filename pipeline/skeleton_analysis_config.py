@@ -243,6 +243,20 @@ class AnalysisConfig:
         "trunk radius are a branch the trunk path ran into, not trunk",
         min=0.0, max=1.0
     )
+    flag_parallel_trunk_length: float = opt(
+        0.20, "shared_base: a primary whose first part runs up along the trunk (within "
+        "flag_parallel_trunk_width trunk radii of its path and flag_parallel_trunk_angle "
+        "of its direction) for more than this is flagged, m; 0: off",
+        min=0.0
+    )
+    flag_parallel_trunk_width: float = opt(
+        2.0, "... within this many trunk radii of the trunk's path (two chains on opposite "
+        "sides of a thick trunk lie up to a diameter apart)", min=0.0
+    )
+    flag_parallel_trunk_angle_rad: float = opt(
+        math.radians(20.0), "... and this close to the trunk's direction, rad",
+        min=0.0, max=math.pi / 2
+    )
     flag_thin_trunk_length: float = opt(
         0.10, "shared_base: a primary that begins at the trunk's top after more than this "
         "of such thin trunk is flagged (it started lower: its length and cut unsure), m",

@@ -300,3 +300,45 @@ def test_a_cut_where_the_skeleton_is_pulled_sideways_is_flagged(bulge: float,
         assert "beside the wood" in reason
     off = AnalysisConfig(flag_pulled_rms=0.0)
     assert _pulled_path_reason(branch, _point_on(branch, 0.54), off) is None
+
+
+def _line(a: tuple[float, float, float], b: tuple[float, float, float], n: int) -> np.ndarray:
+    return np.linspace(a, b, n)
+
+
+def test_a_second_chain_up_the_trunk_is_a_long_parallel_run() -> None:
+    # Hard tree 46 with 1 % of its points dropped: the trunk path ran up one surface of a
+    # 6.5 cm trunk; a candidate grew up the other side from 15 cm to 54 cm, then left
+    # along its primary: a 0.4 m run near-parallel to the trunk within two radii of it.
+    from pipeline.shared_base import trunk_parallel_run
+    from pipeline.skeleton_analysis import Branch
+
+    trunk = _line((0.06, 0.0, 0.0), (0.06, 0.0, 0.63), 16)
+    second = np.vstack([_line((-0.06, 0.0, 0.15), (0.0, 0.0, 0.54), 10)[:-1],
+                        _line((0.0, 0.0, 0.54), (0.0, 0.8, 1.0), 12)])
+    run, angle = trunk_parallel_run(Branch(1, "primary", (), 1.3, second), trunk, 0.13)
+    assert 0.38 < run < 0.55 and np.degrees(angle) < 20.0
+    # A primary leaving the trunk's top at 45 deg stays within two radii for a short way,
+    # far off the trunk's direction.
+    leaving = _line((0.06, 0.0, 0.63), (0.76, 0.0, 1.33), 20)
+    run, angle = trunk_parallel_run(Branch(2, "primary", (), 1.0, leaving), trunk, 0.13)
+    assert run < 0.2 and np.degrees(angle) > 40.0
+
+
+def test_a_long_parallel_run_up_the_trunk_is_shared_base() -> None:
+    from pipeline.pruning_flags import _trunk_parallel_reason
+    from pipeline.skeleton_analysis import AnalysisConfig, Branch
+
+    trunk = _line((0.06, 0.0, 0.0), (0.06, 0.0, 0.63), 16)
+    second = np.vstack([_line((-0.06, 0.0, 0.15), (0.0, 0.0, 0.54), 10)[:-1],
+                        _line((0.0, 0.0, 0.54), (0.0, 0.8, 1.0), 12)])
+    nodes = np.vstack([trunk, second])
+    parent = np.r_[-1, np.arange(15), 3, np.arange(16, 16 + len(second) - 1)]
+    skel = Skeleton(nodes, parent, parameters={"trunk_radius": 0.065})
+    branch = Branch(1, "primary", tuple(range(16, len(nodes))), 1.3, second)
+    st = TreeStructure(("trunk",) * 16 + ("primary",) * len(second), tuple(range(16)), (3,),
+                       (Branch(0, "trunk", tuple(range(16)), 0.63, trunk), branch), (), ())
+    reason = _trunk_parallel_reason(branch, st, skel, AnalysisConfig())
+    assert reason is not None and "run up along the trunk" in reason
+    off = AnalysisConfig(flag_parallel_trunk_length=0.0)
+    assert _trunk_parallel_reason(branch, st, skel, off) is None
