@@ -150,9 +150,10 @@ class AnalysisConfig:
         min=0.0
     )
     continuation_back_length: float = opt(
-        0.25, "continuation selection: the incoming direction at a fork is the chord from "
+        0.40, "continuation selection: the incoming direction at a fork is the chord from "
         "at least this far back along the path (and at least turn_window edges), m; 0: "
-        "turn_window edges only",
+        "turn_window edges only (0.25 m before: a path already drawn a few nodes onto a "
+        "lateral's base saw the primary's own continuation as the turn)",
         min=0.0
     )
     fork_ambiguity_margin: float = opt(

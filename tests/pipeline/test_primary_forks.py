@@ -210,3 +210,24 @@ def test_the_leader_stays_straight_past_a_long_scaffold_near_its_top() -> None:
     old = analyse_skeleton(b.skeleton(), AnalysisConfig(form="central-leader",
                                                         leader_turn_weight=2.0))
     assert old.trunk[-1] == scaffold[-1]
+
+
+def test_a_path_drawn_onto_a_laterals_base_for_a_stretch_keeps_to_the_primary() -> None:
+    """The skeleton can run along a lateral's base for a stretch before the fork where
+    the primary's own continuation leaves it: a chord 25 cm back is then mostly on the
+    lateral, the continuation seems the turn and the path runs up the lateral. Here the
+    path runs 24 cm half way toward a lateral 40 deg to the side: a chord 40 cm back
+    (continuation_back_length, default) still holds the primary's direction."""
+    b = _Builder()
+    top = b.run(0, (0, 0, 1), 0.40)[-1]
+    u, w = np.asarray(direction(0, 25)), np.asarray(direction(40, 55))
+    base = b.run(top, tuple(u), 0.45)
+    drawn = b.run(base[-1], tuple(u + w), 0.24)  # along the lateral's base
+    lateral = b.run(drawn[-1], tuple(w), 0.45)
+    rest = b.run(drawn[-1], tuple(u - 0.3 * w), 0.50)  # the primary, back toward its line
+    b.run(top, direction(180, 45), 0.80)
+    skel = b.skeleton()
+    before = analyse_skeleton(skel, AnalysisConfig(continuation_back_length=0.25))
+    assert _primary_on(before, base[0]).nodes[-1] == lateral[-1]  # the scene warrants it
+    st = analyse_skeleton(skel)
+    assert _primary_on(st, base[0]).nodes[-1] == rest[-1]
