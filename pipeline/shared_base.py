@@ -18,6 +18,14 @@ from pipeline.polyline import arc_lengths
 from pipeline.skeleton_analysis import Branch
 
 
+def _within_end(polyline: np.ndarray, other: np.ndarray, width: float) -> int:
+    """How many of `polyline`'s vertices, from its start, lie within `width` of one of
+    `other`'s vertices before the first that does not."""
+    d = np.min(np.linalg.norm(polyline[:, None, :] - other[None, :, :], axis=2), axis=1)
+    apart = np.flatnonzero(d > width)
+    return int(apart[0]) if len(apart) else len(polyline)
+
+
 def shared_run(branch: Branch, others: list[Branch], width: float) -> tuple[float, int | None]:
     """The longest arc from `branch`'s start over which it stays within `width` of one of
     `others` (their polylines' vertices), and that other branch's id."""
@@ -25,10 +33,7 @@ def shared_run(branch: Branch, others: list[Branch], width: float) -> tuple[floa
     arc = arc_lengths(pl)
     best, best_id = 0.0, None
     for other in others:
-        q = np.asarray(other.polyline, dtype=float)
-        d = np.min(np.linalg.norm(pl[:, None, :] - q[None, :, :], axis=2), axis=1)
-        apart = np.flatnonzero(d > width)
-        end = int(apart[0]) if len(apart) else len(pl)
+        end = _within_end(pl, np.asarray(other.polyline, dtype=float), width)
         run = float(arc[end - 1]) if end > 0 else 0.0
         if run > best:
             best, best_id = run, other.id
@@ -46,9 +51,7 @@ def trunk_parallel_run(branch: Branch, trunk_polyline: np.ndarray,
     trunk = np.asarray(trunk_polyline, dtype=float)
     if len(pl) < 2 or len(trunk) < 2:
         return 0.0, float("nan")
-    d = np.min(np.linalg.norm(pl[:, None, :] - trunk[None, :, :], axis=2), axis=1)
-    apart = np.flatnonzero(d > width)
-    end = int(apart[0]) if len(apart) else len(pl)
+    end = _within_end(pl, trunk, width)
     if end < 2:
         return 0.0, float("nan")
     run = float(arc_lengths(pl)[end - 1])

@@ -143,9 +143,9 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         side chain near the base that dead-ends a few centimetres on is no trunk while
         the trunk's continuation carries the crown)."""
         kids = children[v]
-        lead = np.array([reach[k] + float(np.linalg.norm(nodes[k] - nodes[v])) for k in kids])
         if len(kids) == 0:
             return kids
+        lead = np.array([reach[k] + float(np.linalg.norm(nodes[k] - nodes[v])) for k in kids])
         keep = (lead >= cfg.trunk_spur_length) & (lead >= cfg.trunk_spur_share * lead.max())
         return np.asarray(kids)[keep] if keep.any() else kids
 

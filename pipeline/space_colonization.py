@@ -63,7 +63,7 @@ class Skeleton:
     iterations: int = 0
     stop_reason: str = "given"  # converged | stalled | iteration_cap | node_cap | given
     unreached_points: int = 0  # cloud points no node ever reached (influenced)
-    apart_points: int = 0  # of those, in clusters no bridge could reach (not this tree)
+    apart_points: int = 0  # of those, in clusters apart from the tree (gap_bridging)
     retired_points: int = 0  # points that asked for a duplicate child
     bridged: np.ndarray | None = None  # (N,) bool: node reached across an occlusion gap
     input_points: int = 0  # points of the cloud it was grown on (0: not grown)

@@ -52,7 +52,7 @@ class TreeResult:
     surface: Mesh | None
     likeness: TreeLikeness | None = None
     unreached_fraction: float = 0.0  # of the cloud's points, no node ever reached them
-    apart_fraction: float = 0.0  # of the cloud's points, in clusters no bridge could reach
+    apart_fraction: float = 0.0  # of the cloud's points, in clusters apart from the tree
     tree_unreached_fraction: float = 0.0  # of the rest (the tree's), not reached
     timings_s: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)

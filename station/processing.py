@@ -432,8 +432,8 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
     unreached = tree.unreached_fraction
     own = tree.tree_unreached_fraction
     small_tree = _small_tree_among_clutter(tree, unreached, cfg)
-    # What lies apart from the tree (beyond any bridged gap: neighbours, clutter) is not
-    # a part the skeleton missed; what is within reach and not grown may be.
+    # What lies apart from the tree (skeleton.apart_distance or more from it: neighbours,
+    # clutter) is not a part the skeleton missed; what is nearer and not grown may be.
     no_tree = unreached > cfg.processing.max_unreached_tree and not small_tree
     if own > cfg.processing.max_unreached_ok and not no_tree:
         checks.append(f"{own:.0%} of the tree's points (the cloud less what lies apart "

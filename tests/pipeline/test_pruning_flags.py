@@ -306,6 +306,15 @@ def _line(a: tuple[float, float, float], b: tuple[float, float, float], n: int) 
     return np.linspace(a, b, n)
 
 
+def _second_chain_up_the_trunk() -> tuple[np.ndarray, np.ndarray]:
+    """A trunk path up one surface of a 6.5 cm trunk (x = 6 cm), and a chain from the
+    other side at 15 cm rising to its axis at 54 cm, then leaving along its primary."""
+    trunk = _line((0.06, 0.0, 0.0), (0.06, 0.0, 0.63), 16)
+    second = np.vstack([_line((-0.06, 0.0, 0.15), (0.0, 0.0, 0.54), 10)[:-1],
+                        _line((0.0, 0.0, 0.54), (0.0, 0.8, 1.0), 12)])
+    return trunk, second
+
+
 def test_a_second_chain_up_the_trunk_is_a_long_parallel_run() -> None:
     # Hard tree 46 with 1 % of its points dropped: the trunk path ran up one surface of a
     # 6.5 cm trunk; a candidate grew up the other side from 15 cm to 54 cm, then left
@@ -313,9 +322,7 @@ def test_a_second_chain_up_the_trunk_is_a_long_parallel_run() -> None:
     from pipeline.shared_base import trunk_parallel_run
     from pipeline.skeleton_analysis import Branch
 
-    trunk = _line((0.06, 0.0, 0.0), (0.06, 0.0, 0.63), 16)
-    second = np.vstack([_line((-0.06, 0.0, 0.15), (0.0, 0.0, 0.54), 10)[:-1],
-                        _line((0.0, 0.0, 0.54), (0.0, 0.8, 1.0), 12)])
+    trunk, second = _second_chain_up_the_trunk()
     run, angle = trunk_parallel_run(Branch(1, "primary", (), 1.3, second), trunk, 0.13)
     assert 0.38 < run < 0.55 and np.degrees(angle) < 20.0
     # A primary leaving the trunk's top at 45 deg stays within two radii for a short way,
@@ -329,9 +336,7 @@ def test_a_long_parallel_run_up_the_trunk_is_shared_base() -> None:
     from pipeline.pruning_flags import _trunk_parallel_reason
     from pipeline.skeleton_analysis import AnalysisConfig, Branch
 
-    trunk = _line((0.06, 0.0, 0.0), (0.06, 0.0, 0.63), 16)
-    second = np.vstack([_line((-0.06, 0.0, 0.15), (0.0, 0.0, 0.54), 10)[:-1],
-                        _line((0.0, 0.0, 0.54), (0.0, 0.8, 1.0), 12)])
+    trunk, second = _second_chain_up_the_trunk()
     nodes = np.vstack([trunk, second])
     parent = np.r_[-1, np.arange(15), 3, np.arange(16, 16 + len(second) - 1)]
     skel = Skeleton(nodes, parent, parameters={"trunk_radius": 0.065})

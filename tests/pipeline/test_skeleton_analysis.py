@@ -176,6 +176,18 @@ def test_one_node_skeleton_raises() -> None:
         analyse_skeleton(Skeleton(np.zeros((1, 3)), np.array([-1])))
 
 
+def _three_primaries(nodes: list[np.ndarray], parent: list[int], top: int,
+                     step: float) -> None:
+    """Three 0.72 m primaries at 45 deg from node `top`, nodes every `step`. In place."""
+    for azimuth in (0.0, 2.1, 4.2):
+        cur = top
+        d = np.array([math.cos(azimuth), math.sin(azimuth), 1.0]) / math.sqrt(2.0)
+        for _ in range(18):
+            nodes.append(nodes[cur] + step * d)
+            parent.append(cur)
+            cur = len(nodes) - 1
+
+
 def test_a_root_off_the_trunk_axis_does_not_end_the_trunk() -> None:
     # The root sits on the lowest slice's centroid, here 3 cm off the axis of the trunk
     # above it: its one edge leans 37 deg, more than trunk_max_turn, from the trunk's
@@ -188,13 +200,7 @@ def test_a_root_off_the_trunk_axis_does_not_end_the_trunk() -> None:
         nodes.append(nodes[-1] + [0.0, 0.0, step])
         parent.append(len(nodes) - 2)
     top = len(nodes) - 1
-    for azimuth in (0.0, 2.1, 4.2):  # three 0.72 m primaries at 45 deg from its top
-        cur = top
-        d = np.array([math.cos(azimuth), math.sin(azimuth), 1.0]) / math.sqrt(2.0)
-        for _ in range(18):
-            nodes.append(nodes[cur] + step * d)
-            parent.append(cur)
-            cur = len(nodes) - 1
+    _three_primaries(nodes, parent, top, step)
     st = analyse_skeleton(Skeleton(np.array(nodes), np.array(parent)))
     assert st.trunk[-1] == top
     assert len(st.primaries) == 3
@@ -218,13 +224,7 @@ def test_a_short_chain_beside_the_trunk_at_the_root_is_not_taken_for_it(form: st
     for k in range(3):  # the side chain: straight up from the root, 3 x 4.3 cm
         nodes.append(np.array([0.0, 0.0, 0.043 * (k + 1)]))
         parent.append(0 if k == 0 else len(nodes) - 2)
-    for azimuth in (0.0, 2.1, 4.2):  # three 0.72 m primaries at 45 deg from its top
-        cur = top
-        d = np.array([math.cos(azimuth), math.sin(azimuth), 1.0]) / math.sqrt(2.0)
-        for _ in range(18):
-            nodes.append(nodes[cur] + step * d)
-            parent.append(cur)
-            cur = len(nodes) - 1
+    _three_primaries(nodes, parent, top, step)
     skel = Skeleton(np.array(nodes), np.array(parent))
     st = analyse_skeleton(skel, AnalysisConfig(form=form))
     assert st.trunk[:2] == (0, 1)
