@@ -26,10 +26,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from pipeline.point_clusters import linked_clusters
 from pipeline.skeleton_config import SkeletonConfig
 from pipeline.skeleton_refine import section_centre
 
@@ -47,13 +46,6 @@ class Bridge:
     node: int  # skeleton node the bridge starts from
     chain: np.ndarray  # (K, 3) new nodes, the last one at the cluster's entry
     cluster_points: int
-
-
-def _clusters(points: np.ndarray, link: float) -> np.ndarray:
-    pairs = cKDTree(points).query_pairs(link, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
-                       shape=(len(points), len(points)))
-    return connected_components(graph, directed=False)[1]
 
 
 def _principal_axis(points: np.ndarray) -> tuple[np.ndarray, float]:
@@ -132,7 +124,7 @@ def find_bridges(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
     if len(unreached) < min_pts or cfg.bridge_max_gap <= 0:
         return []
     sub = points[unreached]
-    labels = _clusters(sub, max(CLUSTER_LINK_SPACINGS * spacing, 0.005))
+    labels = linked_clusters(sub, max(CLUSTER_LINK_SPACINGS * spacing, 0.005))
     max_jump = (cfg.bridge_max_gap + cfg.deletion_radius) * scales
     node_tree = cKDTree(nodes)
     k = min(CANDIDATE_NODES, len(nodes))
@@ -195,7 +187,7 @@ def apart_points(points: np.ndarray, unreached: np.ndarray, nodes: np.ndarray,
     if len(unreached) == 0 or len(nodes) == 0:
         return 0
     sub = points[unreached]
-    labels = _clusters(sub, max(CLUSTER_LINK_SPACINGS * spacing, 0.005))
+    labels = linked_clusters(sub, max(CLUSTER_LINK_SPACINGS * spacing, 0.005))
     jump = (config.bridge_max_gap + config.deletion_radius) * np.asarray(scales, float)
     reach = np.maximum(config.apart_distance, jump)
     dist, idx = cKDTree(nodes).query(sub, distance_upper_bound=float(reach.max()))

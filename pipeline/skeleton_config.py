@@ -106,6 +106,52 @@ class SkeletonConfig:
         "flag looks beyond a tip, analysis.flag_tip_reach)",
         min=0.0, max=10.0
     )
+    leaf_blob_max_extent: float = opt(
+        0.15, "detached clusters of dead leaves are left out of the growth: a cluster of "
+        "points linked closer than leaf_blob_link, apart from the trunk's base, no longer "
+        "than this and filling a volume (leaf_blob_min_scatter, leaf_blob_min_spread) "
+        "(pipeline/leaf_blobs.py), m; 0: off",
+        min=0.0, max=1.0
+    )
+    leaf_blob_link: float = opt(
+        0.012, "... points closer than this belong to one cluster (about twice the "
+        "Kinect's spacing on a tree at 2 m), m",
+        min=0.001, max=0.1
+    )
+    leaf_blob_min_extent: float = opt(
+        0.04, "... and no shorter than this (a chunk no longer than a branch is thick, a "
+        "lateral's tip cut off by the cleaning, has no shape to judge), m",
+        min=0.0, max=1.0
+    )
+    leaf_blob_min_points: int = opt(
+        15, "... a cluster of fewer points is not judged (too few to measure a shape)",
+        min=4
+    )
+    leaf_blob_min_scatter: float = opt(
+        0.10, "... its smallest principal variance at least this share of the largest "
+        "(a branch piece's: a few percent)",
+        min=0.0, max=1.0
+    )
+    leaf_blob_min_spread: float = opt(
+        0.25, "... and its middle principal variance at least this share of the largest",
+        min=0.0, max=1.0
+    )
+    leaf_blob_min_planarity: float = opt(
+        0.42, "... and it is made of blades, not twigs: around its points (within "
+        "leaf_blob_blade_radius) the middle principal variance is, at the median, at least "
+        "this share of the largest (a blade: about 0.5; a twig: 0.1-0.3)",
+        min=0.0, max=1.0
+    )
+    leaf_blob_blade_radius: float = opt(
+        0.015, "... the neighbourhood that measures a blade (about three Kinect spacings), m",
+        min=0.001, max=0.1
+    )
+    leaf_blob_min_fill: float = opt(
+        0.25, "... and its points fill the volume: the spread (std) of their distances "
+        "from its main axis is at least this share of their mean (a branch piece's surface: "
+        "about 0.1; the hard set's gap clusters: 0.3-0.5)",
+        min=0.0, max=10.0
+    )
     revive_rounds: int = opt(
         2, "after growth, deleted points farther than revive_margin*D beyond the branch "
         "surface of the nearest skeleton edge (a lateral consumed by its parent's "

@@ -16,6 +16,7 @@ import numpy as np
 
 from pipeline.clutter_members import cut_ground_members
 from pipeline.cylinder_mesh import MeshConfig, alpha_shape_mesh, cone_mesh, prune_with_radii
+from pipeline.leaf_blobs import find_leaf_blobs
 from pipeline.leaf_clusters import cut_leaf_clusters
 from pipeline.pipe_model import ModelConfig, RootRadiusFit, estimate_root_radius, pipe_radii
 from pipeline.pruning_flags import Box, flag_pruning_points
@@ -54,6 +55,9 @@ class TreeResult:
     unreached_fraction: float = 0.0  # of the cloud's points, no node ever reached them
     apart_fraction: float = 0.0  # of the cloud's points, in clusters apart from the tree
     tree_unreached_fraction: float = 0.0  # of the rest (the tree's), not reached
+    leaf_blob_fraction: float = 0.0  # of the cloud's points, in leaf blobs (not grown into)
+    leaf_blob_points: int = 0
+    leaf_blobs: int = 0
     timings_s: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -84,6 +88,13 @@ def analyse_tree(
 
     likeness_cfg = likeness_cfg or TreeLikenessConfig()
     dimension = cloud_dimension(points, likeness_cfg, seed, workers)  # NotATreeError: noise
+    cloud = points
+    blobs = find_leaf_blobs(cloud, skeleton_cfg)
+    if blobs.blobs:  # dead leaves, not wood: the skeleton is grown and fitted without them
+        points = cloud[~blobs.mask]
+        notes.append(f"{blobs.points} points in {blobs.blobs} detached cluster"
+                     f"{'s' if blobs.blobs > 1 else ''} filling a volume (dead leaves, not "
+                     "wood) were left out of the skeleton: the wood behind them is not seen")
     skeleton = grow_skeleton(points, skeleton_cfg)
     tick("skeleton")
     if skeleton.stop_reason != "converged":
@@ -138,15 +149,18 @@ def analyse_tree(
     pruned, pruned_radii = prune_with_radii(skeleton, structure, radii)
     pruned_model = cone_mesh(pruned, pruned_radii, mesh_cfg)
     tick("model")
-    surface = alpha_shape_mesh(points, mesh_cfg) if mesh_cfg.alpha_shape else None
+    surface = alpha_shape_mesh(cloud, mesh_cfg) if mesh_cfg.alpha_shape else None
     tick("surface")
     return TreeResult(
         skeleton=skeleton, structure=structure, radii=radii, root_radius=root_radius,
         root_radius_source=source, root_fit=fit, model=model, pruned_skeleton=pruned,
         pruned_radii=pruned_radii, pruned_model=pruned_model, surface=surface,
-        likeness=likeness, unreached_fraction=skeleton.unreached_points / max(len(points), 1),
-        apart_fraction=skeleton.apart_points / max(len(points), 1),
+        likeness=likeness,
+        unreached_fraction=(skeleton.unreached_points + blobs.points) / max(len(cloud), 1),
+        apart_fraction=skeleton.apart_points / max(len(cloud), 1),
         tree_unreached_fraction=skeleton.tree_unreached_fraction,
+        leaf_blob_fraction=blobs.points / max(len(cloud), 1),
+        leaf_blob_points=blobs.points, leaf_blobs=blobs.blobs,
         timings_s=timings, notes=notes,
     )
 

@@ -450,8 +450,11 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
     if flagged:
         summary += f" ({flagged} flagged)"
     summary += f"; {unreached:.1%} of the cloud unreached"
-    if tree.apart_fraction > 0.0:
-        summary += f" ({tree.apart_fraction:.1%} apart from the tree, {own:.1%} of the tree)"
+    if tree.apart_fraction > 0.0 or tree.leaf_blob_fraction > 0.0:
+        parts = [f"{tree.apart_fraction:.1%} apart from the tree"] if tree.apart_fraction else []
+        if tree.leaf_blob_fraction > 0.0:
+            parts.append(f"{tree.leaf_blob_fraction:.1%} in leaf clusters")
+        summary += f" ({', '.join(parts)}, {own:.1%} of the tree)"
     if rec is not None:
         summary += f"; registration: {method}"
         summary += _registration_figure(rec)

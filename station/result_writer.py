@@ -98,6 +98,10 @@ def tree_record(tree: TreeResult) -> dict[str, Any]:
         # of the rest of the cloud (the tree's) not reached: what the verdict checks.
         "apart_points": int(sk.apart_points),
         "tree_unreached_fraction": round(tree.tree_unreached_fraction, 4),
+        # Of the unreached, in detached clusters of dead leaves left out of the growth
+        # (pipeline/leaf_blobs.py).
+        "leaf_blob_points": int(tree.leaf_blob_points),
+        "leaf_blobs": int(tree.leaf_blobs),
         "bridged_nodes": None if sk.bridged is None else int(np.count_nonzero(sk.bridged)),
         "skeleton_parameters": skeleton_parameters(sk),
         "tree_likeness": None if tree.likeness is None else tree.likeness.as_record(),

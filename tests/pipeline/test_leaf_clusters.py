@@ -8,38 +8,14 @@ import numpy as np
 from pipeline.leaf_clusters import cut_leaf_clusters
 from pipeline.skeleton_analysis import AnalysisConfig
 from pipeline.space_colonization import Skeleton, grow_skeleton
+from tests.pipeline.leaf_scenes import leaf_ball, tube
 from tests.pipeline.synthetic_tree import jujube_tree, sample_cloud
 
 CFG = AnalysisConfig()
 
 
-def _leaf_ball(centre: np.ndarray, seed: int, leaves: int = 12, radius: float = 0.05,
-               per_leaf: int = 60) -> np.ndarray:
-    """Flat blades 4 x 2 cm at random orientations within `radius` of `centre`."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(leaves):
-        c = centre + rng.normal(size=3) * radius / 2
-        u, v = np.linalg.qr(rng.normal(size=(3, 3)))[0][:, :2].T
-        s = rng.uniform(-1, 1, size=(per_leaf, 2))
-        out.append(c + np.outer(s[:, 0] * 0.02, u) + np.outer(s[:, 1] * 0.01, v))
-    return np.concatenate(out)
-
-
 def _line(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
     return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
-
-
-def _tube(a: np.ndarray, b: np.ndarray, radius: float, n: int, seed: int) -> np.ndarray:
-    """Points on a cylinder's surface from a to b."""
-    rng = np.random.default_rng(seed)
-    axis = (b - a) / np.linalg.norm(b - a)
-    u = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
-    u /= np.linalg.norm(u)
-    w = np.cross(axis, u)
-    t, phi = rng.uniform(0, 1, n), rng.uniform(0, 2 * np.pi, n)
-    return (a + np.outer(t, b - a) + radius * (np.outer(np.cos(phi), u)
-                                               + np.outer(np.sin(phi), w)))
 
 
 TOP = np.array([0.0, 0.0, 0.4])  # the trunk's top, where two primaries part
@@ -51,9 +27,9 @@ def _wood(seed: int) -> np.ndarray:
     """Points of a trunk 0-0.4 m and two primaries (0.6 and 0.7 m) rising at 45 deg from
     its top."""
     back = OUT * np.array([-1.0, 1.0, 1.0])
-    return np.concatenate([_tube(np.zeros(3), TOP, 0.03, 2000, seed),
-                           _tube(TOP, TOP + 0.6 * OUT, 0.015, 1500, seed + 1),
-                           _tube(TOP, TOP + 0.7 * back, 0.015, 1700, seed + 2)])
+    return np.concatenate([tube(np.zeros(3), TOP, 0.03, 2000, seed),
+                           tube(TOP, TOP + 0.6 * OUT, 0.015, 1500, seed + 1),
+                           tube(TOP, TOP + 0.7 * back, 0.015, 1700, seed + 2)])
 
 
 def _tree_with_side(tips: list[np.ndarray]) -> Skeleton:
@@ -82,7 +58,7 @@ def test_a_leaf_broom_beside_a_branch_is_removed() -> None:
     tips = [centre + d for d in (np.array([0.03, 0.0, 0.0]), np.array([0.0, 0.03, 0.01]),
                                  np.array([0.01, -0.0, -0.03]))]
     skel = _tree_with_side(tips)
-    cloud = np.concatenate([_wood(1), _leaf_ball(centre, seed=2)])
+    cloud = np.concatenate([_wood(1), leaf_ball(centre, seed=2)])
     cut = cut_leaf_clusters(skel, cloud, CFG, 0.082)
     assert cut.removed_chains == 1 and cut.removed_nodes == 4
     assert cut.skeleton.size == 29
@@ -99,14 +75,14 @@ def test_a_cluster_entered_by_several_chains_from_one_fork_is_removed() -> None:
     parent[30:] = 13  # each tip its own single-node chain from the fork
     kept = [*range(29), 30, 31, 32]
     skel = Skeleton(skel.nodes[kept], parent[kept])
-    cloud = np.concatenate([_wood(1), _leaf_ball(centre, seed=4)])
+    cloud = np.concatenate([_wood(1), leaf_ball(centre, seed=4)])
     cut = cut_leaf_clusters(skel, cloud, CFG, 0.082)
     assert cut.removed_chains == 1 and cut.removed_nodes == 3 and cut.skeleton.size == 29
 
 
 def test_a_forked_twig_is_kept() -> None:
     tips = [FORK + np.array([0.02, 0.1, 0.06]), FORK + np.array([-0.02, 0.08, 0.09])]
-    twigs = np.concatenate([_tube(FORK, t, 0.004, 300, seed=4 + k)
+    twigs = np.concatenate([tube(FORK, t, 0.004, 300, seed=4 + k)
                             for k, t in enumerate(tips)])
     skel = _tree_with_side(tips)
     cut = cut_leaf_clusters(skel, np.concatenate([_wood(3), twigs]), CFG, 0.082)
@@ -117,7 +93,7 @@ def test_off_when_extent_is_zero() -> None:
     centre = FORK + 0.1 * SIDE
     tips = [centre + np.array([0.03, 0.0, 0.0]), centre + np.array([0.0, 0.03, 0.0])]
     skel = _tree_with_side(tips)
-    cloud = np.concatenate([_wood(1), _leaf_ball(centre, seed=2)])
+    cloud = np.concatenate([_wood(1), leaf_ball(centre, seed=2)])
     off = AnalysisConfig(leaf_cluster_max_extent=0.0)
     assert cut_leaf_clusters(skel, cloud, off, 0.082).removed_nodes == 0
     assert cut_leaf_clusters(skel, cloud, CFG, 0.082).removed_nodes == 3
@@ -130,7 +106,7 @@ def test_a_broom_forking_off_the_trunk_is_kept() -> None:
     parent = np.array(skel.parent)
     parent[29] = 8  # the side chain leaves the trunk's top
     skel = Skeleton(skel.nodes, parent)
-    cloud = np.concatenate([_wood(1), _leaf_ball(TOP + np.array([0.0, 0.08, 0.03]), 2)])
+    cloud = np.concatenate([_wood(1), leaf_ball(TOP + np.array([0.0, 0.08, 0.03]), 2)])
     assert cut_leaf_clusters(skel, cloud, CFG, 0.082).removed_nodes == 0
 
 
@@ -146,7 +122,7 @@ def test_a_broom_on_the_main_axis_is_kept() -> None:
     nodes = np.array(skel.nodes)
     nodes[29] = (on_axis + centre) / 2
     skel = Skeleton(nodes, parent)
-    cloud = np.concatenate([_wood(1), _leaf_ball(centre, seed=2)])
+    cloud = np.concatenate([_wood(1), leaf_ball(centre, seed=2)])
     assert cut_leaf_clusters(skel, cloud, CFG, 0.082).removed_nodes == 0
 
 
@@ -170,10 +146,10 @@ def _ending_in_broom(first_nodes: int) -> tuple[Skeleton, np.ndarray]:
         parent.append(len(keep) + 1)  # from the broom's first node
     length = 0.06 * first_nodes
     back = OUT * np.array([-1.0, 1.0, 1.0])
-    cloud = np.concatenate([_tube(np.zeros(3), TOP, 0.03, 2000, 1),
-                            _tube(TOP, TOP + length * OUT, 0.015, int(2500 * length), 2),
-                            _tube(TOP, TOP + 0.7 * back, 0.015, 1700, 3),
-                            _leaf_ball(centre, seed=2)])
+    cloud = np.concatenate([tube(np.zeros(3), TOP, 0.03, 2000, 1),
+                            tube(TOP, TOP + length * OUT, 0.015, int(2500 * length), 2),
+                            tube(TOP, TOP + 0.7 * back, 0.015, 1700, 3),
+                            leaf_ball(centre, seed=2)])
     return Skeleton(np.array(nodes), np.array(parent)), cloud
 
 

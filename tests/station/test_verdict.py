@@ -271,3 +271,29 @@ def test_the_skeleton_records_what_was_bridged_and_the_lengths_used(
     assert tree["skeleton_parameters"] == params
     assert skeleton["unreached_fraction"] == tree["unreached_fraction"]
     assert tree["bridged_nodes"] == skeleton["bridged_nodes"]
+
+
+def test_a_detached_leaf_cluster_is_counted_and_said(tmp_path: Path) -> None:
+    # Dead leaves 10 cm beside a primary: left out of the skeleton, counted as unreached
+    # but not as the tree's, and said in result.json and the verdict line.
+    from tests.pipeline.leaf_scenes import leaf_ball
+
+    tree = tapered_tree()
+    primary = tree.of_kind("primary")[0]
+    mid = primary.point_at(0.5 * primary.length)
+    side = np.cross(primary.point_at(0.5 * primary.length + 0.05) - mid, [0.0, 0.0, 1.0])
+    centre = mid + 0.10 * side / np.linalg.norm(side)
+    leaves = leaf_ball(centre, seed=2, leaves=30, radius=0.04, per_leaf=40)
+    points = np.concatenate([sample_cloud(tree, seed=1), leaves])
+    out = tmp_path / "out"
+    code, err = _run("--cloud", str(_tree_file(tmp_path, points)), "--out", str(out))
+    assert code in (exit_codes.OK, exit_codes.QUALITY), err
+    record = _result(out)["tree"]
+    assert record["leaf_blobs"] == 1 and record["leaf_blob_points"] > 0
+    assert record["unreached_points"] <= record["unreached_fraction"] * len(points) + 1
+    assert "in leaf clusters" in err
+    outcome = _result(out)["outcome"]
+    assert outcome["tree_unreached_fraction"] < outcome["unreached_fraction"]
+    assert any("dead leaves, not wood" in n for n in outcome["notes"])
+    nodes = np.array(json.loads((out / "skeleton.json").read_text())["nodes"])
+    assert np.linalg.norm(nodes - centre, axis=1).min() > 0.03
