@@ -291,17 +291,35 @@ def _near_clutter_cut(branch: Branch, skeleton: Skeleton, junctions: set[int],
     return bool(d.min() <= reach)
 
 
+def _leaf_blob_distance(branch: Branch, skeleton: Skeleton,
+                        blob_points: np.ndarray | None) -> float:
+    """Distance from the branch's path (its edges) to the nearest dead-leaf blob point;
+    inf when there are none."""
+    if blob_points is None or len(blob_points) == 0 or len(branch.nodes) < 2:
+        return float("inf")
+    path = skeleton.nodes[list(branch.nodes)]
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    t = np.einsum("pj,sj->ps", blob_points, ab) - np.einsum("sj,sj->s", a, ab)
+    t = np.clip(t / np.maximum(np.einsum("sj,sj->s", ab, ab), 1e-18), 0.0, 1.0)
+    nearest = a[None] + t[..., None] * ab[None]
+    return float(np.linalg.norm(blob_points[:, None, :] - nearest, axis=2).min())
+
+
 def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np.ndarray,
                         fit: SkeletonFit, search_radius: float,
                         crop_box: Box | None = None,
                         config: AnalysisConfig | None = None,
-                        clutter_junctions: Sequence[int] = ()) -> TreeStructure:
+                        clutter_junctions: Sequence[int] = (),
+                        leaf_blob_points: np.ndarray | None = None) -> TreeStructure:
     """The structure with every pruning point's flags, reasons and confidence set.
 
     `fit` places the cloud around the skeleton (pipeline/skeleton_fit.py); points farther
     than `search_radius` from every node count as unreached. `crop_box` is the
     pass-through box the cloud was cut to (None: not cut). `clutter_junctions`: nodes where
-    a member running to the ground was cut away (pipeline.clutter_members)."""
+    a member running to the ground was cut away (pipeline.clutter_members).
+    `leaf_blob_points`: the points of dead-leaf clusters left out of the growth
+    (pipeline.leaf_blobs)."""
     cfg = config or AnalysisConfig()
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     unreached = fit.distance > search_radius
@@ -316,9 +334,16 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
         if far:
             flags.append(FAR_END_UNSEEN)
             reasons.append("far end not in the cloud: " + "; ".join(far))
+        gap = []
         if bridged is not None and bool(np.any(np.asarray(bridged)[list(branch.nodes[1:])])):
+            gap.append("the skeleton crosses an occlusion gap on this branch")
+        beside = _leaf_blob_distance(branch, skeleton, leaf_blob_points)
+        if beside <= cfg.flag_leaf_blob_distance:
+            gap.append(f"dead leaves {beside * 100:.0f} cm beside it hide part of it (left out "
+                       "of the skeleton): where it runs there, and its length, are unsure")
+        if gap:
             flags.append(GAP_BRIDGED)
-            reasons.append("the skeleton crosses an occlusion gap on this branch")
+            reasons.append("; ".join(gap))
         if branch.ambiguous_forks:
             flags.append(FORK_AMBIGUOUS)
             n = len(branch.ambiguous_forks)

@@ -224,6 +224,12 @@ class AnalysisConfig:
         "toward a lateral or leaves there), m; 0: off",
         min=0.0
     )
+    flag_leaf_blob_distance: float = opt(
+        0.08, "gap_bridged: a primary whose path passes this close to a cluster of dead "
+        "leaves left out of the growth (skeleton.leaf_blob_*) is flagged: the leaves hide "
+        "part of it, so where it runs there (and its length) is unsure, m; 0: off",
+        min=0.0
+    )
     flag_pulled_window: float = opt(
         0.10, "pulled_path: the arc either side of the cut whose straightness is measured, m",
         min=0.0

@@ -141,7 +141,8 @@ def analyse_tree(
     structure = analyse_skeleton(skeleton, analysis_cfg, radii, cloud_fit.node_radius)
     notes.extend(_rejected_notes(structure, analysis_cfg))
     structure = flag_pruning_points(structure, skeleton, points, cloud_fit, search_radius,
-                                    crop_box, analysis_cfg, leaves.reindex(clutter.junctions))
+                                    crop_box, analysis_cfg, leaves.reindex(clutter.junctions),
+                                    cloud[blobs.mask])
     likeness = tree_likeness(skeleton, points, cloud_fit, likeness_cfg, seed, dimension,
                              grown)
     tick("analysis")

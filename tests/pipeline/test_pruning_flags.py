@@ -153,6 +153,30 @@ def test_bridged_nodes_flag_their_branch_only(
     assert all(GAP_BRIDGED not in p.flags for p in none.pruning_points)
 
 
+@pytest.mark.parametrize(("offset", "flagged"), [(0.06, True), (0.12, False)])
+def test_dead_leaves_left_out_beside_a_primary_flag_it_only(
+        clean: tuple[np.ndarray, Skeleton, TreeStructure], offset: float,
+        flagged: bool) -> None:
+    # Leaves left out of the growth (pipeline/leaf_blobs.py) hide part of the branch they
+    # lie beside: within flag_leaf_blob_distance (8 cm) of its path, gap_bridged.
+    points, skel, st = clean
+    branch = st.primaries[0]
+    path = skel.nodes[list(branch.nodes)]
+    mid = len(path) // 2
+    ahead = path[mid + 1] - path[mid]
+    side = np.cross(ahead, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    blob = path[mid] + offset * side + np.random.default_rng(3).normal(0, 0.003, (40, 3))
+    blob = blob[np.linalg.norm(blob - path[mid], axis=1) >= offset - 0.005]  # none nearer
+    out = flag_pruning_points(st, skel, points, fit_points(skel, points, R), R, WIDE,
+                              leaf_blob_points=blob)
+    for p in out.pruning_points:
+        mine = out.branches[p.branch_id].nodes[-1] == branch.nodes[-1]
+        assert (GAP_BRIDGED in p.flags) == (mine and flagged)
+        if mine and flagged:
+            assert any("dead leaves" in r and "beside it" in r for r in p.flag_reasons)
+
+
 def test_a_primary_splitting_in_two_equal_arms_is_fork_ambiguous() -> None:
     top = np.array([0.0, 0.0, 0.45])
     trunk = line_branch(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.45, 0.038, 0.032, "trunk", n=6)
