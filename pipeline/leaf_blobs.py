@@ -9,7 +9,9 @@ points apart from the wood: blades at every angle fill a ball of a few centimetr
 nothing of the thin twig that holds it is seen. What tells it from a piece of branch
 seen between two occluders is its shape as a whole: a branch piece is a line (its
 second and third principal spreads a few percent of the first), a leaf blob fills a
-volume. A blob is a cluster of points linked closer than `leaf_blob_link` that
+volume. A blob is a cluster of points linked closer than `leaf_blob_link` (the link is
+made between the centroids of a grid of half that, so that its cost does not grow with
+the density) that
 - holds at least `leaf_blob_min_points` points and is not the cluster of the cloud's
   lowest point (the trunk's base);
 - is compact: twice the root of three times its largest principal variance (the full
@@ -25,8 +27,8 @@ volume. A blob is a cluster of points linked closer than `leaf_blob_link` that
   middle principal variance is, at the median, at least `leaf_blob_min_planarity` of the
   largest. A tangle of fine twigs fills a volume too (a real wood-only cloud, WoodSKE's
   OR, has 78 such clusters), but each twig is a line.
-On the hard set's Kinect clouds (1.2 cm link) the rule takes 72 % of the gap clusters'
-points and 0.12 % of the wood's (docs/pipeline-skeleton.md). Its points are kept in the
+On the hard sets' Kinect clouds (1.2 cm link) the rule takes 68 % of the gap clusters'
+points and 0.11 % of the wood's (docs/pipeline-skeleton.md). Its points are kept in the
 cloud and its surface, and counted as not reached. Pure.
 """
 
@@ -40,6 +42,7 @@ from scipy.spatial import cKDTree
 from pipeline.neighbour_pairs import ball_pairs
 from pipeline.point_clusters import linked_clusters
 from pipeline.skeleton_config import SkeletonConfig
+from pipeline.voxel_thinning import voxel_centroids, voxel_labels
 
 MIN_NEIGHBOURS = 5  # a point with fewer neighbours within the blade radius is not judged
 
@@ -56,12 +59,15 @@ class LeafBlobs:
 
 def find_leaf_blobs(points: np.ndarray, cfg: SkeletonConfig) -> LeafBlobs:
     """The points of detached leaf blobs (module docstring); none when
-    `leaf_blob_max_extent` is 0."""
+    `leaf_blob_max_extent` is 0. The clusters are linked on the centroids of a grid of
+    half the link (a dense cloud's own link graph has hundreds of pairs a point) and
+    measured on the points."""
     pts = np.asarray(points, float).reshape(-1, 3)
     none = LeafBlobs(np.zeros(len(pts), dtype=bool), 0)
     if cfg.leaf_blob_max_extent <= 0 or len(pts) < 2 * cfg.leaf_blob_min_points:
         return none
-    labels = linked_clusters(pts, cfg.leaf_blob_link)
+    cell, cells = voxel_labels(pts, 0.5 * cfg.leaf_blob_link)
+    labels = linked_clusters(voxel_centroids(pts, cell, cells), cfg.leaf_blob_link)[cell]
     count = np.bincount(labels)
     candidate = count >= cfg.leaf_blob_min_points
     candidate[labels[int(np.argmin(pts[:, 2]))]] = False

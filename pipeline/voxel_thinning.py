@@ -71,6 +71,20 @@ def _voxel_labels(key: np.ndarray) -> tuple[np.ndarray, int]:
     return labels, int(first.size)
 
 
+def voxel_labels(points: np.ndarray, voxel: float) -> tuple[np.ndarray, int]:
+    """(the label of each point's voxel of edge `voxel`, the number of occupied voxels);
+    voxels numbered in the order of their first point."""
+    return _voxel_labels(_voxel_keys(as_points(points), voxel))
+
+
+def voxel_centroids(points: np.ndarray, labels: np.ndarray, count: int) -> np.ndarray:
+    """(count, 3) centroid of each voxel's points (labels from voxel_labels)."""
+    pts = as_points(points)
+    n = np.bincount(labels, minlength=count)
+    return np.stack([np.bincount(labels, weights=pts[:, a], minlength=count) / n
+                     for a in range(3)], axis=1)
+
+
 def thin_to_voxels(points: np.ndarray, colors: np.ndarray | None,
                    voxel: float) -> ThinnedCloud:
     """Centroid and mean colour of each occupied voxel of edge `voxel` (metres).
@@ -86,9 +100,7 @@ def thin_to_voxels(points: np.ndarray, colors: np.ndarray | None,
         return ThinnedCloud(pts, cols, np.ones(n, dtype=np.int64), 0.0)
     inverse, m = _voxel_labels(_voxel_keys(pts, voxel))
     counts = np.bincount(inverse, minlength=m)
-    centroids = np.empty((m, 3))
-    for axis in range(3):
-        centroids[:, axis] = np.bincount(inverse, weights=pts[:, axis], minlength=m) / counts
+    centroids = voxel_centroids(pts, inverse, m)
     mean_colors = None
     if colors is not None:
         c = np.asarray(colors)

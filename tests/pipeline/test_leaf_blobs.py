@@ -83,10 +83,23 @@ def test_a_leaf_ball_touching_the_wood_is_not_detached() -> None:
 
 
 def test_the_cluster_of_the_lowest_point_is_never_a_blob() -> None:
-    low = _leaves(np.array([0.0, 0.0, 0.0]), seed=6)  # a tiny "tree" of leaves at the base
-    high = _leaves(np.array([0.0, 0.0, 0.5]), seed=2)
-    blobs = find_leaf_blobs(np.concatenate([low, high]), CFG)
-    assert blobs.blobs == 1 and not blobs.mask[:len(low)].any() and blobs.mask[len(low):].all()
+    ball = _leaves(np.array([0.0, 0.0, 0.0]), seed=2)  # a tiny "tree" of leaves at the base
+    cloud = np.concatenate([ball, ball + np.array([0.0, 0.0, 0.5])])  # the same, in the air
+    blobs = find_leaf_blobs(cloud, CFG)
+    assert blobs.blobs == 1 and blobs.mask[len(ball):].all()
+    assert not blobs.mask[:len(ball)].any()
+
+
+def test_a_denser_scan_of_the_same_scene_finds_the_same_blob() -> None:
+    # Measured on a grid's centroids: four times the points (a TLS scan, a densified
+    # cloud) give the same answer.
+    dense_wood = np.concatenate([tube(np.zeros(3), TOP, 0.03, 8000, 11),
+                                 tube(TOP, TOP + 0.6 * OUT, 0.015, 6000, 12)])
+    dense_leaves = leaf_ball(BESIDE, 2, leaves=30, radius=0.04, per_leaf=160)
+    blobs = find_leaf_blobs(np.concatenate([dense_wood, dense_leaves]), CFG)
+    assert blobs.blobs == 1
+    assert not blobs.mask[:len(dense_wood)].any()
+    assert blobs.mask[len(dense_wood):].mean() > 0.9  # another draw: a blade may hang apart
 
 
 def test_off_when_the_extent_is_zero() -> None:
