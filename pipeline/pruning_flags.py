@@ -275,6 +275,36 @@ def _pulled_path_reason(branch: Branch, point: PruningPoint, cfg: AnalysisConfig
             "lateral or leaves, so the cut may lie beside the wood")
 
 
+def _thick_cut_reason(branch: Branch, point: PruningPoint, skeleton: Skeleton,
+                      fit: SkeletonFit, cfg: AnalysisConfig) -> str | None:
+    """The cloud around the path at the cut measures flag_thick_cut_ratio times the
+    branch's median radius or more: the points of another branch (a lateral's base that
+    was not grown as a fork, a branch beside it) merge with the primary's there, and the
+    path between them may carry the cut beside the wood (held-out hard tree 54: 26-29 mm
+    against 7 mm, the cut 0.5 cm from the true one along the branch but on a lateral's
+    base). On the kept hard sets 8 of the 9 cuts at 3x or more were bad."""
+    if cfg.flag_thick_cut_ratio <= 0.0 or len(branch.nodes) < 3:
+        return None
+    nodes = list(branch.nodes[1:])  # the beginning point measures the trunk
+    radius = fit.node_radius[nodes]
+    if not np.isfinite(radius).any():
+        return None
+    median = float(np.nanmedian(radius))
+    arc = arc_lengths(skeleton.nodes[list(branch.nodes)])[1:]
+    window = max(cfg.flag_thick_cut_window,
+                 0.5 * float(np.max(np.diff(arc), initial=0.0)) + 1e-6)
+    near = np.abs(arc - point.distance_from_branch_start) <= window
+    at = radius[near]
+    if median <= 0.0 or not np.isfinite(at).any():
+        return None
+    thick = float(np.nanmax(at))
+    if thick < cfg.flag_thick_cut_ratio * median:
+        return None
+    return (f"the cloud around the cut measures {thick * 1000:.0f} mm thick, "
+            f"{thick / median:.1f}x the branch's {median * 1000:.0f} mm: another branch's "
+            "points merge with it there, so the cut may lie beside the wood")
+
+
 def _near_clutter_cut(branch: Branch, skeleton: Skeleton, junctions: set[int],
                       reach: float) -> bool:
     """The branch passes a node where clutter was cut away, or comes within `reach` of
@@ -357,10 +387,11 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
             flags.append(CLUTTER_CUT)
             reasons.append("a member running down to the ground (a post or weeds) touched "
                            "this branch and was cut away: where the branch goes on is unsure")
-        pulled = _pulled_path_reason(branch, p, cfg)
-        if pulled is not None:
+        pulled = [r for r in (_pulled_path_reason(branch, p, cfg),
+                              _thick_cut_reason(branch, p, skeleton, fit, cfg)) if r]
+        if pulled:
             flags.append(PULLED_PATH)
-            reasons.append(pulled)
+            reasons.append("; ".join(pulled))
         if branch.under_length_rule:
             flags.append(UNDER_LENGTH_RULE)
             reasons.append(f"the primary is {branch.length * 100:.0f} cm long, under the "

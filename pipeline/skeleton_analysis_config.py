@@ -230,6 +230,19 @@ class AnalysisConfig:
         "part of it, so where it runs there (and its length) is unsure, m; 0: off",
         min=0.0
     )
+    flag_thick_cut_ratio: float = opt(
+        3.0, "pulled_path: a cut where the cloud around the path (the measured radius of "
+        "the path's nodes within flag_thick_cut_window of it) is this many times as thick "
+        "as the branch's median is flagged: another branch's points merge with it there "
+        "(a lateral's base the skeleton did not fork at), so the cut may lie beside the "
+        "wood; 0: off",
+        min=0.0
+    )
+    flag_thick_cut_window: float = opt(
+        0.03, "pulled_path: the arc either side of the cut whose nodes' measured radius is "
+        "compared (at least half the growth step, so that a node is in it), m",
+        min=0.0
+    )
     flag_pulled_window: float = opt(
         0.10, "pulled_path: the arc either side of the cut whose straightness is measured, m",
         min=0.0

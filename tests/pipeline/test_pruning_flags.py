@@ -17,6 +17,7 @@ from pipeline.pruning_flags import (
     Box,
     _near_clutter_cut,
     _pulled_path_reason,
+    _thick_cut_reason,
     flag_pruning_points,
     taper_ratio,
 )
@@ -324,6 +325,30 @@ def test_a_cut_where_the_skeleton_is_pulled_sideways_is_flagged(bulge: float,
         assert "beside the wood" in reason
     off = AnalysisConfig(flag_pulled_rms=0.0)
     assert _pulled_path_reason(branch, _point_on(branch, 0.54), off) is None
+
+
+@pytest.mark.parametrize(("at_cut", "flagged"), [(0.007, False), (0.018, False),
+                                               (0.026, True)])
+def test_a_cut_where_the_cloud_measures_thick_is_flagged(at_cut: float, flagged: bool) -> None:
+    # Held-out hard tree 54: a lateral's base the skeleton did not fork at merged its
+    # points with the primary's; the straight path between them carried the cut onto the
+    # lateral (26-29 mm measured around it, the branch 7 mm elsewhere).
+    x = np.arange(0.0, 0.81, 0.04)
+    polyline = np.c_[x, np.zeros_like(x), np.full_like(x, 1.0)]
+    skel = Skeleton(polyline, np.arange(len(x)) - 1)
+    branch = Branch(1, "primary", tuple(range(len(x))), 0.8, polyline)
+    radius = np.full(len(x), 0.007)
+    radius[0] = 0.03  # the beginning point measures the trunk: not the branch's
+    radius[np.abs(x - 0.52) < 0.03] = at_cut
+    fit = SimpleNamespace(node_radius=radius)
+    reason = _thick_cut_reason(branch, _point_on(branch, 0.53), skel, fit, AnalysisConfig())  # type: ignore[arg-type]
+    assert (reason is not None) == flagged
+    if flagged:
+        assert "26 mm thick, 3.7x the branch's 7 mm" in reason and "beside the wood" in reason
+    # Away from the cut the same thickening says nothing about it; 0 turns the test off.
+    assert _thick_cut_reason(branch, _point_on(branch, 0.2), skel, fit, AnalysisConfig()) is None  # type: ignore[arg-type]
+    off = AnalysisConfig(flag_thick_cut_ratio=0.0)
+    assert _thick_cut_reason(branch, _point_on(branch, 0.53), skel, fit, off) is None  # type: ignore[arg-type]
 
 
 def _line(a: tuple[float, float, float], b: tuple[float, float, float], n: int) -> np.ndarray:
