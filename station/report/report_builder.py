@@ -63,6 +63,8 @@ def build_report_data(outcome: ProcessOutcome, points: np.ndarray, colors: np.nd
         ("cloud not reached by the skeleton (%)", round(100 * outcome.unreached_fraction, 1)),
         ("  of it apart from the tree: neighbours, clutter (% of the cloud)",
          round(100 * outcome.apart_fraction, 1)),
+        ("  of it in detached dead-leaf clusters, left out of the skeleton (% of the cloud)",
+         round(100 * tree.leaf_blob_fraction, 1)),
         ("tree's points not reached (%)", round(100 * outcome.tree_unreached_fraction, 1)),
     ]
     for b in branches:

@@ -297,3 +297,5 @@ def test_a_detached_leaf_cluster_is_counted_and_said(tmp_path: Path) -> None:
     assert any("dead leaves, not wood" in n for n in outcome["notes"])
     nodes = np.array(json.loads((out / "skeleton.json").read_text())["nodes"])
     assert np.linalg.norm(nodes - centre, axis=1).min() > 0.03
+    page = (out / "report.html").read_text()
+    assert "in detached dead-leaf clusters, left out of the skeleton" in page
