@@ -157,7 +157,7 @@ class AnalysisConfig:
         min=0.0
     )
     fork_ambiguity_margin: float = opt(
-        0.10, "a fork on a primary where another continuation scores within this of the one "
+        0.11, "a fork on a primary where another continuation scores within this of the one "
         "taken is ambiguous (flag fork_ambiguous)",
         min=0.0, max=1.0
     )
