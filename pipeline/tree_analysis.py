@@ -58,6 +58,7 @@ class TreeResult:
     leaf_blob_fraction: float = 0.0  # of the cloud's points, in leaf blobs (not grown into)
     leaf_blob_points: int = 0
     leaf_blobs: int = 0
+    leaf_blob_mask: np.ndarray | None = None  # (N,) over the input cloud; None: no blob
     timings_s: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -162,6 +163,7 @@ def analyse_tree(
         tree_unreached_fraction=skeleton.tree_unreached_fraction,
         leaf_blob_fraction=blobs.points / max(len(cloud), 1),
         leaf_blob_points=blobs.points, leaf_blobs=blobs.blobs,
+        leaf_blob_mask=blobs.mask if blobs.blobs else None,
         timings_s=timings, notes=notes,
     )
 

@@ -92,6 +92,7 @@ class ReportData:
     calibration: str = ""  # where the view-0 camera pose came from, in words
     cloud_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     cloud_colors: np.ndarray | None = None  # (N, 3) uint8 RGB; None: drawn grey
+    leaf_points: int = 0  # of the cloud, in dead-leaf clusters drawn orange (legend)
     skeleton_nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     skeleton_parent: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     skeleton_labels: tuple[str, ...] = ()  # per node: "trunk", "primary", "lateral"

@@ -220,12 +220,22 @@ def _draw_legend(img: np.ndarray, data: ReportData) -> None:
     cv2.circle(img, (x + 4, y), 3, (150, 150, 150), -1)
     shown = len(data.cloud_points)
     text = f"cloud ({shown:,} of {data.cloud_points_total:,} points shown)"
+    if data.leaf_points:
+        text = f"cloud ({shown:,} of {data.cloud_points_total:,}); orange: dead leaves"
     cv2.putText(img, text, (x + 14, y + 5), FONT, 0.5, TEXT, 1, cv2.LINE_AA)
-    # Which result this is, as in the page's header: session, capture time, software.
-    facts = [data.session_id or data.title, data.captured_utc[:19].replace("T", " "),
-             data.software_version and f"jujube-station {data.software_version}"]
-    footer = ascii_text("  ".join(f for f in facts if f))[:80]
+    x += 14 + cv2.getTextSize(text, FONT, 0.5, 1)[0][0] + 20
+    # Which result this is, as in the page's header: session, capture time, software
+    # (the last ones left out where the legend leaves no room for them).
+    facts = [f for f in (data.session_id or data.title,
+                         data.captured_utc[:19].replace("T", " "),
+                         data.software_version and f"jujube-station {data.software_version}")
+             if f]
+    footer = ascii_text("  ".join(facts))[:80]
     tw = cv2.getTextSize(footer, FONT, 0.45, 1)[0][0]
+    while len(facts) > 1 and w - tw - 16 < x:
+        facts.pop()
+        footer = ascii_text("  ".join(facts))[:80]
+        tw = cv2.getTextSize(footer, FONT, 0.45, 1)[0][0]
     cv2.putText(img, footer, (w - tw - 16, y + 5), FONT, 0.45, (120, 120, 120), 1,
                 cv2.LINE_AA)
 

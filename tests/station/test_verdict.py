@@ -299,3 +299,23 @@ def test_a_detached_leaf_cluster_is_counted_and_said(tmp_path: Path) -> None:
     assert np.linalg.norm(nodes - centre, axis=1).min() > 0.03
     page = (out / "report.html").read_text()
     assert "in detached dead-leaf clusters, left out of the skeleton" in page
+
+    # The report draws the leaves orange, so a person sees what was taken for leaves.
+    from pipeline.cylinder_mesh import MeshConfig
+    from pipeline.pipe_model import ModelConfig
+    from pipeline.skeleton_analysis import AnalysisConfig
+    from pipeline.space_colonization import SkeletonConfig
+    from pipeline.tree_analysis import analyse_tree
+    from station.config import load_config
+    from station.process_outcome import ProcessOutcome
+    from station.report.report_builder import LEAF_RGB, build_report_data
+
+    tree = analyse_tree(points, SkeletonConfig(), AnalysisConfig(), ModelConfig(),
+                        MeshConfig(alpha_shape=False))
+    assert tree.leaf_blob_mask is not None
+    outcome = ProcessOutcome(source="cloud", out_dir=tmp_path, tree_id=None,
+                             verdict_level="check", verdict="")
+    data = build_report_data(outcome, points, None, tree, load_config(None, []))
+    orange = (np.asarray(data.cloud_colors) == LEAF_RGB).all(axis=1)
+    assert data.leaf_points == int(tree.leaf_blob_mask.sum()) > 0
+    assert orange.any() and orange.sum() <= data.leaf_points
