@@ -22,7 +22,7 @@ the density) that
   largest and the middle one at least `leaf_blob_min_spread` of it;
 - is not a tube: the distances of its points from its main axis spread by at least
   `leaf_blob_min_fill` of their mean (a short thick branch piece seen all round passes
-  the volume tests, but its points lie at one radius).
+  the volume tests, but its points lie at one radius);
 - is made of blades, not twigs: around its points (within `leaf_blob_blade_radius`) the
   middle principal variance is, at the median, at least `leaf_blob_min_planarity` of the
   largest. A tangle of fine twigs fills a volume too (a real wood-only cloud, WoodSKE's
