@@ -39,7 +39,7 @@ from dataclasses import replace
 import numpy as np
 
 from pipeline.line_fit import fit_line
-from pipeline.polyline import arc_lengths, polyline_length
+from pipeline.polyline import arc_lengths, polyline_distances, polyline_length
 from pipeline.shared_base import shared_run, trunk_parallel_run
 from pipeline.skeleton_analysis import AnalysisConfig, Branch, PruningPoint, TreeStructure
 from pipeline.skeleton_fit import SkeletonFit
@@ -327,13 +327,7 @@ def _leaf_blob_distance(branch: Branch, skeleton: Skeleton,
     inf when there are none."""
     if blob_points is None or len(blob_points) == 0 or len(branch.nodes) < 2:
         return float("inf")
-    path = skeleton.nodes[list(branch.nodes)]
-    a, b = path[:-1], path[1:]
-    ab = b - a
-    t = np.einsum("pj,sj->ps", blob_points, ab) - np.einsum("sj,sj->s", a, ab)
-    t = np.clip(t / np.maximum(np.einsum("sj,sj->s", ab, ab), 1e-18), 0.0, 1.0)
-    nearest = a[None] + t[..., None] * ab[None]
-    return float(np.linalg.norm(blob_points[:, None, :] - nearest, axis=2).min())
+    return float(polyline_distances(blob_points, skeleton.nodes[list(branch.nodes)]).min())
 
 
 def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np.ndarray,

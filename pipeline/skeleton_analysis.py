@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pipeline.foreign_tail import path_end
-from pipeline.polyline import arc_lengths, polyline_length
+from pipeline.polyline import arc_lengths, polyline_distances, polyline_length
 from pipeline.primary_start import axis_start
 from pipeline.skeleton_analysis_config import AnalysisConfig  # re-exported: the light config module
 from pipeline.skeleton_errors import NoTrunkError
@@ -603,16 +603,6 @@ def _trunk_radius(skeleton: Skeleton, trunk: list[int], radii: np.ndarray | None
     return float(radii[trunk[0]]) if radii is not None else float("nan")
 
 
-def _polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Distance of each point to the polyline's segments."""
-    a, b = polyline[:-1], polyline[1:]
-    ab = b - a
-    t = np.einsum("pkj,kj->pk", points[:, None, :] - a[None], ab) / np.maximum(
-        np.einsum("kj,kj->k", ab, ab), 1e-18)
-    foot = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - foot, axis=2).min(axis=1)
-
-
 def _off_the_trunk(nodes: np.ndarray, trunk: list[int], path: list[int], length: float,
                    depth: np.ndarray, width: float, cfg: AnalysisConfig
                    ) -> tuple[list[int], float, float, list[int]]:
@@ -625,7 +615,7 @@ def _off_the_trunk(nodes: np.ndarray, trunk: list[int], path: list[int], length:
     if not (np.isfinite(width) and width > 0 and len(trunk) >= 2 and len(path) >= 3):
         return path, length, 0.0, []
     pts = nodes[path]
-    d = _polyline_distance(pts, nodes[trunk])
+    d = polyline_distances(pts, nodes[trunk])
     arc = arc_lengths(pts)
     outside = np.flatnonzero(d > width)
     k = int(outside[0]) if len(outside) else len(path)
