@@ -77,13 +77,7 @@ def find_leaf_blobs(points: np.ndarray, cfg: SkeletonConfig) -> LeafBlobs:
     sub, lab = pts[keep], labels[keep]
     ids = np.flatnonzero(candidate)
     lab = np.searchsorted(ids, lab)  # 0..k-1 over the candidates
-    n = count[ids].astype(float)
-    mean = np.stack([np.bincount(lab, sub[:, j]) for j in range(3)], axis=1) / n[:, None]
-    centred = sub - mean[lab]
-    cov = np.empty((len(ids), 3, 3))
-    for a in range(3):
-        for b in range(a, 3):
-            cov[:, a, b] = cov[:, b, a] = np.bincount(lab, centred[:, a] * centred[:, b]) / n
+    centred, cov = _group_covariances(lab, sub, len(ids))
     ev, vec = np.linalg.eigh(cov)  # ascending per cluster
     largest = np.maximum(ev[:, 2], 1e-18)
     extent = 2.0 * np.sqrt(3.0 * np.maximum(ev[:, 2], 0.0))
@@ -106,22 +100,28 @@ def _planarity(points: np.ndarray, radius: float) -> float:
     """Median over the points of the middle over the largest principal variance of their
     neighbours within `radius`: about 0.5 on a blade (a flat patch), 0.1-0.3 along a
     twig (a line)."""
-    tree = cKDTree(points)
-    rows, cols = ball_pairs(tree.query_ball_point(points, radius))
-    n = np.bincount(rows, minlength=len(points)).astype(float)
-    ok = n >= MIN_NEIGHBOURS
+    rows, cols = ball_pairs(cKDTree(points).query_ball_point(points, radius))
+    ok = np.bincount(rows, minlength=len(points)) >= MIN_NEIGHBOURS
     if not ok.any():
         return 0.0
-    q = points[cols]
-    mean = np.stack([np.bincount(rows, q[:, j], len(points)) for j in range(3)], axis=1)
-    mean /= np.maximum(n, 1.0)[:, None]
-    d = q - mean[rows]
-    cov = np.empty((len(points), 3, 3))
-    for a in range(3):
-        for b in range(a, 3):
-            cov[:, a, b] = cov[:, b, a] = np.bincount(rows, d[:, a] * d[:, b], len(points))
+    _, cov = _group_covariances(rows, points[cols], len(points))
     ev = np.linalg.eigvalsh(cov[ok])
     return float(np.median(ev[:, 1] / np.maximum(ev[:, 2], 1e-18)))
+
+
+def _group_covariances(groups: np.ndarray, values: np.ndarray,
+                       count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(each value less its group's mean, (count, 3, 3) covariance of each group) for
+    (M, 3) `values` in groups 0..count-1 (a cluster, or a point's neighbourhood)."""
+    n = np.maximum(np.bincount(groups, minlength=count), 1).astype(float)
+    mean = np.stack([np.bincount(groups, values[:, j], count) for j in range(3)], axis=1)
+    centred = values - (mean / n[:, None])[groups]
+    cov = np.empty((count, 3, 3))
+    for a in range(3):
+        for b in range(a, 3):
+            cov[:, a, b] = cov[:, b, a] = np.bincount(
+                groups, centred[:, a] * centred[:, b], count) / n
+    return centred, cov
 
 
 def _radial_spread(centred: np.ndarray, axis: np.ndarray) -> float:
