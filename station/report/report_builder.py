@@ -38,29 +38,6 @@ def tree_points_mask(points: np.ndarray, tree: TreeResult, reach_m: float) -> np
     return np.isfinite(distance)
 
 
-LEAF_RGB = (230, 120, 20)  # dead-leaf clusters left out of the skeleton: orange
-CLOUD_GREY = 128  # as ReportData draws a cloud without colours
-
-
-def _with_leaves_marked(colors: np.ndarray | None, tree: TreeResult,
-                        n: int) -> np.ndarray | None:
-    """The cloud's colours with the points of the dead-leaf clusters the skeleton left out
-    (pipeline/leaf_blobs.py) drawn orange, so a person sees what was taken for leaves;
-    unchanged (None: drawn grey) when there are none."""
-    mask = tree.leaf_blob_mask
-    if mask is None or len(mask) != n:
-        return colors
-    if colors is None:
-        out = np.full((n, 3), CLOUD_GREY, dtype=np.uint8)
-    else:
-        raw = np.asarray(colors)
-        if raw.size and np.issubdtype(raw.dtype, np.floating) and raw.max() <= 1.0:
-            raw = raw * 255.0  # colours given as floats in 0..1, as ReportData takes them
-        out = np.clip(np.rint(raw), 0, 255).astype(np.uint8)
-    out[mask] = LEAF_RGB
-    return out
-
-
 def calibration_text(source: dict[str, Any]) -> str:
     """Where the view-0 camera pose came from, in words (result.json's source.calibration)."""
     cal = source.get("calibration") or {}
@@ -80,11 +57,8 @@ def build_report_data(outcome: ProcessOutcome, points: np.ndarray, colors: np.nd
     pruning, branches = pruning_records(tree)
     keep = tree_points_mask(points, tree, cfg.skeleton.search_radius)
     leaves = tree.leaf_blob_mask
-    leaf_points = 0
-    if leaves is not None and len(leaves) == len(points):
+    if leaves is not None:
         keep = keep | leaves  # drawn (orange) although the skeleton did not grow into them
-        leaf_points = int(np.count_nonzero(leaves))
-    shown = _with_leaves_marked(colors, tree, len(points))
     numbers: list[tuple[str, Any]] = [
         ("primary branches", outcome.primaries),
         ("pruning points", outcome.pruning_points),
@@ -122,8 +96,8 @@ def build_report_data(outcome: ProcessOutcome, points: np.ndarray, colors: np.nd
         software_version=__version__,
         calibration=calibration_text(source),
         cloud_points=points[keep],
-        cloud_colors=None if shown is None else shown[keep],
-        leaf_points=leaf_points,
+        cloud_colors=None if colors is None else colors[keep],
+        leaf_mask=None if leaves is None else leaves[keep],
         skeleton_nodes=tree.skeleton.nodes,
         skeleton_parent=tree.skeleton.parent,
         skeleton_labels=tree.structure.labels,

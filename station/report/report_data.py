@@ -20,6 +20,7 @@ VERDICT_LEVELS = ("ok", "check", "fail")
 PRUNING_FIELDS = ("id", "branch_id", "position", "direction", "branch_radius",
                   "distance_from_branch_start", "branch_length", "flags", "confidence")
 DEFAULT_MAX_CLOUD_POINTS = 60_000
+LEAF_RGB = (230, 120, 20)  # dead-leaf clusters the skeleton left out (pipeline/leaf_blobs.py)
 _SUBSAMPLE_SEED = 20220  # fixed: the same cloud always gives the same report
 
 
@@ -92,7 +93,7 @@ class ReportData:
     calibration: str = ""  # where the view-0 camera pose came from, in words
     cloud_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     cloud_colors: np.ndarray | None = None  # (N, 3) uint8 RGB; None: drawn grey
-    leaf_points: int = 0  # of the cloud, in dead-leaf clusters drawn orange (legend)
+    leaf_mask: np.ndarray | None = None  # (N,) bool over cloud_points: dead leaves, orange
     skeleton_nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     skeleton_parent: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     skeleton_labels: tuple[str, ...] = ()  # per node: "trunk", "primary", "lateral"
@@ -108,6 +109,7 @@ class ReportData:
     config_summary: dict[str, Any] = field(default_factory=dict)
     max_cloud_points: int = DEFAULT_MAX_CLOUD_POINTS
     cloud_points_total: int = field(default=0, init=False)  # before the thinning
+    leaf_points: int = field(default=0, init=False)  # of leaf_mask, before the thinning
 
     def __post_init__(self) -> None:
         put = object.__setattr__  # frozen: normalised values go in once, here
@@ -128,10 +130,19 @@ class ReportData:
         if len(cols) != len(pts):
             raise ReportDataError(f"cloud_colors has {len(cols)} rows, "
                                   f"cloud_points {len(pts)}")
+        if self.leaf_mask is not None:
+            leaves = np.asarray(self.leaf_mask, dtype=bool).reshape(-1)
+            if len(leaves) != len(pts):
+                raise ReportDataError(f"leaf_mask has {len(leaves)} rows, "
+                                      f"cloud_points {len(pts)}")
+            cols[leaves] = LEAF_RGB  # what the skeleton left out as dead leaves: orange
+            put(self, "leaf_points", int(np.count_nonzero(leaves)))
         keep = subsample_indices(len(pts), self.max_cloud_points)
         put(self, "cloud_points_total", len(pts))
         put(self, "cloud_points", _frozen(pts[keep].astype(np.float32)))
         put(self, "cloud_colors", _frozen(cols[keep]))
+        if self.leaf_mask is not None:
+            put(self, "leaf_mask", _frozen(np.asarray(self.leaf_mask, dtype=bool)[keep]))
 
         nodes = _xyz(self.skeleton_nodes, "skeleton_nodes")
         parent = np.asarray(self.skeleton_parent, dtype=np.int64).reshape(-1)

@@ -308,7 +308,8 @@ def test_a_detached_leaf_cluster_is_counted_and_said(tmp_path: Path) -> None:
     from pipeline.tree_analysis import analyse_tree
     from station.config import load_config
     from station.process_outcome import ProcessOutcome
-    from station.report.report_builder import LEAF_RGB, build_report_data
+    from station.report.report_builder import build_report_data
+    from station.report.report_data import LEAF_RGB
 
     tree = analyse_tree(points, SkeletonConfig(), AnalysisConfig(), ModelConfig(),
                         MeshConfig(alpha_shape=False))
