@@ -55,12 +55,20 @@ class TreeResult:
     unreached_fraction: float = 0.0  # of the cloud's points, no node ever reached them
     apart_fraction: float = 0.0  # of the cloud's points, in clusters apart from the tree
     tree_unreached_fraction: float = 0.0  # of the rest (the tree's), not reached
-    leaf_blob_fraction: float = 0.0  # of the cloud's points, in leaf blobs (not grown into)
-    leaf_blob_points: int = 0
-    leaf_blobs: int = 0
+    leaf_blobs: int = 0  # detached dead-leaf clusters left out of the growth
     leaf_blob_mask: np.ndarray | None = None  # (N,) over the input cloud; None: no blob
     timings_s: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+
+    @property
+    def leaf_blob_points(self) -> int:
+        return 0 if self.leaf_blob_mask is None else int(np.count_nonzero(self.leaf_blob_mask))
+
+    @property
+    def leaf_blob_fraction(self) -> float:
+        """Of the cloud's points, in leaf blobs (not grown into)."""
+        mask = self.leaf_blob_mask
+        return self.leaf_blob_points / len(mask) if mask is not None and len(mask) else 0.0
 
 
 def analyse_tree(
@@ -161,9 +169,7 @@ def analyse_tree(
         unreached_fraction=(skeleton.unreached_points + blobs.points) / max(len(cloud), 1),
         apart_fraction=skeleton.apart_points / max(len(cloud), 1),
         tree_unreached_fraction=skeleton.tree_unreached_fraction,
-        leaf_blob_fraction=blobs.points / max(len(cloud), 1),
-        leaf_blob_points=blobs.points, leaf_blobs=blobs.blobs,
-        leaf_blob_mask=blobs.mask if blobs.blobs else None,
+        leaf_blobs=blobs.blobs, leaf_blob_mask=blobs.mask if blobs.blobs else None,
         timings_s=timings, notes=notes,
     )
 
