@@ -153,6 +153,20 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
     kids = followable(root)
     up = [float(_unit(nodes[k] - nodes[root])[2]) for k in kids]
     trunk = [root, int(kids[int(np.argmax(up))])]
+    if cfg.form == "central-leader":
+        # The leader is the trunk's continuation: follow it to its top, however it bends,
+        # by the continuation score from the beginning edge on. Not after the least-turn
+        # walk below: at a junction low on the leader a scaffold's nodes, pulled toward
+        # the leader, can turn less than the leader's own next nodes, and the walk ran up
+        # the scaffold (hard tree 45 with 1 % of its points dropped: the leader left at
+        # 0.45 m along a 0.95 m scaffold, leading on 2.24 m against 0.95 m, and the tree
+        # kept one primary of six). Its straightness rules: with the primaries' weight a
+        # scaffold leaving the leader near its top, longer than the leader above it, took
+        # the leader's place (hard tree 7: the leader ran up a 0.65 m scaffold leaving
+        # about 45 deg off).
+        path, _ = _continuation_path(nodes, children, reach, trunk,
+                                     replace(cfg, continuation_turn_weight=cfg.leader_turn_weight))
+        return path
     while True:
         cur = trunk[-1]
         kids = followable(cur)
@@ -174,14 +188,6 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         if turns[best] > cfg.trunk_max_turn_rad and len(trunk) > cfg.turn_window:
             break
         trunk.append(int(kids[best]))
-    if cfg.form == "central-leader":
-        # The leader is the trunk's continuation: follow it to its top, however it bends.
-        # Its straightness rules: with the primaries' weight a scaffold leaving the
-        # leader near its top, longer than the leader above it, took the leader's place
-        # (hard tree 7: the leader ran up a 0.65 m scaffold leaving about 45 deg off).
-        path, _ = _continuation_path(nodes, children, reach, trunk,
-                                     replace(cfg, continuation_turn_weight=cfg.leader_turn_weight))
-        return path
     if cfg.trunk_max_length > 0:
         trunk = _cap_trunk(skel, children, trunk, cfg)
     trunk = _off_the_tip(skel, children, trunk, reach, cfg)

@@ -212,6 +212,41 @@ def test_the_leader_stays_straight_past_a_long_scaffold_near_its_top() -> None:
     assert old.trunk[-1] == scaffold[-1]
 
 
+def test_the_leader_is_not_lost_to_a_scaffold_that_turns_less_at_a_low_junction() -> None:
+    # Hard tree 45 with 1 % of its points dropped: just below a junction 0.45 m up, the
+    # leader's last nodes leaned toward a scaffold, so over the trunk walk's short chord
+    # the scaffold turned less than the leader's own continuation; the walk ran up the
+    # scaffold and the leader above it became one long "primary" (one cut for six
+    # scaffolds). The continuation score from the beginning edge, with its longer chord
+    # and the lead length, keeps the leader.
+    b = _Builder()
+    leader = b.run(0, (0, 0, 1), 0.32)
+    lean = np.array(direction(0, 75))  # the last 12 cm lean 15 deg toward the scaffold
+    leader += b.run(leader[-1], tuple(lean), 0.12)
+    junction = leader[-1]
+    low = b.run(junction, direction(0, 70), 0.68)  # 20 deg off vertical, on that side
+    leader += b.run(junction, (0, 0, 1), 0.52)
+    mid = b.run(leader[-1], direction(120, 30), 0.60)
+    leader += b.run(leader[-1], (0, 0, 1), 0.52)
+    high = b.run(leader[-1], direction(240, 30), 0.60)
+    leader += b.run(leader[-1], (0, 0, 1), 0.40)
+    skel = b.skeleton()
+    nodes = skel.nodes
+    # The premise: over two edges back, the scaffold's way turns less than the leader's.
+    chord = nodes[junction] - nodes[leader[-len(leader) + leader.index(junction) - 2]]
+
+    def turn(to: int) -> float:
+        u, v = chord / np.linalg.norm(chord), nodes[to] - nodes[junction]
+        return float(np.degrees(np.arccos(u @ v / np.linalg.norm(v))))
+
+    above = leader[leader.index(junction) + 2]
+    assert turn(low[1]) < turn(above)
+    st = analyse_skeleton(skel, AnalysisConfig(form="central-leader"))
+    assert st.trunk == (0, *leader)
+    assert sorted(br.nodes[1:] for br in st.primaries) == sorted(
+        [tuple(low), tuple(mid), tuple(high)])
+
+
 def test_a_path_drawn_onto_a_laterals_base_for_a_stretch_keeps_to_the_primary() -> None:
     """The skeleton can run along a lateral's base for a stretch before the fork where
     the primary's own continuation leaves it: a chord 25 cm back is then mostly on the
