@@ -59,26 +59,32 @@ def _running_median(x: np.ndarray, half: int = 1) -> np.ndarray:
 def foreign_tail(nodes: np.ndarray, path: list[int], measured: np.ndarray,
                  cfg: AnalysisConfig) -> int | None:
     """Index in `path` of its highest node when, beyond it, the path descends at least
-    `tail_min_descent` over which the measured radius (`measured` per node, NaN: not
-    measured) grows steadily (rank correlation with the arc at least
-    `tail_min_correlation`) to at least `tail_thicken_ratio` times its smallest running
-    median; None otherwise."""
+    `tail_min_descent` to where its measured radius (`measured` per node, NaN: not
+    measured) is thickest, and up to there the radius grows steadily (rank correlation
+    with the arc at least `tail_min_correlation`) to at least `tail_thicken_ratio` times
+    its smallest running median; None otherwise. Judged up to the thickest point, not to
+    the path's end: past a neighbour's branch base the path can go on into that tree's
+    thinner wood (hard tree 45 with 1 % of its points dropped: 56 cm down from the apex,
+    5 -> 20 mm thick over 65 cm, then 4 mm at its end, so the end was no thicker than the
+    apex's and the run, with its cut 1 m into the neighbour, stayed unflagged)."""
     if cfg.tail_min_descent <= 0 or len(path) < 4:
         return None
     z = nodes[path, 2]
     top = int(np.argmax(z))
-    if z[top] - z[-1] < cfg.tail_min_descent:
-        return None
     after = np.asarray(path[top:])
     r = measured[after]
-    finite = np.isfinite(r)
-    if finite.sum() < 6:
+    finite = np.flatnonzero(np.isfinite(r))
+    if len(finite) < 6:
         return None
-    r = r[finite]
-    arc = arc_lengths(nodes[after])[finite]
-    rho = float(np.corrcoef(_rank(arc), _rank(r))[0, 1])
-    smooth = _running_median(r)
-    if rho >= cfg.tail_min_correlation and smooth[-1] >= cfg.tail_thicken_ratio * smooth.min():
+    smooth = _running_median(r[finite])
+    thickest = int(np.argmax(smooth))
+    if thickest + 1 < 6 or z[top] - nodes[after[finite[thickest]], 2] < cfg.tail_min_descent:
+        return None
+    upto = finite[: thickest + 1]
+    arc = arc_lengths(nodes[after])[upto]
+    rho = float(np.corrcoef(_rank(arc), _rank(r[upto]))[0, 1])
+    if rho >= cfg.tail_min_correlation and \
+            smooth[thickest] >= cfg.tail_thicken_ratio * smooth[: thickest + 1].min():
         return top
     return None
 

@@ -68,6 +68,20 @@ def test_running_down_into_thickening_wood_ends_the_primary() -> None:
     assert branch.length == pytest.approx(0.6, abs=0.02)
 
 
+def test_running_down_into_thickening_wood_that_thins_again_ends_the_primary() -> None:
+    # Hard tree 45 with 1 % of its points dropped: past the apex the path ran 56 cm down
+    # a neighbour's branch thickening from 5 to 20 mm, then on into that tree's thinner
+    # wood; judged at its end (4 mm) it was no thicker than at the apex.
+    skel, tip, first_tail = _skeleton(DOWN, 0.64)
+    n = skel.size - first_tail - 20
+    k = int(0.7 * n)
+    tail = np.concatenate([np.linspace(0.003, 0.02, k), np.linspace(0.018, 0.003, n - k)])
+    st = analyse_skeleton(skel, measured_radius=_radii(skel, tip, tail))
+    branch = next(b for b in st.primaries if tip in b.nodes)
+    assert branch.nodes[-1] == tip
+    assert branch.tail_cut == pytest.approx(0.64, abs=0.02)
+
+
 @pytest.mark.parametrize("case", ["thins", "blob at the end", "level"])
 def test_a_drooping_or_level_primary_is_kept_whole(case: str) -> None:
     # "level": nearly level (5 degrees up), so not a wire (test_a_wire_...).
