@@ -409,7 +409,8 @@ class AnalysisConfig:
         min=-1.0, max=1.0
     )
     tail_thicken_ratio: float = opt(
-        2.0, "... and the radius at its end is at least this many times its smallest "
-        "(3-node running medians)",
+        2.0, "... and the radius where it is thickest past the highest point (the "
+        "descent and the correlation are judged up to there) is at least this many times "
+        "its smallest before (3-node running medians)",
         min=1.0
     )
