@@ -120,6 +120,8 @@ def _upright(slice_points: np.ndarray) -> np.ndarray | None:
     _ring_radius asks), the two of about one radius (within MAX_HALF_RADIUS_RATIO) and
     their centres' drift a lean of at most MAX_LEAN_RAD; each point is moved back by its
     height's share of that drift. The bottom of a bush makes no such pair."""
+    if len(slice_points) < 24:  # two halves of 12 (below); an empty slice has no median
+        return None
     z = slice_points[:, 2]
     mid = float(np.median(z))
     halves = [slice_points[z <= mid], slice_points[z > mid]]
