@@ -107,6 +107,9 @@ def test_local_cluster_of_two_workers_matches_jobs_1(root: Path, serial: dict[st
         assert json.loads(saved.read_text())["config"]["processing"]["threads"] == 1
     assert len(workers) == 2
     assert all(w["OMP_NUM_THREADS"] == "1" and w["OPENBLAS_NUM_THREADS"] == "1" for w in workers)
+    # ... and without Dask's MALLOC_TRIM_THRESHOLD_, which costs a worker about 40 % more
+    # CPU a session (station/local_cluster.py).
+    assert all(w["MALLOC_TRIM_THRESHOLD_"] is None for w in workers)
     assert tasks and tasks[0]["task_thread"]
 
     # A rerun with the same configuration skips both good sessions (processing.threads,
@@ -237,4 +240,5 @@ def _worker_threads() -> dict[str, Any]:
 
     return {"OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"),
             "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
+            "MALLOC_TRIM_THRESHOLD_": os.environ.get("MALLOC_TRIM_THRESHOLD_"),
             "task_thread": threading.current_thread() is not threading.main_thread()}
