@@ -14,7 +14,11 @@ cloud: points, height, verdict, primaries, pruning points, skeleton length, time
 - AdTree (real scans, no reference): the behaviour. A sensible skeleton lies in the
   cloud ("skel in cloud": share of the skeleton within 3 cm of a cloud point) and reaches
   it ("cloud near": share of the cloud within 10 cm of the skeleton); otherwise the
-  verdict should be a clear FAIL.
+  verdict should be a clear FAIL. A skeleton runs along the wood's axis, so on big trees
+  both are also given beyond the skeleton's own radius there ("in+r": within 3 cm plus
+  the nearest node's pipe-model radius from skeleton.json; "near+r": within 10 cm plus
+  it). Not the point spacing: on the sparsest clouds (AdTree's house, 5-6 cm apart) it
+  would count a non-tree's skeleton as in the cloud.
 
 The data stays outside the project (AdTree is GPL-3: never copy it in). Extract it from
 the fetched bare repositories into a temporary directory, for example:
@@ -68,6 +72,8 @@ class CloudRow:
     cloud_near: float | None
     time_s: float
     note: str
+    skel_in_cloud_r: float | None = None  # beyond the skeleton's own radius there
+    cloud_near_r: float | None = None
 
 
 def read_xyz(path: Path) -> np.ndarray:
@@ -139,8 +145,11 @@ def process_one(name: str, points: np.ndarray, reference: np.ndarray | None, tmp
         if len(samples):
             d, _ = cKDTree(cloud).query(samples)
             row.skel_in_cloud = float((d <= 0.03).mean())
-            d, _ = cKDTree(samples).query(cloud)
+            radius = sample_radii(skeleton, samples)
+            row.skel_in_cloud_r = float((d <= 0.03 + radius).mean())
+            d, nearest = cKDTree(samples).query(cloud)
             row.cloud_near = float((d <= 0.10).mean())
+            row.cloud_near_r = float((d <= 0.10 + radius[nearest]).mean())
         if ref is not None:
             row.completeness, row.precision, _ = reference_skeleton_score(ref, cloud, skeleton)
     return row
@@ -155,6 +164,20 @@ def woodske_pairs(root: Path) -> list[tuple[str, Path, Path | None]]:
     return out
 
 
+def sample_radii(skeleton: dict[str, Any], samples: np.ndarray) -> np.ndarray:
+    """The skeleton's own radius (skeleton.json's per-node pipe-model radius) at each
+    sample, from its nearest node; 0 where the file has none. A skeleton runs along the
+    wood's axis: on a 26 cm trunk its nodes lie 26 cm from the nearest surface point, and
+    on a sparse scan (5-6 cm between points) a thin branch's nodes several cm, so "within
+    3 cm of a cloud point" alone calls a big tree's sound skeleton off the cloud."""
+    nodes = np.asarray(skeleton.get("nodes", []), float).reshape(-1, 3)
+    radius = np.asarray(skeleton.get("radius", []), float).reshape(-1)
+    if len(radius) != len(nodes) or not len(nodes):
+        return np.zeros(len(samples))
+    _, nearest = cKDTree(nodes).query(samples)
+    return np.nan_to_num(radius[nearest], nan=0.0)
+
+
 def _pct(x: float | None) -> str:
     return f"{x:6.0%}" if x is not None else f"{'-':>6}"
 
@@ -162,14 +185,15 @@ def _pct(x: float | None) -> str:
 def print_table(rows: list[CloudRow]) -> None:
     print(f"{'cloud':24} {'points':>7} {'h m':>5} {'exit':>4} {'verdict':>7} {'prim':>4} "
           f"{'pp':>3} {'skel m':>6} {'compl':>6} {'prec':>6} {'in cl':>6} {'near':>6} "
-          f"{'t s':>5}  note")
+          f"{'in+r':>6} {'near+r':>6} {'t s':>5}  note")
     for r in rows:
         print(f"{r.name:24} {r.points:7d} {r.height:5.1f} {r.code:4d} {r.verdict:>7} "
               f"{'-' if r.primaries is None else r.primaries:>4} "
               f"{'-' if r.pruning_points is None else r.pruning_points:>3} "
               f"{'-' if r.skeleton_m is None else f'{r.skeleton_m:.1f}':>6} "
               f"{_pct(r.completeness)} {_pct(r.precision)} {_pct(r.skel_in_cloud)} "
-              f"{_pct(r.cloud_near)} {r.time_s:5.1f}  {r.note}")
+              f"{_pct(r.cloud_near)} {_pct(r.skel_in_cloud_r)} {_pct(r.cloud_near_r)} "
+              f"{r.time_s:5.1f}  {r.note}")
 
 
 def main() -> None:
