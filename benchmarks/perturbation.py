@@ -1,7 +1,7 @@
 """How much the cuts move when the cloud changes a little: the analysis stages' stability.
 
     .venv/bin/python -m benchmarks.perturbation --sessions DIR [--set hard|standard]
-        [--first K] [--trees N] [--perturb drop:0.01,tilt:3,yaw:3]
+        [--first K] [--trees N] [--perturb drop:0.01,tilt:3,yaw:3,jitter:0.0015]
 
 Reads the registered, cleaned cloud (results/merged.ply) and the resolved configuration
 that `benchmarks/pruning.py --sessions DIR` left in each session, and runs the analysis
@@ -12,7 +12,10 @@ does) on it as it is and on each perturbed copy:
 - `tilt:DEG`: the cloud turned DEG degrees about the x axis (a platform not levelled:
   the station's z is the platform's axis), the results turned back;
 - `yaw:DEG`: turned about the vertical axis (a control: nothing in the analysis depends
-  on the azimuth, so it must change nothing).
+  on the azimuth, so it must change nothing);
+- `jitter:M`: seeded Gaussian noise of M metres (standard deviation, each axis) added to
+  every point (another scan's depth noise: the simulated Kinect's is 1.375 mm at 2 m
+  before the burst's median, docs/simulator.md; not in the default list).
 Each run's pruning points are scored against the simulator's truth as the pruning
 benchmark scores them (on a true primary; along-branch error of matched points; an
 off-primary cut counts as 50 cm). Printed per perturbation: cuts, on a true primary,
@@ -45,7 +48,7 @@ OFF_PRIMARY_ERROR = 0.5  # m: an off-primary cut scores as this along-branch err
 
 @dataclass(frozen=True)
 class Perturbation:
-    kind: str  # none | drop | tilt | yaw
+    kind: str  # none | drop | tilt | yaw | jitter
     value: float
 
     @property
@@ -57,6 +60,9 @@ class Perturbation:
         if self.kind == "drop":
             keep = np.random.default_rng(seed).random(len(points)) >= self.value
             return points[keep], np.eye(3)
+        if self.kind == "jitter":
+            noise = np.random.default_rng(seed).normal(0.0, self.value, points.shape)
+            return points + noise, np.eye(3)
         if self.kind in ("tilt", "yaw"):
             a = math.radians(self.value)
             c, s = math.cos(a), math.sin(a)
@@ -70,8 +76,9 @@ def parse_perturbations(text: str) -> list[Perturbation]:
     out = [Perturbation("none", 0.0)]
     for item in filter(None, (t.strip() for t in text.split(","))):
         kind, _, value = item.partition(":")
-        if kind not in ("drop", "tilt", "yaw") or not value:
-            raise SystemExit(f"--perturb: {item!r} is not drop:F, tilt:DEG or yaw:DEG")
+        if kind not in ("drop", "tilt", "yaw", "jitter") or not value:
+            raise SystemExit(f"--perturb: {item!r} is not drop:F, tilt:DEG, yaw:DEG or "
+                             "jitter:M")
         out.append(Perturbation(kind, float(value)))
     return out
 

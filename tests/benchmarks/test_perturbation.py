@@ -31,6 +31,16 @@ def test_drop_removes_the_seeded_fraction() -> None:
     assert np.array_equal(kept, again)
 
 
+def test_jitter_adds_seeded_noise_of_the_given_spread() -> None:
+    pts = np.zeros((20_000, 3))
+    moved, back = Perturbation("jitter", 0.002).apply(pts, seed=3)
+    assert moved.shape == pts.shape and np.array_equal(back, np.eye(3))
+    assert abs(float(moved.std()) - 0.002) < 5e-5 and abs(float(moved.mean())) < 5e-5
+    again, _ = Perturbation("jitter", 0.002).apply(pts, seed=3)
+    assert np.array_equal(moved, again)
+    assert parse_perturbations("jitter:0.0015")[1].name == "jitter 0.0015"
+
+
 def test_the_list_starts_with_the_kept_cloud_and_rejects_unknown_kinds() -> None:
     got = parse_perturbations("drop:0.02, tilt:3")
     assert [p.name for p in got] == ["as kept", "drop 0.02", "tilt 3"]
