@@ -130,8 +130,9 @@ class ReportData:
         if len(cols) != len(pts):
             raise ReportDataError(f"cloud_colors has {len(cols)} rows, "
                                   f"cloud_points {len(pts)}")
-        if self.leaf_mask is not None:
-            leaves = np.asarray(self.leaf_mask, dtype=bool).reshape(-1)
+        leaves = None if self.leaf_mask is None else np.asarray(self.leaf_mask,
+                                                                 dtype=bool).reshape(-1)
+        if leaves is not None:
             if len(leaves) != len(pts):
                 raise ReportDataError(f"leaf_mask has {len(leaves)} rows, "
                                       f"cloud_points {len(pts)}")
@@ -141,8 +142,8 @@ class ReportData:
         put(self, "cloud_points_total", len(pts))
         put(self, "cloud_points", _frozen(pts[keep].astype(np.float32)))
         put(self, "cloud_colors", _frozen(cols[keep]))
-        if self.leaf_mask is not None:
-            put(self, "leaf_mask", _frozen(np.asarray(self.leaf_mask, dtype=bool)[keep]))
+        if leaves is not None:
+            put(self, "leaf_mask", _frozen(leaves[keep]))
 
         nodes = _xyz(self.skeleton_nodes, "skeleton_nodes")
         parent = np.asarray(self.skeleton_parent, dtype=np.int64).reshape(-1)

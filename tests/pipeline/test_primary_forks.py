@@ -221,8 +221,8 @@ def test_the_leader_is_not_lost_to_a_scaffold_that_turns_less_at_a_low_junction(
     # and the lead length, keeps the leader.
     b = _Builder()
     leader = b.run(0, (0, 0, 1), 0.32)
-    lean = np.array(direction(0, 75))  # the last 12 cm lean 15 deg toward the scaffold
-    leader += b.run(leader[-1], tuple(lean), 0.12)
+    # The last 12 cm lean 15 deg toward the scaffold.
+    leader += b.run(leader[-1], direction(0, 75), 0.12)
     junction = leader[-1]
     low = b.run(junction, direction(0, 70), 0.68)  # 20 deg off vertical, on that side
     leader += b.run(junction, (0, 0, 1), 0.52)
@@ -233,7 +233,7 @@ def test_the_leader_is_not_lost_to_a_scaffold_that_turns_less_at_a_low_junction(
     skel = b.skeleton()
     nodes = skel.nodes
     # The premise: over two edges back, the scaffold's way turns less than the leader's.
-    chord = nodes[junction] - nodes[leader[-len(leader) + leader.index(junction) - 2]]
+    chord = nodes[junction] - nodes[leader[leader.index(junction) - 2]]
 
     def turn(to: int) -> float:
         u, v = chord / np.linalg.norm(chord), nodes[to] - nodes[junction]
