@@ -556,29 +556,41 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
     trunk_radius = _trunk_radius(skeleton, trunk, radii)
     side_width = cfg.trunk_side_width * trunk_radius
     candidates = []
-    for pb in beginnings:
-        for start in (int(k) for k in children[pb] if int(k) not in on_trunk):
-            path, length, ambiguous = _best_path(skeleton, children, depth, pb, start, cfg,
-                                                 reach)
-            path, length, run, beside = _off_the_trunk(nodes, trunk, path, length, depth,
-                                                       side_width, cfg)
-            for v in beside:  # a chain on the trunk's surface is trunk wood
-                labels[v] = "trunk"
-            tail, tail_reason = 0.0, ""
-            end = path_end(nodes, path, measured_radius, skeleton.bridged, cfg,
-                           float(skeleton.parameters.get("scale_factor", 1.0)))
-            if end is not None:
-                kept = polyline_length(nodes[path[:end.index + 1]])
-                tail, path, tail_reason = length - kept, path[:end.index + 1], end.reason
-                length = kept
-            polyline, fork = nodes[path].copy(), None
-            begin = axis_start(nodes, trunk, path, trunk_radius, cfg)
-            if begin is not None:  # the fork was late: the primary begins on the axis below
-                fork, path = path[0], [trunk[begin[1]], *path[1:]]
-                polyline = np.vstack([begin[0], nodes[path[1:]]])
-                length = polyline_length(polyline)
-            candidates.append((pb, start, path, polyline, length, ambiguous, run,
-                               (tail, tail_reason), fork))
+    # (beginning point, first node, trunk node it starts from when pb is off the trunk)
+    starts: list[tuple[int, int, int | None]] = [
+        (pb, int(k), None) for pb in beginnings for k in children[pb] if int(k) not in on_trunk]
+    while starts:
+        pb, start, anchor = starts.pop(0)
+        path, length, ambiguous = _best_path(skeleton, children, depth, pb, start, cfg, reach)
+        if anchor is not None:  # from the trunk's axis, not from the chain beside it
+            length += float(np.linalg.norm(nodes[start] - nodes[anchor])
+                            - np.linalg.norm(nodes[start] - nodes[pb]))
+            path = [anchor, *path[1:]]
+        path, length, run, beside = _off_the_trunk(nodes, trunk, path, length, depth,
+                                                   side_width, cfg)
+        for v in beside:  # a chain on the trunk's surface is trunk wood
+            labels[v] = "trunk"
+        # ... so a branch leaving that chain leaves the trunk: a candidate of its own
+        # (fresh tree 99: a 1.2 m primary left a chain grown up the trunk's surface 4.6
+        # cm off its axis, and was counted a lateral of the primary the chain led to).
+        on_path, chain = set(path), set(beside)
+        starts += [(v, int(k), _nearest(nodes, trunk, v)) for v in beside
+                   for k in children[v] if int(k) not in on_path | chain | on_trunk]
+        tail, tail_reason = 0.0, ""
+        end = path_end(nodes, path, measured_radius, skeleton.bridged, cfg,
+                       float(skeleton.parameters.get("scale_factor", 1.0)))
+        if end is not None:
+            kept = polyline_length(nodes[path[:end.index + 1]])
+            tail, path, tail_reason = length - kept, path[:end.index + 1], end.reason
+            length = kept
+        polyline, fork = nodes[path].copy(), None
+        begin = axis_start(nodes, trunk, path, trunk_radius, cfg)
+        if begin is not None:  # the fork was late: the primary begins on the axis below
+            fork, path = path[0], [trunk[begin[1]], *path[1:]]
+            polyline = np.vstack([begin[0], nodes[path[1:]]])
+            length = polyline_length(polyline)
+        candidates.append((pb, start, path, polyline, length, ambiguous, run,
+                           (tail, tail_reason), fork))
     longest = max((c[4] for c in candidates), default=0.0)
     for pb, start, path, polyline, length, ambiguous, run, tail, fork in candidates:
         short = length < cfg.min_primary_length
@@ -599,6 +611,11 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
     structure = TreeStructure(tuple(labels), tuple(trunk), tuple(beginnings), tuple(branches),
                               points, tuple(rejected))
     return attach_radii(structure, radii) if radii is not None else structure
+
+
+def _nearest(nodes: np.ndarray, trunk: list[int], v: int) -> int:
+    """The trunk node nearest node v."""
+    return int(trunk[int(np.argmin(np.linalg.norm(nodes[trunk] - nodes[v], axis=1)))])
 
 
 def _trunk_radius(skeleton: Skeleton, trunk: list[int], radii: np.ndarray | None) -> float:
@@ -632,7 +649,7 @@ def _off_the_trunk(nodes: np.ndarray, trunk: list[int], path: list[int], length:
     if k == len(path):  # it never leaves: all trunk
         return path[:1], 0.0, run, beside
     leave = path[k]
-    anchor = int(trunk[int(np.argmin(np.linalg.norm(nodes[trunk] - nodes[leave], axis=1)))])
+    anchor = _nearest(nodes, trunk, leave)
     new_length = float(np.linalg.norm(nodes[leave] - nodes[anchor])
                        + depth[path[-1]] - depth[leave])
     return [anchor, *path[k:]], new_length, run, beside

@@ -105,6 +105,29 @@ def test_a_primary_reached_along_the_trunk_starts_where_it_leaves() -> None:
     assert any("beside the trunk" in r for r in point.flag_reasons)
 
 
+def test_a_primary_leaving_the_trunk_chain_is_a_candidate_of_its_own() -> None:
+    # The chain beside the trunk leads into one primary (0.72 m off it) and, from a node
+    # on the trunk's surface 0.40 m up, a second primary leaves it (fresh tree 99). The
+    # chain is trunk, so that branch leaves the trunk: a primary, not a lateral of the
+    # first one, starting from the trunk's axis.
+    skel, beside, off = _old_tree(0.72)
+    b = _Builder()
+    b.nodes, b.parent = list(skel.nodes), list(skel.parent)
+    fork = beside[9]
+    second = b.run(fork, direction(150, 50), 0.70, 0.002, 5)
+    skeleton = b.skeleton()
+    st = analyse_skeleton(skeleton)
+    assert len(st.primaries) == 4
+    branch = next(br for br in st.primaries if second[-1] in br.nodes)
+    assert branch.nodes[1] == second[0]
+    assert st.labels[branch.nodes[0]] == "trunk" and branch.nodes[0] not in beside
+    assert np.linalg.norm(skeleton.nodes[branch.nodes[0]][:2]) < 0.01  # on the axis
+    assert branch.length == pytest.approx(0.70 + TRUNK_RADIUS, abs=0.05)
+    assert all(st.labels[v] == "primary" for v in second)
+    first = next(br for br in st.primaries if off[-1] in br.nodes)
+    assert not set(second) & set(first.nodes)
+
+
 def test_a_steep_primary_leaving_low_on_the_trunk_is_kept_whole() -> None:
     # 25 deg off the trunk's axis: it leaves the 1.25 trunk radii sooner than a chain on
     # the trunk's surface would, so it is a primary from its fork.
