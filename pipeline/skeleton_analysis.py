@@ -164,8 +164,13 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         # scaffold leaving the leader near its top, longer than the leader above it, took
         # the leader's place (hard tree 7: the leader ran up a 0.65 m scaffold leaving
         # about 45 deg off).
+        # Never into a spur: on a thick trunk the chain can sit on the surface and cross
+        # the trunk to go on, and a 3 cm spur straight on then scored better than the
+        # crossing child leading on 2 m (tree 130 of a new set: the leader ended 0.33 m
+        # up, a 6 cm trunk's radius, and the whole leader was taken for a primary).
         path, _ = _continuation_path(nodes, children, reach, trunk,
-                                     replace(cfg, continuation_turn_weight=cfg.leader_turn_weight))
+                                     replace(cfg, continuation_turn_weight=cfg.leader_turn_weight),
+                                     skip_spurs=True)
         return path
     while True:
         cur = trunk[-1]
@@ -386,10 +391,13 @@ def _back_node(nodes: np.ndarray, path: list[int], cfg: AnalysisConfig) -> int:
 
 
 def _continuation_path(nodes: np.ndarray, children: list[np.ndarray], reach: np.ndarray,
-                       path: list[int], cfg: AnalysisConfig) -> tuple[list[int], list[int]]:
+                       path: list[int], cfg: AnalysisConfig,
+                       skip_spurs: bool = False) -> tuple[list[int], list[int]]:
     """Extend `path` to a leaf, at each fork into the best-scoring child. Returns the path
     and the forks where another child leading on at least fork_ambiguity_min_length
-    scored within fork_ambiguity_margin of the one taken."""
+    scored within fork_ambiguity_margin of the one taken. `skip_spurs`: never into a
+    child the trunk walk would not follow (trunk_spur_length, trunk_spur_share) while
+    another child leads on."""
     path = list(path)
     ambiguous: list[int] = []
     while len(children[path[-1]]):
@@ -398,6 +406,9 @@ def _continuation_path(nodes: np.ndarray, children: list[np.ndarray], reach: np.
             path.append(int(kids[0]))
             continue
         score, lead = _continuation_scores(nodes, children, reach, path, cfg)
+        if skip_spurs:
+            spur = (lead < cfg.trunk_spur_length) | (lead < cfg.trunk_spur_share * lead.max())
+            score = np.where(spur & ~spur.all(), -np.inf, score)
         best = int(np.argmax(score))  # first of equals: deterministic
         if _is_ambiguous(score, lead, best, cfg):
             ambiguous.append(path[-1])

@@ -3,10 +3,17 @@ and the central-leader form, on hand-built skeletons with known truth."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from pipeline.skeleton_analysis import AnalysisConfig, analyse_skeleton
+from pipeline.skeleton_analysis import (
+    AnalysisConfig,
+    _continuation_scores,
+    analyse_skeleton,
+    subtree_reach,
+)
 from pipeline.space_colonization import Skeleton, grow_skeleton
 from tests.pipeline.synthetic_tree import (
     TrueTree,
@@ -245,6 +252,42 @@ def test_the_leader_is_not_lost_to_a_scaffold_that_turns_less_at_a_low_junction(
     assert st.trunk == (0, *leader)
     assert sorted(br.nodes[1:] for br in st.primaries) == sorted(
         [tuple(low), tuple(mid), tuple(high)])
+
+
+def test_the_leader_does_not_end_in_a_spur_where_its_chain_crosses_a_thick_trunk() -> None:
+    # A new tree (130, hard set ids 111-140, a 6 cm trunk): 0.30 m up, the chain sat on
+    # the trunk's surface, 4 cm off its axis; the leader went on through a child that
+    # crossed the trunk (6 cm sideways, 2.5 cm down) and then up, while a 3 cm spur went
+    # straight on. The turn weight made the spur the leader's continuation: the trunk
+    # ended 0.33 m up and the whole leader was one "primary", its scaffolds laterals.
+    b = _Builder()
+    low = b.run(0, (0, -0.16, 1), 0.28)
+    surface = low[-1]
+    b.nodes.append(b.nodes[surface] + np.array([0.0, 0.01, 0.026]))  # the spur, a leaf
+    b.parent.append(surface)
+    spur = len(b.nodes) - 1
+    b.nodes.append(b.nodes[surface] + np.array([0.008, 0.058, -0.025]))  # across
+    b.parent.append(surface)
+    across = len(b.nodes) - 1
+    leader = [across, *b.run(across, (0, 0, 1), 0.40)]
+    scaffolds = [b.run(leader[-1], direction(0, 30), 0.60)]
+    leader += b.run(leader[-1], (0, 0, 1), 0.40)
+    scaffolds.append(b.run(leader[-1], direction(120, 30), 0.60))
+    leader += b.run(leader[-1], (0, 0, 1), 0.60)
+    skel = b.skeleton()
+    st = analyse_skeleton(skel, AnalysisConfig(form="central-leader"))
+    assert spur not in st.trunk
+    assert st.trunk == (0, *low, *leader)
+    assert sorted(br.nodes[1:] for br in st.primaries) == sorted(tuple(x) for x in scaffolds)
+    # The premise: by the score alone (the spur leads on only 3 cm) the spur wins.
+    cfg = AnalysisConfig(form="central-leader")
+    leader_cfg = replace(cfg, continuation_turn_weight=cfg.leader_turn_weight)
+    score, lead = _continuation_scores(skel.nodes, skel.children(),
+                                       subtree_reach(skel, skel.children()), [0, *low],
+                                       leader_cfg)
+    kids = list(skel.children()[surface])
+    assert score[kids.index(spur)] > score[kids.index(across)]
+    assert lead[kids.index(spur)] < 0.05
 
 
 def test_a_path_drawn_onto_a_laterals_base_for_a_stretch_keeps_to_the_primary() -> None:
