@@ -26,7 +26,9 @@
   is the grower's decision.
 - `pulled_path`: around the cut the skeleton bends off a straight line by more than
   `flag_pulled_rms` over `flag_pulled_window` either side: growth pulled it toward a
-  lateral or leaves, so the cut may lie beside the wood.
+  lateral or leaves, so the cut may lie beside the wood; or the cloud around the path
+  there is three times the branch's thickness (another branch merges with it); or the
+  cloud across the branch at the cut is not around the cut (`flag_off_wood_margin`).
 A robot cuts unattended only where a point has no flag. The confidence is 1 with no
 flag and each flag multiplies it by its factor below. Pure.
 """
@@ -305,6 +307,38 @@ def _thick_cut_reason(branch: Branch, point: PruningPoint, skeleton: Skeleton,
             "points merge with it there, so the cut may lie beside the wood")
 
 
+def _off_wood_reason(point: PruningPoint, points: np.ndarray, radius: float,
+                     cfg: AnalysisConfig) -> str | None:
+    """The cloud across the branch at the cut (a slab flag_off_wood_slab either side,
+    within flag_off_wood_reach radii or 3 cm of the cut's line) is centred farther from
+    the cut than the radius plus flag_off_wood_margin, or is almost empty: the cut lies
+    beside the seen wood. The slab's points are the near side of the branch as the views
+    saw it, so their median sits about 0.6 radii off a cut on the axis. On trees 111-140
+    (generated after the other flags) two cuts sat 1.6 and 2.0 cm outside a primary's
+    surface at a lateral's junction, unflagged: the slab there held 2 points, and was
+    centred 2.5 cm (2.5 radii) off; no unflagged cut on a primary of the hard sets is
+    centred more than 1.2 radii off."""
+    if cfg.flag_off_wood_margin <= 0.0 or not np.isfinite(radius) or radius <= 0.0:
+        return None
+    axis = np.asarray(point.direction, dtype=float)
+    axis = axis / max(float(np.linalg.norm(axis)), 1e-12)
+    rel = points - np.asarray(point.position, dtype=float)
+    along = rel @ axis
+    across = rel - along[:, None] * axis
+    reach = max(cfg.flag_off_wood_reach * radius, 0.03)
+    slab = (np.abs(along) <= cfg.flag_off_wood_slab) & (np.linalg.norm(across, axis=1) <= reach)
+    n = int(np.count_nonzero(slab))
+    if n < cfg.flag_off_wood_min_points:
+        return (f"the cloud has {n} point{'s' if n != 1 else ''} across the branch at the cut "
+                f"(within {reach * 100:.0f} cm): the cut may lie off the seen wood")
+    offset = float(np.linalg.norm(np.median(across[slab], axis=0)))
+    if offset <= radius + cfg.flag_off_wood_margin:
+        return None
+    return (f"the wood across the branch at the cut is centred {offset * 100:.1f} cm from it "
+            f"(the branch's radius is {radius * 1000:.0f} mm): the cut may lie beside the "
+            "wood")
+
+
 def _near_clutter_cut(branch: Branch, skeleton: Skeleton, junctions: set[int],
                       reach: float) -> bool:
     """The branch passes a node where clutter was cut away, or comes within `reach` of
@@ -381,8 +415,10 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
             flags.append(CLUTTER_CUT)
             reasons.append("a member running down to the ground (a post or weeds) touched "
                            "this branch and was cut away: where the branch goes on is unsure")
+        radius = p.branch_radius if p.branch_radius is not None else float("nan")
         pulled = [r for r in (_pulled_path_reason(branch, p, cfg),
-                              _thick_cut_reason(branch, p, skeleton, fit, cfg)) if r]
+                              _thick_cut_reason(branch, p, skeleton, fit, cfg),
+                              _off_wood_reason(p, pts, radius, cfg)) if r]
         if pulled:
             flags.append(PULLED_PATH)
             reasons.append("; ".join(pulled))

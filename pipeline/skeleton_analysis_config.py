@@ -243,6 +243,24 @@ class AnalysisConfig:
         "compared (at least half the growth step, so that a node is in it), m",
         min=0.0
     )
+    flag_off_wood_margin: float = opt(
+        0.01, "pulled_path: a cut is flagged when the cloud in a slab across the branch at "
+        "the cut (flag_off_wood_slab either side, within flag_off_wood_reach branch radii "
+        "or 3 cm of its line) is centred farther from it than the branch's radius plus "
+        "this (the benchmark's 'on the branch' tolerance), or holds fewer than "
+        "flag_off_wood_min_points points: the cut lies beside the seen wood, m; 0: off",
+        min=0.0
+    )
+    flag_off_wood_slab: float = opt(
+        0.01, "pulled_path: half-width of that slab along the branch, m", min=0.001
+    )
+    flag_off_wood_reach: float = opt(
+        3.0, "pulled_path: the slab's reach from the cut, in branch radii (at least 3 cm)",
+        min=1.0
+    )
+    flag_off_wood_min_points: int = opt(
+        5, "pulled_path: fewer points than this in the slab: no wood seen at the cut", min=1
+    )
     flag_pulled_window: float = opt(
         0.10, "pulled_path: the arc either side of the cut whose straightness is measured, m",
         min=0.0

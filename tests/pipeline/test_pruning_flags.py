@@ -16,6 +16,7 @@ from pipeline.pruning_flags import (
     GAP_BRIDGED,
     Box,
     _near_clutter_cut,
+    _off_wood_reason,
     _pulled_path_reason,
     _thick_cut_reason,
     flag_pruning_points,
@@ -349,6 +350,53 @@ def test_a_cut_where_the_cloud_measures_thick_is_flagged(at_cut: float, flagged:
     assert _thick_cut_reason(branch, _point_on(branch, 0.2), skel, fit, AnalysisConfig()) is None  # type: ignore[arg-type]
     off = AnalysisConfig(flag_thick_cut_ratio=0.0)
     assert _thick_cut_reason(branch, _point_on(branch, 0.53), skel, fit, off) is None  # type: ignore[arg-type]
+
+
+def _half_cylinder(radius: float, seed: int = 0) -> np.ndarray:
+    """The side of a branch along x (axis y = 0, z = 1) that a camera on -y sees: points
+    on the half of its surface facing -y, about 2 mm apart, with 1 mm of noise."""
+    rng = np.random.default_rng(seed)
+    n = int(0.2 / 0.002 * np.pi * radius / 0.002)
+    phi = rng.uniform(np.pi, 2 * np.pi, n)  # sin(phi) <= 0: the -y side
+    pts = np.c_[rng.uniform(-0.1, 0.1, n), radius * np.sin(phi), 1.0 + radius * np.cos(phi)]
+    return pts + rng.normal(0.0, 0.001, pts.shape)
+
+
+def _cut_at(position: tuple[float, float, float], radius: float) -> PruningPoint:
+    return PruningPoint(id=0, branch_id=1, position=np.asarray(position, float),
+                        direction=np.array([1.0, 0.0, 0.0]), distance_from_branch_start=0.5,
+                        branch_length=0.8, branch_radius=radius, edge=(0, 1),
+                        edge_fraction=0.0)
+
+
+@pytest.mark.parametrize(("off_axis", "flagged"), [(0.0, False), (0.008, False),
+                                                   (-0.015, False), (0.02, True),
+                                                   (-0.035, True)])
+def test_a_cut_beside_the_seen_wood_is_flagged(off_axis: float, flagged: bool) -> None:
+    # Trees 111-140 (generated after the other flags): at a lateral's junction two cuts
+    # lay 1.6 and 2.0 cm outside a 9-10 mm primary's surface, unflagged. The seen side of
+    # a branch is centred about 0.7 radii off its axis toward the camera (here -y): a cut
+    # within the radius + 1 cm of that centre is not flagged, one farther is, on either
+    # side (+0.02 m: 2.7 cm from it; -0.035 m: 2.8 cm).
+    radius = 0.01
+    points = _half_cylinder(radius)
+    cut = _cut_at((0.0, off_axis, 1.0), radius)
+    reason = _off_wood_reason(cut, points, radius, AnalysisConfig())
+    assert (reason is not None) == flagged
+    if flagged:
+        assert "beside the wood" in reason
+    assert _off_wood_reason(cut, points, radius, AnalysisConfig(flag_off_wood_margin=0.0)) is None
+
+
+def test_a_cut_where_no_wood_was_seen_is_flagged() -> None:
+    radius = 0.01
+    points = _half_cylinder(radius)
+    points = points[np.abs(points[:, 0]) > 0.02]  # a 4 cm hole in the view at the cut
+    reason = _off_wood_reason(_cut_at((0.0, 0.0, 1.0), radius), points, radius, AnalysisConfig())
+    assert reason is not None and "0 points across the branch" in reason
+    # Without a radius (no model attached) nothing is said.
+    assert _off_wood_reason(_cut_at((0.0, 0.0, 1.0), radius), points, float("nan"),
+                            AnalysisConfig()) is None
 
 
 def _line(a: tuple[float, float, float], b: tuple[float, float, float], n: int) -> np.ndarray:
