@@ -190,7 +190,8 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         # Only with a full chord behind: the root sits on the lowest slice's centroid, a
         # few cm off the axis above it, and its one edge alone made a 37 deg "turn" that
         # ended hard tree 5's trunk 4 cm up (its first primary then took in 22 cm of it).
-        if turns[best] > cfg.trunk_max_turn_rad and len(trunk) > cfg.turn_window:
+        if (turns[best] > cfg.trunk_max_turn_rad and len(trunk) > cfg.turn_window
+                and not _hop_on_the_trunk(nodes, children, kids, incoming, cur, cfg)):
             break
         trunk.append(int(kids[best]))
     if cfg.trunk_max_length > 0:
@@ -199,6 +200,22 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
     if cfg.junction_reach > 0:
         trunk = _extend_through_junction(skel, children, trunk, cfg)
     return _extend_to_top_fork(skel, children, trunk, cfg.top_fork_merge_length)
+
+
+def _hop_on_the_trunk(nodes: np.ndarray, children: list[np.ndarray], kids: np.ndarray,
+                      incoming: np.ndarray, cur: int, cfg: AnalysisConfig) -> bool:
+    """The walk's one followable child turns too much over turn_window edges, but one
+    edge farther its chord is within trunk_max_turn: the chain hopped across a thick
+    trunk and goes on up it. No branch leaves there to end the trunk (new tree 159, a
+    5.4 cm trunk: 0.18 m up the chain stepped 3.4 cm across the trunk, a 37 deg turn
+    over two edges, 16 deg over three; the trunk ended there, the 0.3 m of trunk above
+    was taken into one primary and the tree's other two primaries were its laterals).
+    At a fork the turn test stands as it is."""
+    if len(kids) != 1:
+        return False
+    farther = _descendants_at(children, int(kids[0]), cfg.turn_window)
+    return min(_angle(incoming, nodes[far] - nodes[cur]) for far in farther) <= \
+        cfg.trunk_max_turn_rad
 
 
 def _off_the_tip(skel: Skeleton, children: list[np.ndarray], trunk: list[int],

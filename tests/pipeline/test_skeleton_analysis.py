@@ -234,3 +234,55 @@ def test_a_short_chain_beside_the_trunk_at_the_root_is_not_taken_for_it(form: st
         assert len(st.trunk) > 10
     before = analyse_skeleton(skel, AnalysisConfig(form=form, trunk_spur_share=0.0))
     assert before.trunk[1] == top + 1  # the chain, without the share rule
+
+
+def test_a_chain_hopping_across_a_thick_trunk_does_not_end_it() -> None:
+    # New tree 159 (an old tree, trunk radius 5.4 cm, step 5.4 cm): 0.18 m up the chain
+    # stepped 3.4 cm across the trunk and 1.1 cm up, beside a 3.6 cm leaf spur, then went
+    # straight up it again. Over two edges that is a 37 deg turn, over three 16 deg: the
+    # trunk ended at the hop, the trunk above went into one primary, and the tree's other
+    # primaries became its laterals (1 primary of 3).
+    step = 0.054
+    nodes = [np.array([-0.003, -0.002, 0.03]), np.array([-0.007, 0.005, 0.082]),
+             np.array([-0.01, -0.003, 0.12]), np.array([-0.012, 0.011, 0.177])]
+    parent = [-1, 0, 1, 2]
+    hop_from = len(nodes) - 1
+    nodes.append(np.array([-0.015, 0.004, 0.213]))  # the spur, a leaf
+    parent.append(hop_from)
+    nodes.append(np.array([-0.014, -0.023, 0.188]))  # across the trunk
+    parent.append(hop_from)
+    for _ in range(6):  # straight up again, to z = 0.51
+        nodes.append(nodes[-1] + [0.0, 0.0, step])
+        parent.append(len(nodes) - 2)
+    top = len(nodes) - 1
+    _three_primaries(nodes, parent, top, 0.04)
+    skel = Skeleton(np.array(nodes), np.array(parent), parameters={"trunk_radius": 0.054})
+    st = analyse_skeleton(skel)
+    assert st.trunk[-1] == top
+    assert len(st.primaries) == 3
+    assert all(b.length == pytest.approx(0.72, abs=0.01) for b in st.primaries)
+    # The premise: over turn_window edges the hop turns more than trunk_max_turn.
+    cfg = AnalysisConfig()
+    incoming = skel.nodes[hop_from] - skel.nodes[1]
+    two_on = skel.nodes[hop_from + 3] - skel.nodes[hop_from]
+    cos = incoming @ two_on / (np.linalg.norm(incoming) * np.linalg.norm(two_on))
+    assert math.acos(cos) > cfg.trunk_max_turn_rad
+
+
+def test_a_trunk_turning_into_its_one_branch_still_ends_there() -> None:
+    # The hop's longer look is for a chain that goes straight on after it: a trunk whose
+    # chain turns 50 deg and keeps that way (a primary rising from a stub's top) ends at
+    # the turn as before.
+    step = 0.04
+    nodes = [np.zeros(3)]
+    parent = [-1]
+    for _ in range(9):  # the trunk, up to z = 0.36
+        nodes.append(nodes[-1] + [0.0, 0.0, step])
+        parent.append(len(nodes) - 2)
+    bend = len(nodes) - 1
+    d = np.array([math.sin(math.radians(50)), 0.0, math.cos(math.radians(50))])
+    for _ in range(15):
+        nodes.append(nodes[-1] + step * d)
+        parent.append(len(nodes) - 2)
+    st = analyse_skeleton(Skeleton(np.array(nodes), np.array(parent)))
+    assert st.trunk[-1] == bend
