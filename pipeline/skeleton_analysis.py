@@ -172,6 +172,7 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
                                      replace(cfg, continuation_turn_weight=cfg.leader_turn_weight),
                                      skip_spurs=True)
         return path
+    trunk_radius = float(skel.parameters.get("trunk_radius", float("nan")))
     while True:
         cur = trunk[-1]
         kids = followable(cur)
@@ -190,9 +191,13 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         # Only with a full chord behind: the root sits on the lowest slice's centroid, a
         # few cm off the axis above it, and its one edge alone made a 37 deg "turn" that
         # ended hard tree 5's trunk 4 cm up (its first primary then took in 22 cm of it).
-        if (turns[best] > cfg.trunk_max_turn_rad and len(trunk) > cfg.turn_window
-                and not _hop_on_the_trunk(nodes, children, kids, incoming, cur, cfg)):
-            break
+        if turns[best] > cfg.trunk_max_turn_rad and len(trunk) > cfg.turn_window:
+            hop = _hop_on_the_trunk(nodes, skel.parent, children, kids, incoming, cur, cfg,
+                                    trunk_radius)
+            if not hop:
+                break
+            trunk.extend(hop)
+            continue
         trunk.append(int(kids[best]))
     if cfg.trunk_max_length > 0:
         trunk = _cap_trunk(skel, children, trunk, cfg)
@@ -202,20 +207,43 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
     return _extend_to_top_fork(skel, children, trunk, cfg.top_fork_merge_length)
 
 
-def _hop_on_the_trunk(nodes: np.ndarray, children: list[np.ndarray], kids: np.ndarray,
-                      incoming: np.ndarray, cur: int, cfg: AnalysisConfig) -> bool:
-    """The walk's one followable child turns too much over turn_window edges, but one
-    edge farther its chord is within trunk_max_turn: the chain hopped across a thick
-    trunk and goes on up it. No branch leaves there to end the trunk (new tree 159, a
-    5.4 cm trunk: 0.18 m up the chain stepped 3.4 cm across the trunk, a 37 deg turn
-    over two edges, 16 deg over three; the trunk ended there, the 0.3 m of trunk above
-    was taken into one primary and the tree's other two primaries were its laterals).
-    At a fork the turn test stands as it is."""
-    if len(kids) != 1:
-        return False
-    farther = _descendants_at(children, int(kids[0]), cfg.turn_window)
-    return min(_angle(incoming, nodes[far] - nodes[cur]) for far in farther) <= \
-        cfg.trunk_max_turn_rad
+def _hop_on_the_trunk(nodes: np.ndarray, parent: np.ndarray, children: list[np.ndarray],
+                      kids: np.ndarray, incoming: np.ndarray, cur: int, cfg: AnalysisConfig,
+                      trunk_radius: float) -> list[int]:
+    """The walk's one followable child turns too much over turn_window edges, but its
+    own edge is a step across the trunk and one edge farther the chain is back within
+    trunk_max_turn: the chain hopped across a thick trunk and goes on up it. Returns the
+    nodes from the child to that farther node (taken whole: the hop itself would spoil
+    the next chords), or [] when it is no such hop. No branch leaves there to end the
+    trunk (new tree 159, a 5.4 cm trunk: 0.18 m up the chain stepped 3.4 cm across the
+    trunk, its edge 75 deg off the trunk's line, a 37 deg turn over two edges and 16 deg
+    over three; the trunk ended there, its 0.3 m above went into one primary and the
+    tree's other two primaries were its laterals). At a fork the turn test stands as it
+    is. The hop stays inside the trunk: the child and the farther node within
+    trunk_side_width measured trunk radii of the trunk's line (no measured radius: no
+    hop), and the child's edge turns twice trunk_max_turn or more, a step, not a bend
+    (AdTree's tree7, whose walk had run up a limb: a 26 deg bend an edge; taken as a hop
+    the trunk went a metre farther up the limb)."""
+    if len(kids) != 1 or not (np.isfinite(trunk_radius) and trunk_radius > 0.0):
+        return []
+    kid = int(kids[0])
+    if _angle(incoming, nodes[kid] - nodes[cur]) < 2.0 * cfg.trunk_max_turn_rad:
+        return []
+    axis = _unit(incoming)
+
+    def off_axis(v: int) -> float:
+        rel = nodes[v] - nodes[cur]
+        return float(np.linalg.norm(rel - (rel @ axis) * axis))
+
+    width = cfg.trunk_side_width * trunk_radius
+    if off_axis(kid) > width:
+        return []
+    for far in (int(v) for v in _descendants_at(children, kid, cfg.turn_window)):
+        if (far != kid and off_axis(far) <= width
+                and _angle(incoming, nodes[far] - nodes[cur]) <= cfg.trunk_max_turn_rad):
+            up = _path_to_root(parent, far)
+            return up[: up.index(kid) + 1][::-1]
+    return []
 
 
 def _off_the_tip(skel: Skeleton, children: list[np.ndarray], trunk: list[int],

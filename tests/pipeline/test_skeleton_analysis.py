@@ -267,6 +267,9 @@ def test_a_chain_hopping_across_a_thick_trunk_does_not_end_it() -> None:
     two_on = skel.nodes[hop_from + 3] - skel.nodes[hop_from]
     cos = incoming @ two_on / (np.linalg.norm(incoming) * np.linalg.norm(two_on))
     assert math.acos(cos) > cfg.trunk_max_turn_rad
+    # On a trunk of 2 cm radius a 3.4 cm step is no hop inside it: the trunk ends there.
+    thin = Skeleton(skel.nodes, skel.parent, parameters={"trunk_radius": 0.02})
+    assert analyse_skeleton(thin).trunk[-1] == hop_from
 
 
 def test_a_trunk_turning_into_its_one_branch_still_ends_there() -> None:
