@@ -193,6 +193,19 @@ def test_a_small_tree_in_a_mostly_unreached_cloud_is_check_not_fail() -> None:
     assert not _small_tree_among_clutter(failing, 0.86, cfg)
     ringless = replace(tree, likeness=replace(tree.likeness, trunk_radius=float("nan")))
     assert not _small_tree_among_clutter(ringless, 0.86, cfg)
+    # A young tree's thin wood may fail the taper cue alone (tree 180 of a new hard set:
+    # a 1.5 cm trunk, rank correlation -0.13 against -0.2): still CHECK. With a thicker
+    # trunk, or with another cue failing too, it is not rescued.
+    taper = "the radius does not decrease toward the tips (rank correlation -0.13)"
+    thin = replace(tree, likeness=replace(tree.likeness, failed=(taper,), trunk_radius=0.015,
+                                          taper_correlation=-0.13))
+    assert _small_tree_among_clutter(thin, 0.86, cfg)
+    thick = replace(thin, likeness=replace(thin.likeness, trunk_radius=0.04))
+    assert not _small_tree_among_clutter(thick, 0.86, cfg)
+    two = replace(thin, likeness=replace(thin.likeness, failed=(taper, "only 40% ...")))
+    assert not _small_tree_among_clutter(two, 0.86, cfg)
+    strict = load_config(None, ["processing.small_tree_taper_radius=0"])
+    assert not _small_tree_among_clutter(thin, 0.86, strict)
 
 
 @pytest.mark.parametrize(("name", "points"), [
