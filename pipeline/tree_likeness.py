@@ -270,7 +270,8 @@ def tree_likeness(skeleton: Skeleton, points: np.ndarray, fit: SkeletonFit,
     if per_metre > cfg.max_forks_per_metre:
         failed.append(f"{per_metre:.1f} forks per metre of skeleton (a tree: <= "
                       f"{cfg.max_forks_per_metre:.0f})")
-    if taper >= cfg.max_taper_correlation:
+    thin_ring = bool(np.isfinite(trunk)) and trunk <= cfg.taper_min_trunk_radius
+    if taper >= cfg.max_taper_correlation and not thin_ring:
         failed.append(f"the radius does not decrease toward the tips (rank correlation "
                       f"{taper:+.2f})")
     is_tree = not cfg.enabled or len(failed) < cfg.min_failed_cues

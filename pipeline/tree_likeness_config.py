@@ -55,6 +55,13 @@ class TreeLikenessConfig:
         "below this (radii decrease toward the tips)",
         min=-1.0, max=1.0
     )
+    taper_min_trunk_radius: float = opt(
+        0.025, "the taper cue is not applied to a tree whose measured trunk ring is at most "
+        "this thick: a young tree's thin wood measures at the sensor's noise floor (72 "
+        "simulated young trees, 1.3-2.5 cm trunks: rank correlation -0.86 to -0.04; every "
+        "non-tree has no ring and keeps the cue), m; 0: always applied",
+        min=0.0
+    )
     stem_height: float = opt(
         0.2, "the base cue counts the skeleton's edges crossing a horizontal plane this "
         "high above the root, m",

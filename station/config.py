@@ -211,13 +211,6 @@ class ProcessingConfig:
         0.50, "one cleaning step removing more than this fraction of a given cloud makes "
         "the verdict 'check'", min=0.0, max=1.0
     )
-    small_tree_taper_radius: float = opt(
-        0.025, "a small tree among clutter (most of the cloud unreached, the base a tree: "
-        "'check', not 'fail') with a trunk radius at most this may fail the taper cue "
-        "alone: on a young tree's thin wood the measured radii sit at the noise floor "
-        "(59 simulated young trees: rank correlation -0.86 to -0.13), m; 0: every cue "
-        "must pass", min=0.0
-    )
 
 
 @dataclass(frozen=True)

@@ -354,23 +354,17 @@ def _flatness(tree: TreeResult) -> str | None:
 
 def _small_tree_among_clutter(tree: TreeResult, unreached: float, cfg: StationConfig) -> bool:
     """Most of the cloud unreached, yet what grew from its base is a tree: a trunk ring
-    measured, every tree-likeness cue passed, primaries found. A young tree (0.75-1.2 m,
+    measured, the tree-likeness test passed, primaries found. A young tree (0.75-1.2 m,
     1.3-2.5 cm trunk) is a small part of a cloud holding its neighbours' crowns, weeds, a
-    post and a wire (hard trees 6 and 49: 86 % unreached): CHECK, not "no tree". Noise
-    and an empty field have no ring and fail the cues. A thin trunk may fail the taper
-    cue alone (processing.small_tree_taper_radius): tree 180 of a new hard set (a 1.5 cm
-    trunk, 88 % of the cloud its neighbours' and clutter, all 3 primaries found, cuts
-    0.4-2.5 cm along) measured a rank correlation of -0.13 against the cue's -0.2 and was
-    called "no tree"."""
+    post and a wire (hard trees 6 and 49: 86 % unreached): CHECK, not "no tree". Noise,
+    a wall, a bush and an empty field have no ring. The test tolerates one failing cue
+    (likeness.min_failed_cues); so does this: young tree 203 of a new hard set (a 1.5 cm
+    trunk, 89 % of the cloud apart from it, all 3 primaries found) measured 5.2 forks
+    per metre of its short skeleton against the cue's 5 and was called "no tree"."""
     likeness = tree.likeness
-    if not (unreached > cfg.processing.max_unreached_tree and likeness is not None
+    return (unreached > cfg.processing.max_unreached_tree and likeness is not None
             and likeness.is_tree and bool(np.isfinite(likeness.trunk_radius))
-            and len(tree.structure.primaries) >= cfg.processing.min_primaries_ok):
-        return False
-    thin = likeness.trunk_radius <= cfg.processing.small_tree_taper_radius
-    taper_only = (len(likeness.failed) == 1
-                  and likeness.taper_correlation >= cfg.likeness.max_taper_correlation)
-    return not likeness.failed or (thin and taper_only)
+            and len(tree.structure.primaries) >= cfg.processing.min_primaries_ok)
 
 
 def _flag_checks(tree: TreeResult) -> list[str]:

@@ -85,6 +85,27 @@ def test_uniform_noise_is_not_a_tree(n: int) -> None:
     assert "fill a volume" in lk.failed[0]
 
 
+def test_the_taper_cue_is_not_asked_of_a_thin_trunk() -> None:
+    # A young tree's wood (trunk 1.3-2.5 cm) measures at the sensor's noise floor: tree
+    # 203 of a new hard set measured a rank correlation of -0.04. Here the cue's threshold
+    # is set so that the synthetic tree fails it; with the trunk ring under the floor it
+    # is not applied, with a floor of 0 it is.
+    points, skel, fit = _grown("tree-0")
+    trunk = float(skel.parameters["trunk_radius"])
+    strict = TreeLikenessConfig(max_taper_correlation=-0.99, taper_min_trunk_radius=0.0)
+    assert any("taper" in f or "radius does not decrease" in f
+               for f in tree_likeness(skel, points, fit, strict).failed)
+    young = TreeLikenessConfig(max_taper_correlation=-0.99,
+                               taper_min_trunk_radius=trunk + 0.001)
+    assert not any("radius does not decrease" in f
+                   for f in tree_likeness(skel, points, fit, young).failed)
+    # A ringless cloud keeps the cue whatever the floor (every non-tree is ringless).
+    wall_points, wall_skel, wall_fit = _grown("wall")
+    assert not np.isfinite(float(wall_skel.parameters.get("trunk_radius", float("nan"))))
+    assert any("radius does not decrease" in f for f in tree_likeness(
+        wall_skel, wall_points, wall_fit, TreeLikenessConfig(taper_min_trunk_radius=1.0)).failed)
+
+
 def test_a_wall_is_not_a_tree() -> None:
     lk = _likeness("wall")
     assert not lk.is_tree and len(lk.failed) >= 2

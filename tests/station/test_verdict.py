@@ -189,23 +189,17 @@ def test_a_small_tree_in_a_mostly_unreached_cloud_is_check_not_fail() -> None:
     assert tree.likeness is not None and tree.likeness.is_tree
     assert _small_tree_among_clutter(tree, 0.86, cfg)
     assert not _small_tree_among_clutter(tree, 0.5, cfg)  # under the FAIL threshold anyway
-    failing = replace(tree, likeness=replace(tree.likeness, failed=("no trunk",)))
+    # Not a tree by the likeness test (two cues failing): not rescued.
+    failing = replace(tree, likeness=replace(tree.likeness, failed=("a", "b"), is_tree=False))
     assert not _small_tree_among_clutter(failing, 0.86, cfg)
     ringless = replace(tree, likeness=replace(tree.likeness, trunk_radius=float("nan")))
     assert not _small_tree_among_clutter(ringless, 0.86, cfg)
-    # A young tree's thin wood may fail the taper cue alone (tree 180 of a new hard set:
-    # a 1.5 cm trunk, rank correlation -0.13 against -0.2): still CHECK. With a thicker
-    # trunk, or with another cue failing too, it is not rescued.
-    taper = "the radius does not decrease toward the tips (rank correlation -0.13)"
-    thin = replace(tree, likeness=replace(tree.likeness, failed=(taper,), trunk_radius=0.015,
-                                          taper_correlation=-0.13))
-    assert _small_tree_among_clutter(thin, 0.86, cfg)
-    thick = replace(thin, likeness=replace(thin.likeness, trunk_radius=0.04))
-    assert not _small_tree_among_clutter(thick, 0.86, cfg)
-    two = replace(thin, likeness=replace(thin.likeness, failed=(taper, "only 40% ...")))
-    assert not _small_tree_among_clutter(two, 0.86, cfg)
-    strict = load_config(None, ["processing.small_tree_taper_radius=0"])
-    assert not _small_tree_among_clutter(thin, 0.86, strict)
+    # One cue failing, as the test tolerates (young tree 203 of a new hard set: 5.2
+    # forks per metre of its short skeleton against 5): rescued, CHECK.
+    one = replace(tree, likeness=replace(tree.likeness, failed=("5.2 forks per metre",)))
+    assert _small_tree_among_clutter(one, 0.86, cfg)
+    fewer = replace(tree, structure=replace(tree.structure, branches=tree.structure.branches[:2]))
+    assert not _small_tree_among_clutter(fewer, 0.86, cfg)  # under min_primaries_ok
 
 
 @pytest.mark.parametrize(("name", "points"), [
