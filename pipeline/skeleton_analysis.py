@@ -146,8 +146,7 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         if len(kids) == 0:
             return kids
         lead = np.array([reach[k] + float(np.linalg.norm(nodes[k] - nodes[v])) for k in kids])
-        keep = (lead >= cfg.trunk_spur_length) & (lead >= cfg.trunk_spur_share * lead.max())
-        return np.asarray(kids)[keep] if keep.any() else kids
+        return np.asarray(kids)[_followable(lead, cfg)]
 
     # The beginning edge: the root's most upward edge (the trunk is near vertical).
     kids = followable(root)
@@ -205,6 +204,14 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
     if cfg.junction_reach > 0:
         trunk = _extend_through_junction(skel, children, trunk, cfg)
     return _extend_to_top_fork(skel, children, trunk, cfg.top_fork_merge_length)
+
+
+def _followable(lead: np.ndarray, cfg: AnalysisConfig) -> np.ndarray:
+    """Which children (by the length each leads on) a trunk may follow: not a spur shorter
+    than trunk_spur_length, nor one leading on less than trunk_spur_share of the
+    farthest-leading child; all of them when every one is such a spur."""
+    keep = (lead >= cfg.trunk_spur_length) & (lead >= cfg.trunk_spur_share * lead.max())
+    return keep if keep.any() else np.ones(len(lead), dtype=bool)
 
 
 def _hop_on_the_trunk(nodes: np.ndarray, parent: np.ndarray, children: list[np.ndarray],
@@ -452,8 +459,7 @@ def _continuation_path(nodes: np.ndarray, children: list[np.ndarray], reach: np.
             continue
         score, lead = _continuation_scores(nodes, children, reach, path, cfg)
         if skip_spurs:
-            spur = (lead < cfg.trunk_spur_length) | (lead < cfg.trunk_spur_share * lead.max())
-            score = np.where(spur & ~spur.all(), -np.inf, score)
+            score = np.where(_followable(lead, cfg), score, -np.inf)
         best = int(np.argmax(score))  # first of equals: deterministic
         if _is_ambiguous(score, lead, best, cfg):
             ambiguous.append(path[-1])
@@ -629,9 +635,9 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
         # ... so a branch leaving that chain leaves the trunk: a candidate of its own
         # (fresh tree 99: a 1.2 m primary left a chain grown up the trunk's surface 4.6
         # cm off its axis, and was counted a lateral of the primary the chain led to).
-        on_path, chain = set(path), set(beside)
+        taken = set(path) | set(beside) | on_trunk
         starts += [(v, int(k), _nearest(nodes, trunk, v)) for v in beside
-                   for k in children[v] if int(k) not in on_path | chain | on_trunk]
+                   for k in children[v] if int(k) not in taken]
         tail, tail_reason = 0.0, ""
         end = path_end(nodes, path, measured_radius, skeleton.bridged, cfg,
                        float(skeleton.parameters.get("scale_factor", 1.0)))
