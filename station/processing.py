@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+# First of the project's imports (imports before from-imports): before scipy is.
+import station.lean_numpy  # noqa: F401
 from fileio.atomic_io import (
     deferred_file_syncs,
     fsync_dir,
