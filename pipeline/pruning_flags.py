@@ -8,7 +8,9 @@
   little (a primary's natural tip is thin), or its path was ended where it ran on past the
   primary's tip (pipeline.foreign_tail: the reason says how).
 - `gap_bridged`: the branch, up to its tip, crosses nodes grown across an occlusion gap.
-- `fork_ambiguous`: at a fork on the branch two continuations scored close.
+- `fork_ambiguous`: at a fork on the branch two continuations scored close, or before
+  the cut the path turns off its line while a side branch leaving soon after goes on
+  along it (pipeline.path_detour: the primary may continue there).
 - `shared_base`: from its start the primary runs beside another for more than
   `flag_shared_base_length` (pipeline.shared_base), or its path shares
   `flag_shared_chain_nodes` skeleton nodes past its fork with another primary's
@@ -41,9 +43,16 @@ from dataclasses import replace
 import numpy as np
 
 from pipeline.line_fit import fit_line
+from pipeline.path_detour import detour_reason
 from pipeline.polyline import arc_lengths, polyline_distances, polyline_length
 from pipeline.shared_base import shared_run, trunk_parallel_run
-from pipeline.skeleton_analysis import AnalysisConfig, Branch, PruningPoint, TreeStructure
+from pipeline.skeleton_analysis import (
+    AnalysisConfig,
+    Branch,
+    PruningPoint,
+    TreeStructure,
+    subtree_reach,
+)
 from pipeline.skeleton_fit import SkeletonFit
 from pipeline.space_colonization import Skeleton
 
@@ -383,6 +392,8 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
     unreached = fit.distance > search_radius
     bridged = skeleton.bridged
     junctions = {int(j) for j in clutter_junctions}
+    children = skeleton.children()
+    reach = subtree_reach(skeleton, children)
     out: list[PruningPoint] = []
     for p in structure.pruning_points:
         branch = structure.branches[p.branch_id]
@@ -402,11 +413,18 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
         if gap:
             flags.append(GAP_BRIDGED)
             reasons.append("; ".join(gap))
+        forks = []
         if branch.ambiguous_forks:
-            flags.append(FORK_AMBIGUOUS)
             n = len(branch.ambiguous_forks)
-            reasons.append(f"{n} fork{'s' if n > 1 else ''} where two continuations scored "
-                           "close: the branch may go the other way")
+            forks.append(f"{n} fork{'s' if n > 1 else ''} where two continuations scored "
+                         "close: the branch may go the other way")
+        detour = detour_reason(branch, p.distance_from_branch_start, skeleton.nodes,
+                               children, reach, cfg)
+        if detour:
+            forks.append(detour)
+        if forks:
+            flags.append(FORK_AMBIGUOUS)
+            reasons.append("; ".join(forks))
         shared = _shared_base_reason(branch, structure, skeleton, fit, cfg)
         if shared is not None:
             flags.append(SHARED_BASE)

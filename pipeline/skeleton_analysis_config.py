@@ -265,6 +265,32 @@ class AnalysisConfig:
         0.10, "pulled_path: the arc either side of the cut whose straightness is measured, m",
         min=0.0
     )
+    flag_detour_turn_rad: float = opt(
+        math.radians(30.0), "fork_ambiguous: a path that turns more than this off its line "
+        "(its last flag_detour_window before a node against its next) before the cut, while "
+        "a side subtree leaving within flag_detour_reach farther on goes on along that line "
+        "(its end within flag_detour_align_rad of it), may have left the primary for a "
+        "lateral: the primary may continue along the side (flagged; the path is kept), rad; "
+        "0: off",
+        min=0.0, max=math.pi
+    )
+    flag_detour_align_rad: float = opt(
+        math.radians(10.0), "... the side's end (flag_detour_window along its longest path) "
+        "lies within this angle of the line, seen from where the path turned, and within "
+        "0.4 flag_detour_window of the line, rad",
+        min=0.0, max=math.pi / 2
+    )
+    flag_detour_window: float = opt(
+        0.15, "... the arc over which the line, the path's onward direction and the side's "
+        "direction are measured (the turn lies at least this far along the primary), m",
+        min=0.01
+    )
+    flag_detour_reach: float = opt(
+        0.30, "... how far past the turn along the path the side may leave, m", min=0.0
+    )
+    flag_detour_min_side: float = opt(
+        0.15, "... the side subtree's longest path is at least this long, m", min=0.0
+    )
     flag_shared_base_length: float = opt(
         0.15, "shared_base: a primary running beside another for more than this from their "
         "start is flagged (its start, and the cut by a third of this, unsure), m",

@@ -1,0 +1,92 @@
+"""A primary's path that turns off its line into a side branch while another branch,
+leaving soon after, goes on along that line (docs/pipeline-skeleton.md, "Detours").
+
+Where a primary is hidden for a stretch (leaves, another branch in front), growth can
+reach its far part from a lateral that leaves just before the hidden stretch: the
+skeleton then runs primary -> lateral, and the primary's far part hangs off the lateral
+as a side subtree. The path turns there, and the side subtree points back along the
+line the path had before the turn. Each of the continuation score's local choices can
+look fine (the lateral is the straighter way on where the path meets the side), so this
+is measured over the whole turn. Pure.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from pipeline.polyline import arc_lengths
+from pipeline.skeleton_analysis import AnalysisConfig, Branch
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+    if na < 1e-12 or nb < 1e-12:
+        return math.pi
+    return math.acos(max(-1.0, min(1.0, float(a @ b) / (na * nb))))
+
+
+def _side_end(nodes: np.ndarray, children: Sequence[np.ndarray], reach: np.ndarray,
+              top: int, start: int, window: float) -> np.ndarray:
+    """The point `window` along the side subtree's longest path from `top` via `start`
+    (its leaf, when the side is shorter)."""
+    walked, node = float(np.linalg.norm(nodes[start] - nodes[top])), start
+    while walked < window and len(children[node]):
+        kids = children[node]
+        nxt = int(kids[int(np.argmax([reach[k] + np.linalg.norm(nodes[k] - nodes[node])
+                                      for k in kids]))])
+        walked += float(np.linalg.norm(nodes[nxt] - nodes[node]))
+        node = nxt
+    return nodes[node]
+
+
+def detour_reason(branch: Branch, cut_distance: float, nodes: np.ndarray,
+                  children: Sequence[np.ndarray], reach: np.ndarray,
+                  cfg: AnalysisConfig) -> str | None:
+    """Words for the largest such detour before the cut (at `cut_distance` along the
+    branch's polyline), or None. `reach[v]`: the longest downward path below node v."""
+    if cfg.flag_detour_turn_rad <= 0:
+        return None
+    path, poly = branch.nodes, branch.polyline
+    arc = arc_lengths(poly)
+    window = cfg.flag_detour_window
+    on_path = set(path)
+    best: tuple[float, float, float, float] | None = None
+    for j in range(1, len(path) - 1):
+        top = path[j]
+        for kid in children[top]:
+            kid = int(kid)
+            if kid in on_path:
+                continue
+            side = reach[kid] + float(np.linalg.norm(nodes[kid] - nodes[top]))
+            if side < cfg.flag_detour_min_side:
+                continue
+            end = _side_end(nodes, children, reach, top, kid, window)
+            for k in range(1, j + 1):
+                if not window <= arc[k] < cut_distance or arc[j] - arc[k] > cfg.flag_detour_reach:
+                    continue
+                k0 = int(np.searchsorted(arc, arc[k] - window))
+                k1 = min(int(np.searchsorted(arc, arc[k] + window)), len(poly) - 1)
+                line = poly[k] - poly[k0]
+                length = float(np.linalg.norm(line))
+                if arc[k] - arc[k0] < 0.5 * window or length < 1e-9:
+                    continue  # too little of the path before the turn to give its line
+                turn = _angle(line, poly[k1] - poly[k])
+                if turn <= cfg.flag_detour_turn_rad:
+                    continue
+                rel = end - poly[k]
+                along = float(rel @ line) / length
+                off = float(np.linalg.norm(rel - along * line / length))
+                if (along > 0 and off < 0.4 * window
+                        and _angle(line, rel) < cfg.flag_detour_align_rad
+                        and (best is None or turn > best[0])):
+                    best = (turn, float(arc[k]), float(arc[j]), side)
+    if best is None:
+        return None
+    turn, at, leaves, side = best
+    return (f"at {at * 100:.0f} cm the path turns {math.degrees(turn):.0f} deg off its line, "
+            f"while a branch leaving at {leaves * 100:.0f} cm goes on along that line "
+            f"({side * 100:.0f} cm): the primary may continue there (the path may have "
+            "taken a lateral), so its length and cut are unsure")
