@@ -362,11 +362,14 @@ def _small_tree_among_clutter(tree: TreeResult, unreached: float, cfg: StationCo
     a wall, a bush and an empty field have no ring. The test tolerates one failing cue
     (likeness.min_failed_cues); so does this: young tree 203 of a new hard set (a 1.5 cm
     trunk, 89 % of the cloud apart from it, all 3 primaries found) measured 5.2 forks
-    per metre of its short skeleton against the cue's 5 and was called "no tree"."""
+    per metre of its short skeleton against the cue's 5 and was called "no tree". One
+    primary is enough: young tree 325 of a later set (1.5 cm trunk, every cue passed, 83 %
+    of the cloud apart from it) kept 1 of its 3 scaffolds (the others 0.22 m and hidden)
+    and was called "no tree"; it is CHECK with "only 1 primary branch found"."""
     likeness = tree.likeness
     return (unreached > cfg.processing.max_unreached_tree and likeness is not None
             and likeness.is_tree and bool(np.isfinite(likeness.trunk_radius))
-            and len(tree.structure.primaries) >= cfg.processing.min_primaries_ok)
+            and len(tree.structure.primaries) >= 1)
 
 
 def _flag_checks(tree: TreeResult) -> list[str]:

@@ -198,8 +198,42 @@ def test_a_small_tree_in_a_mostly_unreached_cloud_is_check_not_fail() -> None:
     # forks per metre of its short skeleton against 5): rescued, CHECK.
     one = replace(tree, likeness=replace(tree.likeness, failed=("5.2 forks per metre",)))
     assert _small_tree_among_clutter(one, 0.86, cfg)
-    fewer = replace(tree, structure=replace(tree.structure, branches=tree.structure.branches[:2]))
-    assert not _small_tree_among_clutter(fewer, 0.86, cfg)  # under min_primaries_ok
+    # One primary found (young tree 325 of a later hard set kept 1 of its 3 scaffolds):
+    # rescued; the verdict is CHECK for it. No primary: not rescued.
+    single = replace(tree, structure=replace(tree.structure, branches=tree.structure.branches[:2]))
+    assert len(single.structure.primaries) == 1
+    assert _small_tree_among_clutter(single, 0.86, cfg)
+    bare = replace(tree, structure=replace(tree.structure, branches=tree.structure.branches[:1]))
+    assert not _small_tree_among_clutter(bare, 0.86, cfg)
+
+
+def test_one_primary_of_a_small_tree_among_clutter_is_check(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from pipeline.cylinder_mesh import MeshConfig
+    from pipeline.pipe_model import ModelConfig
+    from pipeline.skeleton_analysis import AnalysisConfig
+    from pipeline.space_colonization import SkeletonConfig
+    from pipeline.tree_analysis import analyse_tree
+    from station.config import load_config
+    from station.processing import _verdict
+
+    cfg = load_config(None, [])
+    tree = analyse_tree(sample_cloud(tapered_tree(), seed=1), SkeletonConfig(),
+                        AnalysisConfig(), ModelConfig(), MeshConfig(alpha_shape=False))
+    st = tree.structure
+    single = replace(st, branches=st.branches[:2], pruning_points=st.pruning_points[:1])
+    out = _verdict(None, replace(tree, structure=single, unreached_fraction=0.86,
+                                 apart_fraction=0.84, tree_unreached_fraction=0.0),
+                   cfg, "cloud", tmp_path, None, [], [])
+    assert out.verdict_level == "check"
+    assert "only 1 primary branch found" in out.checks
+    assert any("small part of the cloud" in c for c in out.checks)
+    bare = replace(st, branches=st.branches[:1], pruning_points=())
+    out = _verdict(None, replace(tree, structure=bare, unreached_fraction=0.86,
+                                 apart_fraction=0.84, tree_unreached_fraction=0.0),
+                   cfg, "cloud", tmp_path, None, [], [])
+    assert out.verdict_level == "fail"
 
 
 @pytest.mark.parametrize(("name", "points"), [
