@@ -16,8 +16,9 @@
   `flag_shared_chain_nodes` skeleton nodes past its fork with another primary's
   (`shared_chain`), or its skeleton ran beside the trunk and that part was taken as
   trunk (`Branch.trunk_run`), or the trunk's top below it is branch-thin
-  (`thin_trunk_top`): the trunk top, and so where the primary starts and where it is
-  cut, is unsure.
+  (`thin_trunk_top`), or a side branch as long as most of its rest leaves it
+  (pipeline.long_side: that side may be a primary, the path below it trunk): the trunk
+  top, and so where the primary starts and where it is cut, is unsure.
 - `clutter_cut`: a member running down to the ground (a trellis post, weeds) was cut away
   from the skeleton at a node of this branch or within analysis.clutter_reattach_distance
   of it, or the branch passes beside a removed post (pipeline.clutter_members): the
@@ -43,6 +44,7 @@ from dataclasses import replace
 import numpy as np
 
 from pipeline.line_fit import fit_line
+from pipeline.long_side import long_side_reason
 from pipeline.path_detour import detour_reason
 from pipeline.polyline import arc_lengths, polyline_distances, polyline_length
 from pipeline.shared_base import shared_run, trunk_parallel_run
@@ -425,10 +427,12 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
         if forks:
             flags.append(FORK_AMBIGUOUS)
             reasons.append("; ".join(forks))
-        shared = _shared_base_reason(branch, structure, skeleton, fit, cfg)
-        if shared is not None:
+        shared = [r for r in (_shared_base_reason(branch, structure, skeleton, fit, cfg),
+                              long_side_reason(branch, structure.labels, skeleton.nodes,
+                                               children, reach, cfg)) if r]
+        if shared:
             flags.append(SHARED_BASE)
-            reasons.append(shared)
+            reasons.append("; ".join(shared))
         if _near_clutter_cut(branch, skeleton, junctions, cfg.clutter_reattach_distance):
             flags.append(CLUTTER_CUT)
             reasons.append("a member running down to the ground (a post or weeds) touched "

@@ -296,6 +296,22 @@ class AnalysisConfig:
         "start is flagged (its start, and the cut by a third of this, unsure), m",
         min=0.0
     )
+    flag_long_side_length: float = opt(
+        0.8, "shared_base: a primary with a side branch labelled lateral at least this long, "
+        "leaving at least flag_long_side_min_along from its start and at least "
+        "flag_long_side_share as long as the path's rest past it, is flagged (the side may "
+        "be a primary, the path below it trunk), m; 0: off",
+        min=0.0
+    )
+    flag_long_side_share: float = opt(
+        0.7, "... the side's length against the primary's rest past the junction",
+        min=0.0
+    )
+    flag_long_side_min_along: float = opt(
+        0.15, "... the junction lies at least this far along the primary (nearer, the side "
+        "parts from the trunk's top: shared_chain's case), m",
+        min=0.0
+    )
     flag_shared_chain_nodes: int = opt(
         2, "shared_base: a primary whose path shares this many skeleton nodes or more past "
         "its fork with another primary's (one chain for both: they part above the trunk) "

@@ -10,6 +10,7 @@ from pipeline.pruning_flags import FORK_AMBIGUOUS, flag_pruning_points
 from pipeline.skeleton_analysis import AnalysisConfig, analyse_skeleton, subtree_reach
 from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton
+from tests.pipeline.chain_skeleton import ChainSkeleton
 
 R = 0.082
 WIDE = ((-5.0, -5.0, -1.0), (5.0, 5.0, 5.0))
@@ -17,31 +18,11 @@ LINE = np.array([1.0, 0.0, 0.5]) / np.linalg.norm([1.0, 0.0, 0.5])  # the primar
 LATERAL = np.array([0.5, 0.0, 1.0]) / np.linalg.norm([0.5, 0.0, 1.0])  # 37 deg off it
 
 
-class _Builder:
-    """Chains of nodes 4 cm apart, as the skeleton stage grows them."""
-
-    def __init__(self) -> None:
-        self.nodes, self.parent = [np.zeros(3)], [-1]
-
-    def chain(self, start: int, end: np.ndarray) -> int:
-        a = self.nodes[start]
-        n = max(2, int(np.ceil(np.linalg.norm(end - a) / 0.04)) + 1)
-        for q in a + np.linspace(0.0, 1.0, n)[1:, None] * (end - a):
-            self.parent.append(start)
-            self.nodes.append(q)
-            start = len(self.nodes) - 1
-        return start
-
-    def skeleton(self) -> Skeleton:
-        return Skeleton(np.array(self.nodes), np.array(self.parent),
-                        parameters={"trunk_radius": 0.03})
-
-
 def _tree(side: str | None) -> Skeleton:
     """A trunk to 0.6 m and three primaries from its top. The first runs 0.35 m along
     LINE, then turns up a lateral for 0.55 m; `side`: from the lateral 12 cm past the
     turn, a branch back onto LINE and on along it to 0.5 m ("line"), or away ("away")."""
-    b = _Builder()
+    b = ChainSkeleton()
     top_node = b.chain(0, np.array([0.0, 0.0, 0.6]))
     top = b.nodes[top_node]
     turn = top + 0.35 * LINE

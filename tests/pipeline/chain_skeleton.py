@@ -1,0 +1,29 @@
+"""Skeletons built chain by chain, nodes 4 cm apart as the skeleton stage grows them
+(tests only)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.space_colonization import Skeleton
+
+
+class ChainSkeleton:
+    """Nodes and parents, grown from a root at the origin by straight chains."""
+
+    def __init__(self) -> None:
+        self.nodes, self.parent = [np.zeros(3)], [-1]
+
+    def chain(self, start: int, end: np.ndarray) -> int:
+        """A straight chain from node `start` to `end`; its last node."""
+        a = self.nodes[start]
+        n = max(2, int(np.ceil(np.linalg.norm(end - a) / 0.04)) + 1)
+        for q in a + np.linspace(0.0, 1.0, n)[1:, None] * (end - a):
+            self.parent.append(start)
+            self.nodes.append(q)
+            start = len(self.nodes) - 1
+        return start
+
+    def skeleton(self, trunk_radius: float = 0.03) -> Skeleton:
+        return Skeleton(np.array(self.nodes), np.array(self.parent),
+                        parameters={"trunk_radius": trunk_radius})
