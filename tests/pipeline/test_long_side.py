@@ -6,14 +6,10 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.long_side import long_side_reason
-from pipeline.pruning_flags import SHARED_BASE, flag_pruning_points
+from pipeline.pruning_flags import SHARED_BASE
 from pipeline.skeleton_analysis import AnalysisConfig, analyse_skeleton, subtree_reach
-from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton
-from tests.pipeline.chain_skeleton import ChainSkeleton
-
-R = 0.082
-WIDE = ((-5.0, -5.0, -1.0), (5.0, 5.0, 5.0))
+from tests.pipeline.chain_skeleton import ChainSkeleton, flags_along_x
 
 
 def _tree(side_length: float) -> Skeleton:
@@ -32,22 +28,14 @@ def _tree(side_length: float) -> Skeleton:
     return b.skeleton()
 
 
-def _first_primary(skel: Skeleton) -> tuple[tuple[str, ...], str]:
-    points = skel.nodes + np.random.default_rng(0).normal(0.0, 0.002, skel.nodes.shape)
-    st = analyse_skeleton(skel)
-    flagged = flag_pruning_points(st, skel, points, fit_points(skel, points, R), R, WIDE)
-    point = max(flagged.pruning_points, key=lambda p: float(p.position[0]))
-    return point.flags, " ".join(point.flag_reasons)
-
-
 def test_a_side_as_long_as_the_primarys_rest_is_shared_base() -> None:
-    flags, words = _first_primary(_tree(0.9))
+    flags, words = flags_along_x(_tree(0.9))
     assert SHARED_BASE in flags
     assert "may be a primary and the path below it trunk" in words
 
 
 def test_a_short_lateral_is_not() -> None:
-    flags, words = _first_primary(_tree(0.4))
+    flags, words = flags_along_x(_tree(0.4))
     assert SHARED_BASE not in flags and "may be a primary" not in words
 
 

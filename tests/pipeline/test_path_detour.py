@@ -6,14 +6,11 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.path_detour import detour_reason
-from pipeline.pruning_flags import FORK_AMBIGUOUS, flag_pruning_points
+from pipeline.pruning_flags import FORK_AMBIGUOUS
 from pipeline.skeleton_analysis import AnalysisConfig, analyse_skeleton, subtree_reach
-from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton
-from tests.pipeline.chain_skeleton import ChainSkeleton
+from tests.pipeline.chain_skeleton import ChainSkeleton, flags_along_x
 
-R = 0.082
-WIDE = ((-5.0, -5.0, -1.0), (5.0, 5.0, 5.0))
 LINE = np.array([1.0, 0.0, 0.5]) / np.linalg.norm([1.0, 0.0, 0.5])  # the primary's line
 LATERAL = np.array([0.5, 0.0, 1.0]) / np.linalg.norm([0.5, 0.0, 1.0])  # 37 deg off it
 
@@ -39,23 +36,15 @@ def _tree(side: str | None) -> Skeleton:
     return b.skeleton()
 
 
-def _first_primary_flags(skel: Skeleton) -> tuple[tuple[str, ...], str]:
-    points = skel.nodes + np.random.default_rng(0).normal(0.0, 0.002, skel.nodes.shape)
-    st = analyse_skeleton(skel)
-    flagged = flag_pruning_points(st, skel, points, fit_points(skel, points, R), R, WIDE)
-    point = max(flagged.pruning_points, key=lambda p: float(p.position[0]))  # along +x
-    return point.flags, " ".join(point.flag_reasons)
-
-
 def test_a_path_turning_into_a_lateral_while_its_line_goes_on_is_fork_ambiguous() -> None:
-    flags, words = _first_primary_flags(_tree("line"))
+    flags, words = flags_along_x(_tree("line"))
     assert FORK_AMBIGUOUS in flags
     assert "turns 37 deg off its line" in words and "may continue there" in words
 
 
 def test_the_same_bend_without_a_branch_on_its_line_is_not_flagged() -> None:
     for side in (None, "away"):
-        flags, words = _first_primary_flags(_tree(side))
+        flags, words = flags_along_x(_tree(side))
         assert "off its line" not in words
         assert FORK_AMBIGUOUS not in flags
 
