@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from pipeline.polyline import arc_lengths
-from pipeline.skeleton_analysis import AnalysisConfig, Branch
+from pipeline.skeleton_analysis import AnalysisConfig, Branch, lead_length
 
 
 def long_side_reason(branch: Branch, labels: Sequence[str], nodes: np.ndarray,
@@ -39,7 +39,7 @@ def long_side_reason(branch: Branch, labels: Sequence[str], nodes: np.ndarray,
             kid = int(kid)
             if kid in on_path or labels[kid] != "lateral":
                 continue
-            side = float(reach[kid] + np.linalg.norm(nodes[kid] - nodes[path[j]]))
+            side = lead_length(nodes, reach, path[j], kid)
             if (side >= cfg.flag_long_side_length and side >= cfg.flag_long_side_share * rest
                     and (best is None or side > best[0])):
                 best = (side, float(arc[j]), rest)

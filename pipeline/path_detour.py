@@ -18,14 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from pipeline.polyline import arc_lengths
-from pipeline.skeleton_analysis import AnalysisConfig, Branch
-
-
-def _angle(a: np.ndarray, b: np.ndarray) -> float:
-    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
-    if na < 1e-12 or nb < 1e-12:
-        return math.pi
-    return math.acos(max(-1.0, min(1.0, float(a @ b) / (na * nb))))
+from pipeline.skeleton_analysis import AnalysisConfig, Branch, angle_between, lead_length
 
 
 def _side_end(nodes: np.ndarray, children: Sequence[np.ndarray], reach: np.ndarray,
@@ -35,11 +28,30 @@ def _side_end(nodes: np.ndarray, children: Sequence[np.ndarray], reach: np.ndarr
     walked, node = float(np.linalg.norm(nodes[start] - nodes[top])), start
     while walked < window and len(children[node]):
         kids = children[node]
-        nxt = int(kids[int(np.argmax([reach[k] + np.linalg.norm(nodes[k] - nodes[node])
-                                      for k in kids]))])
+        nxt = int(kids[int(np.argmax([lead_length(nodes, reach, node, k) for k in kids]))])
         walked += float(np.linalg.norm(nodes[nxt] - nodes[node]))
         node = nxt
     return nodes[node]
+
+
+def _turns(poly: np.ndarray, arc: np.ndarray, cut_distance: float, window: float,
+           min_turn: float) -> list[tuple[int, np.ndarray, float]]:
+    """(vertex, its incoming line, turn) at each vertex before the cut, at least `window`
+    along, where the path's next `window` turns more than `min_turn` off its last
+    `window` (the line)."""
+    out = []
+    for k in range(1, len(poly) - 1):
+        if not window <= arc[k] < cut_distance:
+            continue
+        k0 = int(np.searchsorted(arc, arc[k] - window))
+        k1 = min(int(np.searchsorted(arc, arc[k] + window)), len(poly) - 1)
+        line = poly[k] - poly[k0]
+        if arc[k] - arc[k0] < 0.5 * window or float(np.linalg.norm(line)) < 1e-9:
+            continue  # too little of the path before the turn to give its line
+        turn = angle_between(line, poly[k1] - poly[k])
+        if turn > min_turn:
+            out.append((k, line / float(np.linalg.norm(line)), turn))
+    return out
 
 
 def detour_reason(branch: Branch, cut_distance: float, nodes: np.ndarray,
@@ -52,35 +64,26 @@ def detour_reason(branch: Branch, cut_distance: float, nodes: np.ndarray,
     path, poly = branch.nodes, branch.polyline
     arc = arc_lengths(poly)
     window = cfg.flag_detour_window
+    turns = _turns(poly, arc, cut_distance, window, cfg.flag_detour_turn_rad)
+    if not turns:
+        return None
     on_path = set(path)
     best: tuple[float, float, float, float] | None = None
     for j in range(1, len(path) - 1):
         top = path[j]
-        for kid in children[top]:
-            kid = int(kid)
-            if kid in on_path:
-                continue
-            side = reach[kid] + float(np.linalg.norm(nodes[kid] - nodes[top]))
+        for kid in (int(k) for k in children[top] if int(k) not in on_path):
+            side = lead_length(nodes, reach, top, kid)
             if side < cfg.flag_detour_min_side:
                 continue
             end = _side_end(nodes, children, reach, top, kid, window)
-            for k in range(1, j + 1):
-                if not window <= arc[k] < cut_distance or arc[j] - arc[k] > cfg.flag_detour_reach:
-                    continue
-                k0 = int(np.searchsorted(arc, arc[k] - window))
-                k1 = min(int(np.searchsorted(arc, arc[k] + window)), len(poly) - 1)
-                line = poly[k] - poly[k0]
-                length = float(np.linalg.norm(line))
-                if arc[k] - arc[k0] < 0.5 * window or length < 1e-9:
-                    continue  # too little of the path before the turn to give its line
-                turn = _angle(line, poly[k1] - poly[k])
-                if turn <= cfg.flag_detour_turn_rad:
+            for k, line, turn in turns:
+                if k > j or arc[j] - arc[k] > cfg.flag_detour_reach:
                     continue
                 rel = end - poly[k]
-                along = float(rel @ line) / length
-                off = float(np.linalg.norm(rel - along * line / length))
+                along = float(rel @ line)
+                off = float(np.linalg.norm(rel - along * line))
                 if (along > 0 and off < 0.4 * window
-                        and _angle(line, rel) < cfg.flag_detour_align_rad
+                        and angle_between(line, rel) < cfg.flag_detour_align_rad
                         and (best is None or turn > best[0])):
                     best = (turn, float(arc[k]), float(arc[j]), side)
     if best is None:

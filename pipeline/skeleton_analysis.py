@@ -108,7 +108,8 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / n if n > 1e-12 else v
 
 
-def _angle(a: np.ndarray, b: np.ndarray) -> float:
+def angle_between(a: np.ndarray, b: np.ndarray) -> float:
+    """The angle between two vectors, rad (a zero vector counts as perpendicular)."""
     c = float(np.dot(_unit(a), _unit(b)))
     return math.acos(max(-1.0, min(1.0, c)))
 
@@ -145,7 +146,7 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         kids = children[v]
         if len(kids) == 0:
             return kids
-        lead = np.array([reach[k] + float(np.linalg.norm(nodes[k] - nodes[v])) for k in kids])
+        lead = np.array([lead_length(nodes, reach, v, k) for k in kids])
         return np.asarray(kids)[_followable(lead, cfg)]
 
     # The beginning edge: the root's most upward edge (the trunk is near vertical).
@@ -183,7 +184,7 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         # Every path `turn_window` edges down through each child, not only straight on:
         # at a crowded junction a node pulled sideways can carry the trunk's real
         # continuation as its second child.
-        turns = [min(_angle(incoming, nodes[far] - nodes[cur])
+        turns = [min(angle_between(incoming, nodes[far] - nodes[cur])
                      for far in _descendants_at(children, int(k), cfg.turn_window - 1))
                  for k in kids]
         best = int(np.argmin(turns))
@@ -234,7 +235,7 @@ def _hop_on_the_trunk(nodes: np.ndarray, parent: np.ndarray, children: list[np.n
     if len(kids) != 1 or not (np.isfinite(trunk_radius) and trunk_radius > 0.0):
         return []
     kid = int(kids[0])
-    if _angle(incoming, nodes[kid] - nodes[cur]) < 2.0 * cfg.trunk_max_turn_rad:
+    if angle_between(incoming, nodes[kid] - nodes[cur]) < 2.0 * cfg.trunk_max_turn_rad:
         return []
     axis = _unit(incoming)
 
@@ -247,7 +248,7 @@ def _hop_on_the_trunk(nodes: np.ndarray, parent: np.ndarray, children: list[np.n
         return []
     for far in (int(v) for v in _descendants_at(children, kid, cfg.turn_window)):
         if (far != kid and off_axis(far) <= width
-                and _angle(incoming, nodes[far] - nodes[cur]) <= cfg.trunk_max_turn_rad):
+                and angle_between(incoming, nodes[far] - nodes[cur]) <= cfg.trunk_max_turn_rad):
             up = _path_to_root(parent, far)
             return up[: up.index(kid) + 1][::-1]
     return []
@@ -275,7 +276,7 @@ def _off_the_tip(skel: Skeleton, children: list[np.ndarray], trunk: list[int],
         v = trunk[i]
         need = max(floor, cfg.short_primary_ratio * above)
         sides = [int(k) for k in children[v] if int(k) not in on_trunk]
-        if any(reach[k] + float(np.linalg.norm(nodes[k] - nodes[v])) >= need for k in sides):
+        if any(lead_length(nodes, reach, v, k) >= need for k in sides):
             return trunk[: i + 1]
     return trunk
 
@@ -318,8 +319,8 @@ def _extend_through_junction(skel: Skeleton, children: list[np.ndarray], trunk: 
     on_trunk = set(trunk)
 
     def long_children(v: int) -> int:
-        return sum(reach[k] + float(np.linalg.norm(nodes[k] - nodes[v]))
-                   >= cfg.min_primary_length for k in children[v])
+        return sum(lead_length(nodes, reach, v, k) >= cfg.min_primary_length
+                   for k in children[v])
 
     while True:
         top = trunk[-1]
@@ -334,7 +335,7 @@ def _extend_through_junction(skel: Skeleton, children: list[np.ndarray], trunk: 
             if dist > cfg.junction_reach:
                 continue
             if (len(children[v]) > 1 and long_children(v) >= 2
-                    and _angle(direction, nodes[v] - nodes[top]) <= cfg.trunk_max_turn_rad
+                    and angle_between(direction, nodes[v] - nodes[top]) <= cfg.trunk_max_turn_rad
                     and (best is None or dist < best[0])):
                 best = (dist, path)
             stack += [(int(k), dist + float(np.linalg.norm(nodes[k] - nodes[v])), [*path, int(k)])
@@ -343,6 +344,12 @@ def _extend_through_junction(skel: Skeleton, children: list[np.ndarray], trunk: 
             return trunk
         trunk = trunk + best[1]
         on_trunk.update(best[1])
+
+
+def lead_length(nodes: np.ndarray, reach: np.ndarray, top: int, child: int) -> float:
+    """How far the skeleton leads on from node `top` through its child `child`: the edge
+    to it plus the child's subtree_reach."""
+    return float(reach[child] + np.linalg.norm(nodes[child] - nodes[top]))
 
 
 def subtree_reach(skel: Skeleton, children: Sequence[Sequence[int]]) -> np.ndarray:
@@ -405,7 +412,7 @@ def _fork_turn(nodes: np.ndarray, path: list[int], children: list[np.ndarray],
             continue
         back = nodes[path[i]] - nodes[path[max(0, i - window)]]
         ahead = nodes[path[min(len(path) - 1, i + window)]] - nodes[path[i]]
-        total += _angle(back, ahead)
+        total += angle_between(back, ahead)
     return total
 
 
@@ -417,12 +424,12 @@ def _continuation_scores(nodes: np.ndarray, children: list[np.ndarray], reach: n
     cur = path[-1]
     kids = children[cur]
     incoming = nodes[cur] - nodes[_back_node(nodes, path, cfg)]
-    lead = np.array([reach[k] + float(np.linalg.norm(nodes[k] - nodes[cur])) for k in kids])
+    lead = np.array([lead_length(nodes, reach, cur, k) for k in kids])
     if float(np.linalg.norm(incoming)) < 1e-9:
         return lead / max(float(lead.max()), 1e-12), lead
     # The least turn over the paths `turn_window` edges down: a node pulled sideways at a
     # junction must not hide a straight continuation (as in the trunk walk).
-    turns = np.array([min(_angle(incoming, nodes[far] - nodes[cur])
+    turns = np.array([min(angle_between(incoming, nodes[far] - nodes[cur])
                           for far in _descendants_at(children, int(k), cfg.turn_window - 1))
                       for k in kids])
     score = lead / max(float(lead.max()), 1e-12) - cfg.continuation_turn_weight * turns / math.pi
