@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -54,11 +55,24 @@ def _turns(poly: np.ndarray, arc: np.ndarray, cut_distance: float, window: float
     return out
 
 
-def detour_reason(branch: Branch, cut_distance: float, nodes: np.ndarray,
-                  children: Sequence[np.ndarray], reach: np.ndarray,
-                  cfg: AnalysisConfig) -> str | None:
-    """Words for the largest such detour before the cut (at `cut_distance` along the
-    branch's polyline), or None. `reach[v]`: the longest downward path below node v."""
+@dataclass(frozen=True)
+class Detour:
+    """Where a primary's path turns off its line while a side subtree goes on along it."""
+
+    turn: float  # rad, the path's turn off its line
+    at: float  # m along the branch's polyline where the path turns (vertex `vertex`)
+    vertex: int  # index into the branch's nodes / polyline of the turn
+    leaves: float  # m along the branch where the side subtree leaves
+    top: int  # the path's node the side subtree leaves from
+    side_start: int  # the side subtree's first node (a child of `top`)
+    side: float  # m, the side subtree's longest path from `top`
+
+
+def find_detour(branch: Branch, cut_distance: float, nodes: np.ndarray,
+                children: Sequence[np.ndarray], reach: np.ndarray,
+                cfg: AnalysisConfig) -> Detour | None:
+    """The largest such detour before `cut_distance` along the branch's polyline, or None.
+    `reach[v]`: the longest downward path below node v."""
     if cfg.flag_detour_turn_rad <= 0:
         return None
     path, poly = branch.nodes, branch.polyline
@@ -68,7 +82,7 @@ def detour_reason(branch: Branch, cut_distance: float, nodes: np.ndarray,
     if not turns:
         return None
     on_path = set(path)
-    best: tuple[float, float, float, float] | None = None
+    best: Detour | None = None
     for j in range(1, len(path) - 1):
         top = path[j]
         for kid in (int(k) for k in children[top] if int(k) not in on_path):
@@ -84,12 +98,20 @@ def detour_reason(branch: Branch, cut_distance: float, nodes: np.ndarray,
                 off = float(np.linalg.norm(rel - along * line))
                 if (along > 0 and off < 0.4 * window
                         and angle_between(line, rel) < cfg.flag_detour_align_rad
-                        and (best is None or turn > best[0])):
-                    best = (turn, float(arc[k]), float(arc[j]), side)
-    if best is None:
+                        and (best is None or turn > best.turn)):
+                    best = Detour(turn, float(arc[k]), k, float(arc[j]), top, kid, side)
+    return best
+
+
+def detour_reason(branch: Branch, cut_distance: float, nodes: np.ndarray,
+                  children: Sequence[np.ndarray], reach: np.ndarray,
+                  cfg: AnalysisConfig) -> str | None:
+    """Words for the largest such detour before the cut (at `cut_distance` along the
+    branch's polyline), or None. `reach[v]`: the longest downward path below node v."""
+    d = find_detour(branch, cut_distance, nodes, children, reach, cfg)
+    if d is None:
         return None
-    turn, at, leaves, side = best
-    return (f"at {at * 100:.0f} cm the path turns {math.degrees(turn):.0f} deg off its line, "
-            f"while a branch leaving at {leaves * 100:.0f} cm goes on along that line "
-            f"({side * 100:.0f} cm): the primary may continue there (the path may have "
+    return (f"at {d.at * 100:.0f} cm the path turns {math.degrees(d.turn):.0f} deg off its "
+            f"line, while a branch leaving at {d.leaves * 100:.0f} cm goes on along that line "
+            f"({d.side * 100:.0f} cm): the primary may continue there (the path may have "
             "taken a lateral), so its length and cut are unsure")

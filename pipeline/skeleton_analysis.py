@@ -451,18 +451,25 @@ def _back_node(nodes: np.ndarray, path: list[int], cfg: AnalysisConfig) -> int:
 
 def _continuation_path(nodes: np.ndarray, children: list[np.ndarray], reach: np.ndarray,
                        path: list[int], cfg: AnalysisConfig,
-                       skip_spurs: bool = False) -> tuple[list[int], list[int]]:
+                       skip_spurs: bool = False,
+                       prefer: frozenset[int] = frozenset()) -> tuple[list[int], list[int]]:
     """Extend `path` to a leaf, at each fork into the best-scoring child. Returns the path
     and the forks where another child leading on at least fork_ambiguity_min_length
     scored within fork_ambiguity_margin of the one taken. `skip_spurs`: never into a
     child the trunk walk would not follow (trunk_spur_length, trunk_spur_share) while
-    another child leads on."""
+    another child leads on. A child in `prefer` is taken at its fork (a detour's side
+    hung back on the primary: pipeline.detour_rehang), and the fork counts as ambiguous."""
     path = list(path)
     ambiguous: list[int] = []
     while len(children[path[-1]]):
         kids = children[path[-1]]
         if len(kids) == 1:
             path.append(int(kids[0]))
+            continue
+        preferred = [i for i, k in enumerate(kids) if int(k) in prefer]
+        if preferred:
+            ambiguous.append(path[-1])
+            path.append(int(kids[preferred[0]]))
             continue
         score, lead = _continuation_scores(nodes, children, reach, path, cfg)
         if skip_spurs:
@@ -500,12 +507,14 @@ def _ambiguous_forks(nodes: np.ndarray, children: list[np.ndarray], reach: np.nd
 
 def _best_path(skel: Skeleton, children: list[np.ndarray], depth: np.ndarray, pb: int,
                start: int, cfg: AnalysisConfig,
-               reach: np.ndarray | None = None) -> tuple[list[int], float, list[int]]:
+               reach: np.ndarray | None = None,
+               prefer: frozenset[int] = frozenset()) -> tuple[list[int], float, list[int]]:
     """The candidate primary from beginning point pb through `start`: its nodes, its
     length and its ambiguous forks."""
     reach = subtree_reach(skel, children) if reach is None else reach
     if cfg.primary_selection == "continuation":
-        path, ambiguous = _continuation_path(skel.nodes, children, reach, [pb, start], cfg)
+        path, ambiguous = _continuation_path(skel.nodes, children, reach, [pb, start], cfg,
+                                             prefer=prefer)
         return path, float(depth[path[-1]] - depth[pb]), ambiguous
     leaves = _subtree_leaves(children, start)
     lengths = depth[leaves] - depth[pb]
@@ -598,12 +607,14 @@ def _pruning_point(pid: int, branch: Branch, cfg: AnalysisConfig,
 
 def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
                      radii: np.ndarray | None = None,
-                     measured_radius: np.ndarray | None = None) -> TreeStructure:
+                     measured_radius: np.ndarray | None = None,
+                     prefer: frozenset[int] = frozenset()) -> TreeStructure:
     """Label the skeleton and place the pruning points. Raises NoTrunkError for a skeleton
     without an edge. A tree without primaries gives no pruning points (not an error).
     With `radii` (per node, from the pipe model) the pruning points get branch_radius.
     `measured_radius` (per node, from the cloud: pipeline.skeleton_fit; NaN where not
-    measured) lets a path that runs down into thickening wood end (pipeline.foreign_tail)."""
+    measured) lets a path that runs down into thickening wood end (pipeline.foreign_tail).
+    `prefer`: children a primary's path takes at their fork (pipeline.detour_rehang)."""
     cfg = config or AnalysisConfig()
     children = skeleton.children()
     trunk = _trunk(skeleton, children, cfg)
@@ -630,7 +641,8 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
         (pb, int(k), None) for pb in beginnings for k in children[pb] if int(k) not in on_trunk]
     while starts:
         pb, start, anchor = starts.pop(0)
-        path, length, ambiguous = _best_path(skeleton, children, depth, pb, start, cfg, reach)
+        path, length, ambiguous = _best_path(skeleton, children, depth, pb, start, cfg, reach,
+                                             prefer)
         if anchor is not None:  # from the trunk's axis, not from the chain beside it
             length += float(np.linalg.norm(nodes[start] - nodes[anchor])
                             - np.linalg.norm(nodes[start] - nodes[pb]))

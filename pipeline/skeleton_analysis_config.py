@@ -270,7 +270,8 @@ class AnalysisConfig:
         "(its last flag_detour_window before a node against its next) before the cut, while "
         "a side subtree leaving within flag_detour_reach farther on goes on along that line "
         "(its end within flag_detour_align_rad of it), may have left the primary for a "
-        "lateral: the primary may continue along the side (flagged; the path is kept), rad; "
+        "lateral: the primary may continue along the side (flagged; rehang_detours then hangs "
+        "the side from the turn), rad; "
         "0: off",
         min=0.0, max=math.pi
     )
@@ -290,6 +291,12 @@ class AnalysisConfig:
     )
     flag_detour_min_side: float = opt(
         0.15, "... the side subtree's longest path is at least this long, m", min=0.0
+    )
+    rehang_detours: bool = opt(
+        True, "where fork_ambiguous finds a detour (flag_detour_*), hang the side subtree "
+        "that goes on along the line from the node where the path turned (a bridged edge "
+        "across the hidden stretch) and label again: the primary is then measured along "
+        "its line (its cut stays flagged, gap_bridged); false keeps the path (flag only)"
     )
     flag_shared_base_length: float = opt(
         0.15, "shared_base: a primary running beside another for more than this from their "

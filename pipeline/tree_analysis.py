@@ -16,6 +16,7 @@ import numpy as np
 
 from pipeline.clutter_members import cut_ground_members
 from pipeline.cylinder_mesh import MeshConfig, alpha_shape_mesh, cone_mesh, prune_with_radii
+from pipeline.detour_rehang import rehang_detours
 from pipeline.leaf_blobs import find_leaf_blobs
 from pipeline.leaf_clusters import cut_leaf_clusters
 from pipeline.pipe_model import ModelConfig, RootRadiusFit, estimate_root_radius, pipe_radii
@@ -148,6 +149,17 @@ def analyse_tree(
     radii = pipe_radii(skeleton, root_radius, model_cfg)
     cloud_fit = fit_points(skeleton, points, search_radius)
     structure = analyse_skeleton(skeleton, analysis_cfg, radii, cloud_fit.node_radius)
+    rehung = rehang_detours(skeleton, structure, analysis_cfg)
+    if rehung.moved:  # a primary's far part hung off a lateral: on its own line again
+        skeleton = rehung.skeleton
+        radii = pipe_radii(skeleton, root_radius, model_cfg)
+        cloud_fit = fit_points(skeleton, points, search_radius)
+        structure = analyse_skeleton(skeleton, analysis_cfg, radii, cloud_fit.node_radius,
+                                     frozenset(rehung.moved))
+        spans = ", ".join(f"{s * 100:.0f}" for s in rehung.span)
+        notes.append(f"{len(rehung.moved)} primary far part{'s' if len(rehung.moved) > 1 else ''}"
+                     f" grown from a lateral hung back on the primary's line across a hidden "
+                     f"stretch ({spans} cm bridged)")
     notes.extend(_rejected_notes(structure, analysis_cfg))
     structure = flag_pruning_points(structure, skeleton, points, cloud_fit, search_radius,
                                     crop_box, analysis_cfg, leaves.reindex(clutter.junctions),

@@ -43,3 +43,28 @@ def flags_along_x(skel: Skeleton) -> tuple[tuple[str, ...], str]:
     flagged = flag_pruning_points(st, skel, points, fit_points(skel, points, R), R, WIDE)
     point = max(flagged.pruning_points, key=lambda p: float(p.position[0]))
     return point.flags, " ".join(point.flag_reasons)
+
+
+LINE = np.array([1.0, 0.0, 0.5]) / np.linalg.norm([1.0, 0.0, 0.5])  # the primary's line
+LATERAL = np.array([0.5, 0.0, 1.0]) / np.linalg.norm([0.5, 0.0, 1.0])  # 37 deg off it
+
+
+def detour_tree(side: str | None) -> Skeleton:
+    """A trunk to 0.6 m and three primaries from its top. The first runs 0.35 m along
+    LINE, then turns up a lateral for 0.55 m; `side`: from the lateral 12 cm past the
+    turn, a branch back onto LINE and on along it to 0.5 m ("line"), or away ("away")."""
+    b = ChainSkeleton()
+    top_node = b.chain(0, np.array([0.0, 0.0, 0.6]))
+    top = b.nodes[top_node]
+    turn = top + 0.35 * LINE
+    at_turn = b.chain(top_node, turn)
+    first = b.chain(at_turn, turn + 0.12 * LATERAL)
+    b.chain(first, turn + 0.55 * LATERAL)
+    if side == "line":
+        back = b.chain(first, turn + 0.30 * LINE)
+        b.chain(back, turn + 0.50 * LINE)
+    elif side == "away":
+        b.chain(first, turn + 0.12 * LATERAL + 0.40 * np.array([0.0, 1.0, 0.0]))
+    for azimuth in (2.2, 4.2):
+        b.chain(top_node, top + 0.8 * np.array([np.cos(azimuth), np.sin(azimuth), 0.5]))
+    return b.skeleton()
