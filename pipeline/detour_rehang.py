@@ -46,7 +46,8 @@ def rehang_detours(skeleton: Skeleton, structure: TreeStructure,
         branch = structure.branches[p.branch_id]
         d = find_detour(branch, p.distance_from_branch_start, skeleton.nodes, children,
                         reach, cfg)
-        if d is None or d.vertex == 0 or branch.nodes[d.vertex] == d.top:
+        if (d is None or d.vertex == 0 or branch.nodes[d.vertex] == d.top
+                or d.side < cfg.rehang_min_side):
             continue
         arc = arc_lengths(branch.polyline)
         first = int(np.searchsorted(arc, d.at - cfg.flag_detour_window))

@@ -298,6 +298,12 @@ class AnalysisConfig:
         "across the hidden stretch) and label again: the primary is then measured along "
         "its line (its cut stays flagged, gap_bridged); false keeps the path (flag only)"
     )
+    rehang_min_side: float = opt(
+        0.18, "rehang_detours: only a side subtree whose longest path is at least this long "
+        "is hung back (a shorter one was as often a lateral's twig: hard trees 116, 187, "
+        "308, 364), m",
+        min=0.0
+    )
     flag_shared_base_length: float = opt(
         0.15, "shared_base: a primary running beside another for more than this from their "
         "start is flagged (its start, and the cut by a third of this, unsure), m",

@@ -55,7 +55,8 @@ def test_nothing_is_moved_without_a_side_on_the_line_or_with_the_rule_off() -> N
         skel = detour_tree(side)
         assert rehang_detours(skel, analyse_skeleton(skel), AnalysisConfig()).moved == ()
     skel: Skeleton = detour_tree("line")
-    for cfg in (AnalysisConfig(rehang_detours=False), AnalysisConfig(flag_detour_turn_rad=0.0)):
+    for cfg in (AnalysisConfig(rehang_detours=False), AnalysisConfig(flag_detour_turn_rad=0.0),
+                AnalysisConfig(rehang_min_side=0.5)):  # the side is about 0.4 m
         rehung = rehang_detours(skel, analyse_skeleton(skel), cfg)
         assert rehung.moved == () and rehung.skeleton is skel
 
