@@ -304,6 +304,27 @@ class AnalysisConfig:
         "308, 364), m",
         min=0.0
     )
+    unreached_branch_min_points: int = opt(
+        50, "a cluster of at least this many points the skeleton never reached (farther "
+        "than the search radius), within skeleton.apart_distance of it, elongated, long "
+        "and neither near vertical nor near horizontal (unreached_branch_*) is a branch "
+        "the skeleton may lack: CHECK (pipeline/unreached_branches.py); 0: off",
+        min=0
+    )
+    unreached_branch_min_elongation: float = opt(
+        10.0, "... its first principal variance at least this times its second", min=1.0
+    )
+    unreached_branch_min_length: float = opt(
+        0.15, "... at least this long along its axis, m", min=0.0
+    )
+    unreached_branch_min_rise_rad: float = opt(
+        math.radians(5.0), "... its axis at least this far above the horizontal (a wire "
+        "is not a branch), rad", min=0.0, max=math.pi / 2
+    )
+    unreached_branch_max_rise_rad: float = opt(
+        math.radians(75.0), "... and at most this (a post or a ball's stand is not), rad",
+        min=0.0, max=math.pi / 2
+    )
     flag_shared_base_length: float = opt(
         0.15, "shared_base: a primary running beside another for more than this from their "
         "start is flagged (its start, and the cut by a third of this, unsure), m",

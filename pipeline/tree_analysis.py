@@ -31,6 +31,7 @@ from pipeline.tree_likeness import (
     cloud_dimension,
     tree_likeness,
 )
+from pipeline.unreached_branches import UnreachedBranch, unreached_branches
 
 # Mean of the three hand-measured root radii in the paper (4.1, 3.4, 4.0 cm): used only
 # when the trunk slice cannot give an estimate, and said so in the notes.
@@ -58,6 +59,8 @@ class TreeResult:
     tree_unreached_fraction: float = 0.0  # of the rest (the tree's), not reached
     leaf_blobs: int = 0  # detached dead-leaf clusters left out of the growth
     leaf_blob_mask: np.ndarray | None = None  # (N,) over the input cloud; None: no blob
+    # Branch-shaped clusters near the tree the skeleton never reached (a hidden base)
+    unreached_branches: tuple[UnreachedBranch, ...] = ()
     timings_s: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -164,6 +167,9 @@ def analyse_tree(
     structure = flag_pruning_points(structure, skeleton, points, cloud_fit, search_radius,
                                     crop_box, analysis_cfg, leaves.reindex(clutter.junctions),
                                     cloud[blobs.mask])
+    missed = unreached_branches(points, cloud_fit.distance, search_radius,
+                                float(skeleton.parameters.get("point_spacing", 0.005)),
+                                skeleton_cfg.apart_distance, analysis_cfg)
     likeness = tree_likeness(skeleton, points, cloud_fit, likeness_cfg, seed, dimension,
                              grown)
     tick("analysis")
@@ -182,6 +188,7 @@ def analyse_tree(
         apart_fraction=skeleton.apart_points / max(len(cloud), 1),
         tree_unreached_fraction=skeleton.tree_unreached_fraction,
         leaf_blobs=blobs.blobs, leaf_blob_mask=blobs.mask if blobs.blobs else None,
+        unreached_branches=missed,
         timings_s=timings, notes=notes,
     )
 

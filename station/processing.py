@@ -417,6 +417,17 @@ def _registration_checks(rec: Reconstruction, cfg: StationConfig) -> list[str]:
     return out
 
 
+def _unreached_branch_check(tree: TreeResult) -> str:
+    """Words for the branch-shaped clusters near the tree that the skeleton never reached
+    (pipeline.unreached_branches)."""
+    found = tree.unreached_branches
+    first = found[0]
+    more = f" (and {len(found) - 1} more)" if len(found) > 1 else ""
+    return (f"a branch-shaped cluster of {first.points} points ({first.length * 100:.0f} cm "
+            f"long, {first.distance * 100:.0f} cm from the skeleton){more} was not reached "
+            "by the skeleton: a branch hidden at its base may be missing, with its cut")
+
+
 def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, label: str,
              out: Path, tree_id: int | None, notes: list[str],
              checks: list[str]) -> ProcessOutcome:
@@ -447,6 +458,8 @@ def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, l
                       "from it) were not reached by the skeleton (above "
                       f"{cfg.processing.max_unreached_ok:.0%}): parts of the tree may be "
                       "missing")
+    if tree.unreached_branches and not no_tree:
+        checks.append(_unreached_branch_check(tree))
     if small_tree:
         checks.append(f"{unreached:.0%} of the cloud was not reached by the skeleton: the "
                       "tree grown from the base is a small part of the cloud (a young tree "

@@ -361,3 +361,25 @@ def test_a_detached_leaf_cluster_is_counted_and_said(tmp_path: Path) -> None:
     orange = (np.asarray(data.cloud_colors) == LEAF_RGB).all(axis=1)
     assert data.leaf_points == int(tree.leaf_blob_mask.sum()) > 0
     assert orange.any() and orange.sum() <= data.leaf_points
+
+
+def test_a_branch_piece_the_skeleton_never_reached_near_the_trunk_is_check(
+        tmp_path: Path) -> None:
+    # What is seen of a primary hidden at its base (end-on to one camera, behind the trunk
+    # from the other; hard tree 464 was OK with such a 0.82 m primary missing): 25 cm of
+    # branch starting 25 cm from the trunk, beyond every bridge, rising 26 deg.
+    rng = np.random.default_rng(3)
+    direction = np.array([-0.09, 1.0, 0.5]) / np.linalg.norm([-0.09, 1.0, 0.5])
+    u = np.cross(direction, [0.0, 0.0, 1.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(direction, u)
+    t = rng.uniform(0.0, 0.25, 1500)
+    a = rng.uniform(0.0, 2 * np.pi, 1500)
+    piece = (np.array([-0.02, 0.25, 0.33]) + t[:, None] * direction
+             + 0.012 * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * v))
+    points = np.vstack([sample_cloud(tapered_tree(), seed=1), piece])
+    out = tmp_path / "out"
+    code, err = _run("--cloud", str(_tree_file(tmp_path, points)), "--out", str(out))
+    assert code == exit_codes.OK and "CHECK" in err, err
+    checks = _result(out)["outcome"]["checks"]
+    assert any("branch-shaped cluster" in c and "hidden at its base" in c for c in checks)
