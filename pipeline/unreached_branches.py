@@ -5,8 +5,10 @@ A primary seen end-on from one camera and behind the trunk from the other has it
 stretch hidden: what is seen of it starts 25-50 cm out from the trunk, beyond every
 bridge, and growth never reaches it (hard tree 464: a 0.82 m primary missed, the tree
 OK). Its laterals and pieces make elongated clusters within reach of the tree, not
-apart from it. Such a cluster means the skeleton may lack a branch and its cut. Posts
-and ball stands (near vertical) and wires (near horizontal) are not counted. Pure.
+apart from it. Such a cluster means the skeleton may lack a branch and its cut; on the
+hard sets it was more often a neighbour's branch reaching in, which the operator tells
+at a glance, so the verdict names both. Posts and ball stands (near vertical) and wires
+(near horizontal) are not counted. Pure.
 """
 
 from __future__ import annotations

@@ -425,7 +425,8 @@ def _unreached_branch_check(tree: TreeResult) -> str:
     more = f" (and {len(found) - 1} more)" if len(found) > 1 else ""
     return (f"a branch-shaped cluster of {first.points} points ({first.length * 100:.0f} cm "
             f"long, {first.distance * 100:.0f} cm from the skeleton){more} was not reached "
-            "by the skeleton: a branch hidden at its base may be missing, with its cut")
+            "by the skeleton: a branch of this tree hidden at its base (then missing, with "
+            "its cut) or a neighbour's branch reaching in; check that no primary is missing")
 
 
 def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, label: str,

@@ -382,4 +382,5 @@ def test_a_branch_piece_the_skeleton_never_reached_near_the_trunk_is_check(
     code, err = _run("--cloud", str(_tree_file(tmp_path, points)), "--out", str(out))
     assert code == exit_codes.OK and "CHECK" in err, err
     checks = _result(out)["outcome"]["checks"]
-    assert any("branch-shaped cluster" in c and "hidden at its base" in c for c in checks)
+    assert any("branch-shaped cluster" in c and "hidden at its base" in c
+               and "check that no primary is missing" in c for c in checks)
