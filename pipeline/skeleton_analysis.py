@@ -737,7 +737,7 @@ def _off_the_trunk(nodes: np.ndarray, trunk: list[int], path: list[int], length:
 
 
 def _short_primary(length: float, longest: float, cfg: AnalysisConfig,
-                   near_rule: bool = True) -> bool:
+                   near_rule: bool = True, ratio: float | None = None) -> bool:
     """A candidate under the 50 cm rule that is a real scaffold, not a stub: at least
     short_primary_min_length and short_primary_ratio of the tree's longest candidate.
 
@@ -753,7 +753,10 @@ def _short_primary(length: float, longest: float, cfg: AnalysisConfig,
     if length < cfg.short_primary_min_length:
         return False
     near = near_rule and 0.0 < cfg.short_primary_near_length <= length
-    ratio = cfg.short_primary_near_ratio if near else cfg.short_primary_ratio
+    if near:
+        ratio = cfg.short_primary_near_ratio
+    elif ratio is None:
+        ratio = cfg.short_primary_ratio
     return length >= ratio * longest
 
 
@@ -784,7 +787,8 @@ def _promote_junction_primaries(skeleton: Skeleton, children: list[np.ndarray],
                 # The side branch itself must be of (short) primary length: a lateral
                 # leaving 10 cm up a young primary is not one.
                 short = side_length < cfg.min_primary_length
-                if short and not _short_primary(side_length, longest, cfg, near_rule=False):
+                if short and not _short_primary(side_length, longest, cfg, near_rule=False,
+                                                ratio=cfg.junction_side_ratio):
                     continue
                 path = [*branch.nodes[:i], *side]
                 new = Branch(len(branches), "primary", tuple(path), length, polyline,

@@ -105,8 +105,15 @@ class AnalysisConfig:
         min=0.0
     )
     short_primary_ratio: float = opt(
-        0.5, "a short primary is at least this fraction of the tree's longest candidate "
-        "(a stub or a dead branch beside 1 m primaries stays rejected)",
+        0.4, "a short primary is at least this fraction of the tree's longest candidate "
+        "(a stub or a dead branch beside 1 m primaries stays rejected; 0.5 before stop 24, "
+        "when junction side paths were held to it too)",
+        min=0.0, max=1.0
+    )
+    junction_side_ratio: float = opt(
+        0.5, "a junction side path under min_primary_length (junction_reach) is a short "
+        "primary at this fraction of the tree's longest candidate (at short_primary_ratio "
+        "before stop 24)",
         min=0.0, max=1.0
     )
     short_primary_near_length: float = opt(

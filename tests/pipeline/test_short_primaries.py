@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from pipeline.pruning_flags import UNDER_LENGTH_RULE, flag_pruning_points
-from pipeline.skeleton_analysis import AnalysisConfig, TreeStructure, analyse_skeleton
+from pipeline.skeleton_analysis import (
+    AnalysisConfig,
+    TreeStructure,
+    _short_primary,
+    analyse_skeleton,
+)
 from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
 from pipeline.tree_analysis import _rejected_notes
@@ -118,8 +123,9 @@ def test_a_scaffold_near_the_rule_beside_a_long_one_is_a_short_primary() -> None
     short = [b for b in st.primaries if b.under_length_rule]
     assert len(st.primaries) == 3 and len(short) == 1
     assert 0.40 <= short[0].length < 0.5
-    off = analyse_skeleton(skel, AnalysisConfig(short_primary_near_length=0.0))
-    assert len(off.primaries) == 2  # the plain ratio rule rejects it
+    off = analyse_skeleton(skel, AnalysisConfig(short_primary_near_length=0.0,
+                                                short_primary_ratio=0.5))
+    assert len(off.primaries) == 2  # the plain ratio rule at 0.5 rejects it
     assert any(0.40 <= r.length < 0.5 for r in off.rejected)
 
 
@@ -128,3 +134,25 @@ def test_a_scaffold_near_the_rule_beside_much_longer_ones_stays_rejected() -> No
     st = analyse_skeleton(_tree_with_side_scaffold(1.7, 0.45, seed=4))
     assert len(st.primaries) == 2 and not any(b.under_length_rule for b in st.primaries)
     assert any(0.38 <= r.length < 0.5 for r in st.rejected)
+
+
+def test_a_young_scaffold_at_two_fifths_of_the_longest_is_a_short_primary() -> None:
+    # A young central leader's scaffolds of 0.21-0.34 m beside a longer first one (hard
+    # trees 146, 169, 405, ...): 0.24 m beside 0.55 m (ratio ~0.44) is kept, its cut
+    # flagged; at the earlier ratio 0.5 it was taken for a stub.
+    skel = _tree_with_side_scaffold(0.55, 0.24, seed=6)
+    st = analyse_skeleton(skel)
+    short = [b for b in st.primaries if abs(b.length - 0.24) < 0.06]
+    assert len(st.primaries) == 3 and len(short) == 1 and short[0].under_length_rule
+    before = analyse_skeleton(skel, AnalysisConfig(short_primary_ratio=0.5))
+    assert len(before.primaries) == 2
+
+
+def test_a_junction_side_path_keeps_the_stricter_ratio() -> None:
+    # Side paths at a junction (junction_reach) at 0.4 of the longest added false
+    # primaries on the hard sets: they keep junction_side_ratio = 0.5.
+    cfg = AnalysisConfig()
+    assert _short_primary(0.22, 0.5, cfg)  # a candidate from the trunk: 0.44 >= 0.4
+    assert not _short_primary(0.22, 0.5, cfg, near_rule=False,
+                              ratio=cfg.junction_side_ratio)
+    assert _short_primary(0.26, 0.5, cfg, near_rule=False, ratio=cfg.junction_side_ratio)

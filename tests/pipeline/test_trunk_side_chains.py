@@ -78,10 +78,13 @@ def test_a_chain_on_the_trunk_is_no_primary(seed: int) -> None:
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_a_short_branch_off_the_trunk_chain_is_no_primary(seed: int) -> None:
-    skel, _, _ = _old_tree(0.28, seed=seed)
+    skel, _, _ = _old_tree(0.24, seed=seed)
     assert len(analyse_skeleton(skel, AnalysisConfig(trunk_side_width=0.0)).primaries) == 3
     st = analyse_skeleton(skel)
-    assert len(st.primaries) == 2  # 0.28 m off the trunk: under the 50 cm rule
+    # 0.24 m off the trunk (0.31 m from its axis): under the 50 cm rule and under
+    # short_primary_ratio of the 0.8 m primaries (a 0.28 m one, 0.35 m from the axis, is
+    # a short primary since the ratio is 0.4)
+    assert len(st.primaries) == 2
 
 
 def test_a_primary_reached_along_the_trunk_starts_where_it_leaves() -> None:
