@@ -26,22 +26,25 @@ from pipeline.space_colonization import Skeleton
 class Rehung:
     skeleton: Skeleton
     moved: tuple[int, ...]  # first nodes of the side subtrees re-parented
-    span: tuple[float, ...]  # m, each new edge's length
+
+    @property
+    def spans(self) -> np.ndarray:
+        """m, the length of each new (bridged) edge."""
+        return self.skeleton.edge_lengths()[list(self.moved)]
 
 
 def rehang_detours(skeleton: Skeleton, structure: TreeStructure,
                    cfg: AnalysisConfig) -> Rehung:
     """The skeleton with every primary's detour side subtree hung from the turn."""
     if not cfg.rehang_detours:
-        return Rehung(skeleton, (), ())
+        return Rehung(skeleton, ())
     children = skeleton.children()
     reach = subtree_reach(skeleton, children)
     parent = skeleton.parent.copy()
-    bridged = (np.zeros(skeleton.size, dtype=bool) if skeleton.bridged is None
-               else skeleton.bridged.copy())
-    grown_bridged = bridged.copy()
+    grown_bridged = (np.zeros(skeleton.size, dtype=bool) if skeleton.bridged is None
+                     else skeleton.bridged)
+    bridged = grown_bridged.copy()
     moved: list[int] = []
-    span: list[float] = []
     for p in structure.pruning_points:
         branch = structure.branches[p.branch_id]
         d = find_detour(branch, p.distance_from_branch_start, skeleton.nodes, children,
@@ -61,9 +64,6 @@ def rehang_detours(skeleton: Skeleton, structure: TreeStructure,
         parent[d.side_start] = anchor
         bridged[d.side_start] = True
         moved.append(d.side_start)
-        span.append(float(np.linalg.norm(skeleton.nodes[d.side_start]
-                                         - skeleton.nodes[anchor])))
     if not moved:
-        return Rehung(skeleton, (), ())
-    return Rehung(replace(skeleton, parent=parent, bridged=bridged), tuple(moved),
-                  tuple(span))
+        return Rehung(skeleton, ())
+    return Rehung(replace(skeleton, parent=parent, bridged=bridged), tuple(moved))

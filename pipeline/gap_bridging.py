@@ -48,7 +48,7 @@ class Bridge:
     cluster_points: int
 
 
-def _principal_axis(points: np.ndarray) -> tuple[np.ndarray, float]:
+def principal_axis(points: np.ndarray) -> tuple[np.ndarray, float]:
     """Unit first principal axis and how elongated the points are along it (first over
     second principal variance)."""
     if len(points) < 3:
@@ -60,7 +60,7 @@ def _principal_axis(points: np.ndarray) -> tuple[np.ndarray, float]:
 
 def _cluster_line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Centre and axis of a cluster that is a branch as a whole (elongated), else None."""
-    axis, ratio = _principal_axis(points)
+    axis, ratio = principal_axis(points)
     return (points.mean(axis=0), axis) if ratio > ELONGATED else None
 
 
@@ -99,7 +99,7 @@ def _joined(entry_row: int, node: int, sub: np.ndarray, members: np.ndarray,
         return jump  # the branch beyond the gap, extended back, runs into the node
     near_entry = members[np.linalg.norm(sub[members] - sub[entry_row], axis=1)
                          < AXIS_WINDOW_STEPS * cfg.step * scales[node]]
-    axis, ratio = _principal_axis(sub[near_entry])
+    axis, ratio = principal_axis(sub[near_entry])
     elongated = ratio > ELONGATED
     along = abs(float(axis @ u)) >= cos_max
     if is_leaf[node]:

@@ -737,7 +737,7 @@ def _off_the_trunk(nodes: np.ndarray, trunk: list[int], path: list[int], length:
 
 
 def _short_primary(length: float, longest: float, cfg: AnalysisConfig,
-                   near_rule: bool = True, ratio: float | None = None) -> bool:
+                   ratio: float | None = None) -> bool:
     """A candidate under the 50 cm rule that is a real scaffold, not a stub: at least
     short_primary_min_length and short_primary_ratio of the tree's longest candidate.
 
@@ -747,16 +747,15 @@ def _short_primary(length: float, longest: float, cfg: AnalysisConfig,
     are flagged under_length_rule (the operator decides), so nothing is dropped
     silently; beside 1 m primaries a 30 cm stub or dead branch stays rejected. Near the
     rule (short_primary_near_length) a smaller ratio does: a central leader's scaffolds of
-    0.4-0.5 m above one 1.1 m scaffold are primaries."""
+    0.4-0.5 m above one 1.1 m scaffold are primaries. A given `ratio` (a junction side
+    path: junction_side_ratio) replaces both ratios."""
     if cfg.short_primary_min_length <= 0.0:
         return False
     if length < cfg.short_primary_min_length:
         return False
-    near = near_rule and 0.0 < cfg.short_primary_near_length <= length
-    if near:
-        ratio = cfg.short_primary_near_ratio
-    elif ratio is None:
-        ratio = cfg.short_primary_ratio
+    if ratio is None:  # a candidate from the trunk: the near rule, else the plain ratio
+        near = 0.0 < cfg.short_primary_near_length <= length
+        ratio = cfg.short_primary_near_ratio if near else cfg.short_primary_ratio
     return length >= ratio * longest
 
 
@@ -787,7 +786,7 @@ def _promote_junction_primaries(skeleton: Skeleton, children: list[np.ndarray],
                 # The side branch itself must be of (short) primary length: a lateral
                 # leaving 10 cm up a young primary is not one.
                 short = side_length < cfg.min_primary_length
-                if short and not _short_primary(side_length, longest, cfg, near_rule=False,
+                if short and not _short_primary(side_length, longest, cfg,
                                                 ratio=cfg.junction_side_ratio):
                     continue
                 path = [*branch.nodes[:i], *side]

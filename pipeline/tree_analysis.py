@@ -159,7 +159,7 @@ def analyse_tree(
         cloud_fit = fit_points(skeleton, points, search_radius)
         structure = analyse_skeleton(skeleton, analysis_cfg, radii, cloud_fit.node_radius,
                                      frozenset(rehung.moved))
-        spans = ", ".join(f"{s * 100:.0f}" for s in rehung.span)
+        spans = ", ".join(f"{s * 100:.0f}" for s in rehung.spans)
         notes.append(f"{len(rehung.moved)} primary far part{'s' if len(rehung.moved) > 1 else ''}"
                      f" grown from a lateral hung back on the primary's line across a hidden "
                      f"stretch ({spans} cm bridged)")

@@ -18,10 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.gap_bridging import CLUSTER_LINK_SPACINGS, principal_axis
 from pipeline.point_clusters import linked_clusters
 from pipeline.skeleton_analysis import AnalysisConfig
-
-LINK_SPACINGS = 3.0  # as the gap bridging links unreached points (pipeline.gap_bridging)
 
 
 @dataclass(frozen=True)
@@ -37,14 +36,14 @@ def unreached_branches(points: np.ndarray, distance: np.ndarray, search_radius: 
                        cfg: AnalysisConfig) -> tuple[UnreachedBranch, ...]:
     """The elongated clusters of the points farther than `search_radius` from the
     skeleton (`distance`, per point) that come within `apart_distance` of it, longest
-    first. `spacing`: the cloud's point spacing (clusters link at three of them)."""
+    first. `spacing`: the cloud's point spacing (clusters link as the gap bridging's)."""
     if cfg.unreached_branch_min_points <= 0:
         return ()
     far = np.flatnonzero(np.asarray(distance) > search_radius)
     if len(far) < cfg.unreached_branch_min_points:
         return ()
     sub = np.asarray(points, dtype=float)[far]
-    labels = linked_clusters(sub, max(LINK_SPACINGS * spacing, 0.005))
+    labels = linked_clusters(sub, max(CLUSTER_LINK_SPACINGS * spacing, 0.005))
     counts = np.bincount(labels)
     found: list[UnreachedBranch] = []
     for label in np.flatnonzero(counts >= cfg.unreached_branch_min_points):
@@ -52,12 +51,10 @@ def unreached_branches(points: np.ndarray, distance: np.ndarray, search_radius: 
         gap = float(np.asarray(distance)[far[rows]].min())
         if gap > apart_distance:
             continue  # apart from the tree: a neighbour, clutter
-        centred = sub[rows] - sub[rows].mean(axis=0)
-        evals, evecs = np.linalg.eigh(centred.T @ centred / len(rows))
-        if evals[2] < cfg.unreached_branch_min_elongation * max(float(evals[1]), 1e-12):
+        axis, elongation = principal_axis(sub[rows])
+        if elongation < cfg.unreached_branch_min_elongation:
             continue
-        axis = evecs[:, 2]
-        length = float(np.ptp(centred @ axis))
+        length = float(np.ptp(sub[rows] @ axis))
         rise = math.asin(min(1.0, abs(float(axis[2]))))
         if (length >= cfg.unreached_branch_min_length
                 and cfg.unreached_branch_min_rise_rad <= rise <= cfg.unreached_branch_max_rise_rad):

@@ -153,6 +153,5 @@ def test_a_junction_side_path_keeps_the_stricter_ratio() -> None:
     # primaries on the hard sets: they keep junction_side_ratio = 0.5.
     cfg = AnalysisConfig()
     assert _short_primary(0.22, 0.5, cfg)  # a candidate from the trunk: 0.44 >= 0.4
-    assert not _short_primary(0.22, 0.5, cfg, near_rule=False,
-                              ratio=cfg.junction_side_ratio)
-    assert _short_primary(0.26, 0.5, cfg, near_rule=False, ratio=cfg.junction_side_ratio)
+    assert not _short_primary(0.22, 0.5, cfg, ratio=cfg.junction_side_ratio)
+    assert _short_primary(0.26, 0.5, cfg, ratio=cfg.junction_side_ratio)
