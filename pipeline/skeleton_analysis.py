@@ -36,6 +36,7 @@ from pipeline.primary_start import axis_start
 from pipeline.skeleton_analysis_config import AnalysisConfig  # re-exported: the light config module
 from pipeline.skeleton_errors import NoTrunkError
 from pipeline.space_colonization import Skeleton
+from pipeline.trunk_top import trunk_top_extension
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: compare fields, not objects
@@ -204,7 +205,8 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
     trunk = _off_the_tip(skel, children, trunk, reach, cfg)
     if cfg.junction_reach > 0:
         trunk = _extend_through_junction(skel, children, trunk, cfg)
-    return _extend_to_top_fork(skel, children, trunk, cfg.top_fork_merge_length)
+    trunk = _extend_to_top_fork(skel, children, trunk, cfg.top_fork_merge_length)
+    return trunk + trunk_top_extension(nodes, children, trunk, trunk_radius, reach, cfg)
 
 
 def _followable(lead: np.ndarray, cfg: AnalysisConfig) -> np.ndarray:

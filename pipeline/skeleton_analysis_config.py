@@ -45,6 +45,14 @@ class AnalysisConfig:
         "the top, so every primary parting there starts there, m; 0: paper",
         min=0.0
     )
+    trunk_top_max_rise: float = opt(
+        0.30, "open-center: the trunk goes on up the top primary while that runs along the "
+        "trunk's axis, to where the line fitted to the primary's first part "
+        "(axis_start_fit_length, _max_residual, _min_angle_rad, _miss_radii) crosses the "
+        "axis, at most this far above the walk's top (pipeline/trunk_top.py: a steep top "
+        "primary otherwise takes in the trunk above the last side fork), m; 0: off",
+        min=0.0
+    )
     min_primary_length: float = opt(
         0.50, "candidate primaries shorter than this are rejected, m", min=0.0
     )
