@@ -340,6 +340,30 @@ class AnalysisConfig:
         math.radians(75.0), "... and at most this (a post or a ball's stand is not), rad",
         min=0.0, max=math.pi / 2
     )
+    unreached_aimed_min_points: int = opt(
+        20, "a smaller unreached piece of at least this many points also counts (CHECK) "
+        "when its line points back at the trunk (a primary hidden at its base, seen only "
+        "as pieces: hard tree 510): within unreached_aimed_max_distance of the skeleton, "
+        "elongated, long, its axis between the unreached_branch rise limits, and its line "
+        "extended past its end passing within unreached_aimed_miss_radii trunk radii + "
+        "unreached_aimed_miss_margin of a trunk node; 0: off",
+        min=0
+    )
+    unreached_aimed_min_elongation: float = opt(
+        8.0, "... its first principal variance at least this times its second", min=1.0
+    )
+    unreached_aimed_min_length: float = opt(
+        0.08, "... at least this long along its axis, m", min=0.0
+    )
+    unreached_aimed_max_distance: float = opt(
+        0.60, "... its nearest point at most this far from the skeleton, m", min=0.0
+    )
+    unreached_aimed_miss_radii: float = opt(
+        2.0, "... its line within this many trunk radii ...", min=0.0
+    )
+    unreached_aimed_miss_margin: float = opt(
+        0.02, "... plus this of a trunk node, m", min=0.0
+    )
     flag_shared_base_length: float = opt(
         0.15, "shared_base: a primary running beside another for more than this from their "
         "start is flagged (its start, and the cut by a third of this, unsure), m",

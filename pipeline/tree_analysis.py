@@ -169,7 +169,8 @@ def analyse_tree(
                                     cloud[blobs.mask])
     missed = unreached_branches(points, cloud_fit.distance, search_radius,
                                 float(skeleton.parameters.get("point_spacing", 0.005)),
-                                skeleton_cfg.apart_distance, analysis_cfg)
+                                skeleton_cfg.apart_distance, analysis_cfg,
+                                skeleton.nodes[list(structure.trunk)], root_radius)
     likeness = tree_likeness(skeleton, points, cloud_fit, likeness_cfg, seed, dimension,
                              grown)
     tick("analysis")

@@ -73,3 +73,50 @@ def test_the_rule_can_be_turned_off() -> None:
     piece = _cylinder(np.array([0.0, -0.20, 0.40]), np.array([0.0, -1.0, 0.5]), 0.25,
                       0.01, rng)
     assert _found(piece, TRUNK, AnalysisConfig(unreached_branch_min_points=0)) == ()
+
+
+def _aimed(cloud: np.ndarray, cfg: AnalysisConfig | None = None) -> tuple:
+    dist = np.min(np.linalg.norm(cloud[:, None, :] - TRUNK[None, :, :], axis=2), axis=1)
+    return unreached_branches(cloud, dist, R, SPACING, 0.30, cfg or AnalysisConfig(),
+                              TRUNK, 0.03)
+
+
+# A primary leaving the trunk at 0.3 m, rising 27 deg: hidden for its first 35 cm, then
+# seen as a 10 cm piece (hard tree 510: its base hidden from both views by another primary).
+UP_AND_OUT = np.array([0.0, -1.0, 0.5]) / np.linalg.norm([0.0, -1.0, 0.5])
+BASE = np.array([0.0, 0.0, 0.30])
+
+
+def test_a_small_far_piece_pointing_back_at_the_trunk_is_reported() -> None:
+    rng = np.random.default_rng(4)
+    piece = _cylinder(BASE + 0.35 * UP_AND_OUT, UP_AND_OUT, 0.10, 0.01, rng)
+    # Too short and too far for the branch-shaped cluster rule alone:
+    assert _found(piece, TRUNK) == ()
+    found = _aimed(piece)
+    assert len(found) == 1
+    assert found[0].aim_miss is not None and found[0].aim_miss < 0.025  # trunk nodes 4 cm apart
+    assert 0.28 < found[0].distance < 0.34
+
+
+def test_a_piece_pointing_past_the_trunk_is_a_neighbours() -> None:
+    rng = np.random.default_rng(5)
+    # The same piece 30 cm to the side: its line passes 30 cm from the trunk (a
+    # neighbour's branch reaching in points at its own trunk).
+    piece = _cylinder(BASE + 0.35 * UP_AND_OUT + np.array([0.30, 0.0, 0.0]), UP_AND_OUT,
+                      0.10, 0.01, rng)
+    assert _aimed(piece) == ()
+    # ... and a piece too short, or too far, is not reported either.
+    short = _cylinder(BASE + 0.35 * UP_AND_OUT, UP_AND_OUT, 0.05, 0.01, rng)
+    far = _cylinder(BASE + 0.75 * UP_AND_OUT, UP_AND_OUT, 0.10, 0.01, rng)
+    assert _aimed(short) == () and _aimed(far) == ()
+
+
+def test_an_aimed_piece_comes_first_and_the_test_can_be_turned_off() -> None:
+    rng = np.random.default_rng(6)
+    aimed = _cylinder(BASE + 0.35 * UP_AND_OUT, UP_AND_OUT, 0.10, 0.01, rng)
+    near = _cylinder(np.array([0.25, 0.0, 0.40]), np.array([1.0, 0.0, 0.5]), 0.25, 0.01,
+                     rng)
+    both = _aimed(np.vstack([near, aimed]))
+    assert [b.aim_miss is not None for b in both] == [True, False]
+    off = _aimed(aimed, AnalysisConfig(unreached_aimed_min_points=0))
+    assert off == ()

@@ -384,3 +384,40 @@ def test_a_branch_piece_the_skeleton_never_reached_near_the_trunk_is_check(
     checks = _result(out)["outcome"]["checks"]
     assert any("branch-shaped cluster" in c and "hidden at its base" in c
                and "check that no primary is missing" in c for c in checks)
+
+
+def _piece(start: np.ndarray, direction: np.ndarray, length: float, n: int,
+           rng: np.random.Generator) -> np.ndarray:
+    """n points on a 1.6 cm branch's surface from `start` along `direction`."""
+    d = direction / np.linalg.norm(direction)
+    u = np.cross(d, [0.0, 0.0, 1.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(d, u)
+    t = rng.uniform(0.0, length, n)
+    a = rng.uniform(0.0, 2 * np.pi, n)
+    return start + t[:, None] * d + 0.008 * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * v)
+
+
+def test_a_small_piece_pointing_back_at_the_trunk_is_check(tmp_path: Path) -> None:
+    # Hard tree 510 (a new set) was OK with a 0.72 m primary missing: its base hidden for
+    # 22 cm from both views, what was seen of it lay in pieces of 35-67 points 25-40 cm
+    # from the skeleton. A 12 cm piece 45 cm out (beyond any bridge) on the line of the
+    # primary of the test above: its line, extended, meets the trunk.
+    rng = np.random.default_rng(7)
+    direction = np.array([-0.09, 1.0, 0.5])
+    start = np.array([-0.02, 0.25, 0.33]) + 0.22 * direction / np.linalg.norm(direction)
+    points = np.vstack([sample_cloud(tapered_tree(), seed=1),
+                        _piece(start, direction, 0.12, 800, rng)])
+    out = tmp_path / "out"
+    code, err = _run("--cloud", str(_tree_file(tmp_path, points)), "--out", str(out))
+    assert code == exit_codes.OK and "CHECK" in err, err
+    checks = _result(out)["outcome"]["checks"]
+    assert any("points back at the trunk" in c and "probably a primary hidden at its base" in c
+               for c in checks), checks
+    # The same piece 30 cm to the side (a neighbour's twig: its line misses the trunk)
+    # is not named.
+    side = np.vstack([sample_cloud(tapered_tree(), seed=1),
+                      _piece(start + np.array([0.30, 0.0, 0.0]), direction, 0.12, 800, rng)])
+    out2 = tmp_path / "out2"
+    _run("--cloud", str(_tree_file(tmp_path, side, "side.ply")), "--out", str(out2))
+    assert not any("branch-shaped" in c for c in _result(out2)["outcome"]["checks"])
