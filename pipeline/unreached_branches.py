@@ -66,20 +66,17 @@ def unreached_branches(points: np.ndarray, distance: np.ndarray, search_radius: 
     within unreached_aimed_max_distance whose line points back at the trunk.
     `spacing`: the cloud's point spacing (clusters link as the gap bridging's)."""
     aimed = trunk is not None and cfg.unreached_aimed_min_points > 0
-    sizes = [n for n in (cfg.unreached_branch_min_points,
-                         cfg.unreached_aimed_min_points if aimed else 0) if n > 0]
-    if not sizes:
-        return ()
-    smallest = min(sizes)
+    smallest = min((n for n in (cfg.unreached_branch_min_points,
+                                cfg.unreached_aimed_min_points if aimed else 0) if n > 0),
+                   default=0)
     far = np.flatnonzero(np.asarray(distance) > search_radius)
-    if len(far) < smallest:
+    if smallest == 0 or len(far) < smallest:
         return ()
     sub = np.asarray(points, dtype=float)[far]
     labels = linked_clusters(sub, max(CLUSTER_LINK_SPACINGS * spacing, 0.005))
     counts = np.bincount(labels)
     radius = trunk_radius if np.isfinite(trunk_radius) and trunk_radius > 0 else 0.0
     reach = cfg.unreached_aimed_miss_radii * radius + cfg.unreached_aimed_miss_margin
-    trunk_nodes = np.zeros((0, 3)) if trunk is None else np.asarray(trunk, float).reshape(-1, 3)
     found: list[UnreachedBranch] = []
     for label in np.flatnonzero(counts >= smallest):
         rows = np.flatnonzero(labels == label)
@@ -98,7 +95,8 @@ def unreached_branches(points: np.ndarray, distance: np.ndarray, search_radius: 
               and gap <= cfg.unreached_aimed_max_distance
               and elongation >= cfg.unreached_aimed_min_elongation
               and length >= cfg.unreached_aimed_min_length):
-            miss = _aim_miss(sub[rows], axis, length, trunk_nodes, reach)
+            miss = _aim_miss(sub[rows], axis, length, np.asarray(trunk, float).reshape(-1, 3),
+                             reach)
             if miss is not None:
                 found.append(UnreachedBranch(len(rows), length, gap, rise, miss))
     # The aimed pieces first: they are the likelier missing primaries.

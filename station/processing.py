@@ -423,16 +423,16 @@ def _unreached_branch_check(tree: TreeResult) -> str:
     found = tree.unreached_branches
     first = found[0]
     more = f" (and {len(found) - 1} more)" if len(found) > 1 else ""
+    what = "piece" if first.aim_miss is not None else "cluster"
+    head = (f"a branch-shaped {what} of {first.points} points ({first.length * 100:.0f} cm "
+            f"long, {first.distance * 100:.0f} cm from the skeleton){more} was not reached "
+            "by the skeleton")
     if first.aim_miss is not None:
-        return (f"a branch-shaped piece of {first.points} points ({first.length * 100:.0f} cm "
-                f"long, {first.distance * 100:.0f} cm from the skeleton){more} was not "
-                f"reached by the skeleton and points back at the trunk (its line passes "
+        return (f"{head} and points back at the trunk (its line passes "
                 f"{first.aim_miss * 100:.0f} cm from it): probably a primary hidden at its "
                 "base, missing with its cut; check that no primary is missing")
-    return (f"a branch-shaped cluster of {first.points} points ({first.length * 100:.0f} cm "
-            f"long, {first.distance * 100:.0f} cm from the skeleton){more} was not reached "
-            "by the skeleton: a branch of this tree hidden at its base (then missing, with "
-            "its cut) or a neighbour's branch reaching in; check that no primary is missing")
+    return (f"{head}: a branch of this tree hidden at its base (then missing, with its cut) "
+            "or a neighbour's branch reaching in; check that no primary is missing")
 
 
 def _verdict(rec: Reconstruction | None, tree: TreeResult, cfg: StationConfig, label: str,
