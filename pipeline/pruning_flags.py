@@ -31,14 +31,16 @@
   `flag_pulled_rms` over `flag_pulled_window` either side: growth pulled it toward a
   lateral or leaves, so the cut may lie beside the wood; or the cloud around the path
   there is three times the branch's thickness (another branch merges with it); or the
-  cloud across the branch at the cut is not around the cut (`flag_off_wood_margin`).
+  cloud across the branch at the cut is not around the cut (`flag_off_wood_margin`); or
+  the cut was moved onto the seen wood because the path ran beside it
+  (pipeline.cut_on_wood).
 A robot cuts unattended only where a point has no flag. The confidence is 1 with no
 flag and each flag multiplies it by its factor below. Pure.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -350,6 +352,20 @@ def _off_wood_reason(point: PruningPoint, points: np.ndarray, radius: float,
             "wood")
 
 
+def _moved_cut_reason(shift: np.ndarray | None, radius: float,
+                      cfg: AnalysisConfig) -> str | None:
+    """A cut moved onto the seen wood (pipeline.cut_on_wood) farther than the branch's
+    radius plus flag_off_wood_margin: the path ran beside the wood there."""
+    if shift is None or cfg.flag_off_wood_margin <= 0.0:
+        return None
+    distance = float(np.linalg.norm(shift))
+    if not distance > radius + cfg.flag_off_wood_margin:  # NaN radius: said elsewhere
+        return None
+    return (f"the skeleton ran {distance * 100:.1f} cm beside the wood the cloud shows at "
+            "the cut: the cut was moved onto that wood, but where the primary runs there "
+            "is unsure")
+
+
 def _near_clutter_cut(branch: Branch, skeleton: Skeleton, junctions: set[int],
                       reach: float) -> bool:
     """The branch passes a node where clutter was cut away, or comes within `reach` of
@@ -380,7 +396,8 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
                         crop_box: Box | None = None,
                         config: AnalysisConfig | None = None,
                         clutter_junctions: Sequence[int] = (),
-                        leaf_blob_points: np.ndarray | None = None) -> TreeStructure:
+                        leaf_blob_points: np.ndarray | None = None,
+                        moved_cuts: Mapping[int, np.ndarray] | None = None) -> TreeStructure:
     """The structure with every pruning point's flags, reasons and confidence set.
 
     `fit` places the cloud around the skeleton (pipeline/skeleton_fit.py); points farther
@@ -388,8 +405,11 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
     pass-through box the cloud was cut to (None: not cut). `clutter_junctions`: nodes where
     a member running to the ground was cut away (pipeline.clutter_members).
     `leaf_blob_points`: the points of dead-leaf clusters left out of the growth
-    (pipeline.leaf_blobs)."""
+    (pipeline.leaf_blobs). `moved_cuts`: {point id: (3,) move, m} of the points moved
+    onto the seen wood (pipeline.cut_on_wood); the cloud-off-the-cut test measures them
+    where the path put them."""
     cfg = config or AnalysisConfig()
+    moved = moved_cuts or {}
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     unreached = fit.distance > search_radius
     bridged = skeleton.bridged
@@ -438,9 +458,12 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
             reasons.append("a member running down to the ground (a post or weeds) touched "
                            "this branch and was cut away: where the branch goes on is unsure")
         radius = p.branch_radius if p.branch_radius is not None else float("nan")
+        shift = moved.get(p.id)
+        on_path = p if shift is None else replace(p, position=np.asarray(p.position) - shift)
         pulled = [r for r in (_pulled_path_reason(branch, p, cfg),
                               _thick_cut_reason(branch, p, skeleton, fit, cfg),
-                              _off_wood_reason(p, pts, radius, cfg)) if r]
+                              _off_wood_reason(on_path, pts, radius, cfg),
+                              _moved_cut_reason(shift, radius, cfg)) if r]
         if pulled:
             flags.append(PULLED_PATH)
             reasons.append("; ".join(pulled))

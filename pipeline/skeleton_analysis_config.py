@@ -276,6 +276,23 @@ class AnalysisConfig:
     flag_off_wood_min_points: int = opt(
         5, "pulled_path: fewer points than this in the slab: no wood seen at the cut", min=1
     )
+    cut_on_wood_margin: float = opt(
+        0.003, "a pruning point whose cross-section of seen wood (the cloud in a slab "
+        "cut_on_wood_slab either side, within cut_on_wood_reach branch radii or "
+        "cut_on_wood_min_reach of its line) is centred farther from it than the branch's "
+        "radius plus this is moved onto that wood, and flagged pulled_path "
+        "(pipeline/cut_on_wood.py), m; negative: never moved",
+        min=-1.0, max=1.0
+    )
+    cut_on_wood_slab: float = opt(
+        0.015, "... half-width of that slab along the branch, m", min=0.001, max=0.1
+    )
+    cut_on_wood_reach: float = opt(
+        3.0, "... the slab's reach from the cut, in branch radii", min=1.0, max=20.0
+    )
+    cut_on_wood_min_reach: float = opt(
+        0.04, "... and at least this, m", min=0.005, max=0.2
+    )
     flag_pulled_window: float = opt(
         0.10, "pulled_path: the arc either side of the cut whose straightness is measured, m",
         min=0.0

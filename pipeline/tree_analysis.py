@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.clutter_members import cut_ground_members
+from pipeline.cut_on_wood import place_cuts_on_wood
 from pipeline.cylinder_mesh import MeshConfig, alpha_shape_mesh, cone_mesh, prune_with_radii
 from pipeline.detour_rehang import rehang_detours
 from pipeline.leaf_blobs import find_leaf_blobs
@@ -164,9 +165,10 @@ def analyse_tree(
                      f" grown from a lateral hung back on the primary's line across a hidden "
                      f"stretch ({spans} cm bridged)")
     notes.extend(_rejected_notes(structure, analysis_cfg))
+    structure, moved_cuts = place_cuts_on_wood(structure, points, analysis_cfg)
     structure = flag_pruning_points(structure, skeleton, points, cloud_fit, search_radius,
                                     crop_box, analysis_cfg, leaves.reindex(clutter.junctions),
-                                    cloud[blobs.mask])
+                                    cloud[blobs.mask], moved_cuts)
     missed = unreached_branches(points, cloud_fit.distance, search_radius,
                                 float(skeleton.parameters.get("point_spacing", 0.005)),
                                 skeleton_cfg.apart_distance, analysis_cfg,
