@@ -128,12 +128,12 @@ class SkeletonConfig:
         min=4
     )
     leaf_blob_min_scatter: float = opt(
-        0.10, "... its smallest principal variance at least this share of the largest "
+        0.03, "... its smallest principal variance at least this share of the largest "
         "(a branch piece's: a few percent)",
         min=0.0, max=1.0
     )
     leaf_blob_min_spread: float = opt(
-        0.25, "... and its middle principal variance at least this share of the largest",
+        0.15, "... and its middle principal variance at least this share of the largest",
         min=0.0, max=1.0
     )
     leaf_blob_min_planarity: float = opt(

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from pipeline.cylinder_mesh import MeshConfig
 from pipeline.leaf_blobs import find_leaf_blobs
@@ -41,6 +42,32 @@ def test_a_detached_leaf_ball_is_a_blob_and_the_wood_is_not() -> None:
     assert blobs.blobs == 1
     assert not blobs.mask[:len(wood)].any()
     assert blobs.mask[len(wood):].all()
+
+
+@pytest.mark.parametrize("seed", [10, 11, 12, 13])
+def test_the_side_of_a_leaf_ball_one_camera_sees_is_a_blob(seed: int) -> None:
+    # A gap cluster's points on the hard sets are the near side of the ball as a view saw
+    # it: a cap a few centimetres deep, its smallest principal variance 5-9 % of the
+    # largest (hard tree 122: 110 points, 5 % and 21 %), which the first thresholds (10 %,
+    # 25 %) did not take. The cap of a 5 cm ball in front of its centre (by 2 cm): a blob,
+    # and the wood stays wood.
+    ball = leaf_ball(BESIDE, seed, leaves=40, radius=0.05, per_leaf=40)
+    cap = ball[(ball - BESIDE) @ np.array([0.0, -1.0, 0.0]) > 0.02]
+    wood = _wood(1)
+    blobs = find_leaf_blobs(np.concatenate([wood, cap]), CFG)
+    assert blobs.blobs >= 1
+    assert not blobs.mask[:len(wood)].any()
+    assert blobs.mask[len(wood):].mean() > 0.4
+
+
+def test_the_first_volume_thresholds_missed_most_one_sided_caps() -> None:
+    first = replace(CFG, leaf_blob_min_scatter=0.10, leaf_blob_min_spread=0.25)
+    found = 0
+    for seed in (10, 11, 12, 13):
+        ball = leaf_ball(BESIDE, seed, leaves=40, radius=0.05, per_leaf=40)
+        cap = ball[(ball - BESIDE) @ np.array([0.0, -1.0, 0.0]) > 0.02]
+        found += find_leaf_blobs(np.concatenate([_wood(1), cap]), first).blobs
+    assert found <= 1
 
 
 def test_a_detached_thin_branch_piece_is_not_a_blob() -> None:
