@@ -12,11 +12,12 @@ their median sits about 0.6 radii off a cut on the axis; when it lies farther th
 branch's radius plus `cut_on_wood_margin`, the point is moved across the branch (not
 along it) to that median: onto the seen wood, within about a radius of the axis. Its
 distance along the branch, direction and skeleton edge stay, so the cut's place on the
-primary and the pruned model are unchanged. The flags are measured where the path put
-the point (pipeline.pruning_flags): a move beyond the benchmark's "on the branch"
-tolerance (the radius plus flag_off_wood_margin) is flagged pulled_path in words, as the
-cloud-off-the-cut test flagged it before; a smaller move refines a cut that was within
-that tolerance and adds no flag.
+primary and the pruned model are unchanged. The margin is the benchmark's "on the
+branch" tolerance (flag_off_wood_margin, 1 cm), so only a cut that the path put beside
+the wood moves, and every moved cut is flagged pulled_path in words
+(pipeline.pruning_flags, which measures the flags where the path put the point): with
+a 3 mm margin, cuts inside the tolerance moved unflagged, and under 1 % of the points
+dropped one such move took hard tree 7's good cut (0.4 cm along) onto a lateral.
 Fewer than `flag_off_wood_min_points` points in the slab: no wood seen, nothing to move
 onto (the off-wood flag says so). Pure.
 """

@@ -277,7 +277,7 @@ class AnalysisConfig:
         5, "pulled_path: fewer points than this in the slab: no wood seen at the cut", min=1
     )
     cut_on_wood_margin: float = opt(
-        0.003, "a pruning point whose cross-section of seen wood (the cloud in a slab "
+        0.01, "a pruning point whose cross-section of seen wood (the cloud in a slab "
         "cut_on_wood_slab either side, within cut_on_wood_reach branch radii or "
         "cut_on_wood_min_reach of its line) is centred farther from it than the branch's "
         "radius plus this is moved onto that wood, and flagged pulled_path "

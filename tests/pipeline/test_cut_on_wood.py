@@ -140,16 +140,30 @@ def _flagged_cut(points: np.ndarray, position: tuple[float, float, float]
     return moved_structure.pruning_points[0], flagged.pruning_points[0]
 
 
-def test_a_small_move_refines_the_cut_without_a_flag_and_a_large_one_is_flagged() -> None:
+def test_a_cut_within_the_tolerance_stays_unflagged_and_one_beyond_is_moved_and_flagged(
+        ) -> None:
     # Hard tree 463 (OK): its cut sat 1.3 cm from its 8 mm primary's seen wood, inside the
-    # "on the branch" tolerance; moved onto the wood it gains no flag. A cut 3.5 cm off
-    # is flagged pulled_path, once, with the words of the move.
+    # "on the branch" tolerance (radius + 1 cm): it stays where the path put it, with no
+    # flag (moved silently, such a cut could land on a lateral: hard tree 7 with 1 % of
+    # its points dropped). A cut 3.5 cm off is moved onto the wood and flagged
+    # pulled_path, once, with the words of the move.
     points = _half_cylinder()
     near, near_flagged = _flagged_cut(points, (0.0, 0.0, 1.015))
-    assert _axis_distance(near.position) <= RADIUS + 0.002
+    assert np.allclose(near.position, (0.0, 0.0, 1.015))
     assert PULLED_PATH not in near_flagged.flags
-    assert np.allclose(near_flagged.position, near.position)
     far, far_flagged = _flagged_cut(points, (0.0, 0.0, 1.035))
     assert _axis_distance(far.position) <= RADIUS + 0.002
     assert far_flagged.flags.count(PULLED_PATH) == 1
     assert any("moved onto that wood" in r for r in far_flagged.flag_reasons)
+
+
+@pytest.mark.parametrize("off", [0.012, 0.018, 0.022, 0.026, 0.03, 0.034, -0.02, -0.03])
+def test_every_moved_cut_is_flagged(off: float) -> None:
+    # The default margin is the flag's tolerance: no cut moves without saying so.
+    moved, flagged = _flagged_cut(_half_cylinder(), (0.0, 0.0, 1.0 + off))
+    was_moved = not np.allclose(moved.position, (0.0, 0.0, 1.0 + off))
+    assert was_moved or abs(off) < 0.03  # 3 cm off a 1 cm branch's seen side: moved
+    if was_moved:
+        assert PULLED_PATH in flagged.flags
+        assert any("moved onto that wood" in r for r in flagged.flag_reasons)
+    assert AnalysisConfig().cut_on_wood_margin >= AnalysisConfig().flag_off_wood_margin
