@@ -31,6 +31,20 @@ import numpy as np
 from pipeline.skeleton_analysis import AnalysisConfig, PruningPoint, TreeStructure
 
 
+def cross_section(point: PruningPoint, points: np.ndarray, half_width: float,
+                  reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """(the branch's unit direction at the cut, the (M, 3) offsets across the branch from
+    the cut of the points within `half_width` of it along the branch and within `reach`
+    of its line): the cloud across the branch at the cut."""
+    axis = np.asarray(point.direction, dtype=float)
+    axis = axis / max(float(np.linalg.norm(axis)), 1e-12)
+    rel = points - np.asarray(point.position, dtype=float)
+    along = rel @ axis
+    across = rel - along[:, None] * axis
+    slab = (np.abs(along) <= half_width) & (np.linalg.norm(across, axis=1) <= reach)
+    return axis, across[slab]
+
+
 def cut_on_wood_shift(point: PruningPoint, points: np.ndarray,
                       cfg: AnalysisConfig) -> np.ndarray | None:
     """The move across the branch that puts `point` on the seen wood (module docstring),
@@ -38,16 +52,11 @@ def cut_on_wood_shift(point: PruningPoint, points: np.ndarray,
     radius = point.branch_radius
     if cfg.cut_on_wood_margin < 0.0 or radius is None or not np.isfinite(radius) or radius <= 0:
         return None
-    axis = np.asarray(point.direction, dtype=float)
-    axis = axis / max(float(np.linalg.norm(axis)), 1e-12)
-    rel = points - np.asarray(point.position, dtype=float)
-    along = rel @ axis
-    across = rel - along[:, None] * axis
     reach = max(cfg.cut_on_wood_reach * radius, cfg.cut_on_wood_min_reach)
-    slab = (np.abs(along) <= cfg.cut_on_wood_slab) & (np.linalg.norm(across, axis=1) <= reach)
-    if int(np.count_nonzero(slab)) < cfg.flag_off_wood_min_points:
+    axis, across = cross_section(point, points, cfg.cut_on_wood_slab, reach)
+    if len(across) < cfg.flag_off_wood_min_points:
         return None
-    centre = np.median(across[slab], axis=0)
+    centre = np.median(across, axis=0)
     centre -= (centre @ axis) * axis  # the median of across-vectors: keep it across
     if float(np.linalg.norm(centre)) <= radius + cfg.cut_on_wood_margin:
         return None

@@ -45,6 +45,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from pipeline.cut_on_wood import cross_section
 from pipeline.line_fit import fit_line
 from pipeline.long_side import long_side_reason
 from pipeline.path_detour import detour_reason
@@ -333,18 +334,13 @@ def _off_wood_reason(point: PruningPoint, points: np.ndarray, radius: float,
     centred more than 1.2 radii off."""
     if cfg.flag_off_wood_margin <= 0.0 or not np.isfinite(radius) or radius <= 0.0:
         return None
-    axis = np.asarray(point.direction, dtype=float)
-    axis = axis / max(float(np.linalg.norm(axis)), 1e-12)
-    rel = points - np.asarray(point.position, dtype=float)
-    along = rel @ axis
-    across = rel - along[:, None] * axis
     reach = max(cfg.flag_off_wood_reach * radius, 0.03)
-    slab = (np.abs(along) <= cfg.flag_off_wood_slab) & (np.linalg.norm(across, axis=1) <= reach)
-    n = int(np.count_nonzero(slab))
+    _, across = cross_section(point, points, cfg.flag_off_wood_slab, reach)
+    n = len(across)
     if n < cfg.flag_off_wood_min_points:
         return (f"the cloud has {n} point{'s' if n != 1 else ''} across the branch at the cut "
                 f"(within {reach * 100:.0f} cm): the cut may lie off the seen wood")
-    offset = float(np.linalg.norm(np.median(across[slab], axis=0)))
+    offset = float(np.linalg.norm(np.median(across, axis=0)))
     if offset <= radius + cfg.flag_off_wood_margin:
         return None
     return (f"the wood across the branch at the cut is centred {offset * 100:.1f} cm from it "
