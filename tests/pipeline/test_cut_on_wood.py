@@ -10,26 +10,18 @@ import pytest
 from pipeline.cut_on_wood import cut_on_wood_shift, place_cuts_on_wood
 from pipeline.pruning_flags import PULLED_PATH, _moved_cut_reason
 from pipeline.skeleton_analysis import AnalysisConfig, Branch, PruningPoint, TreeStructure
+from tests.pipeline.seen_branch import cut_along_x, seen_half_branch
 
 RADIUS = 0.01
 
 
 def _half_cylinder(radius: float = RADIUS, seed: int = 0) -> np.ndarray:
-    """The side of a branch along x (axis y = 0, z = 1) that a camera on -y sees: points
-    on the half of its surface facing -y, about 2 mm apart, with 1 mm of noise."""
-    rng = np.random.default_rng(seed)
-    n = int(0.2 / 0.002 * np.pi * radius / 0.002)
-    phi = rng.uniform(np.pi, 2 * np.pi, n)
-    pts = np.c_[rng.uniform(-0.1, 0.1, n), radius * np.sin(phi), 1.0 + radius * np.cos(phi)]
-    return pts + rng.normal(0.0, 0.001, pts.shape)
+    return seen_half_branch(radius, seed)
 
 
 def _cut(position: tuple[float, float, float], radius: float | None = RADIUS,
          pid: int = 0) -> PruningPoint:
-    return PruningPoint(id=pid, branch_id=1, position=np.asarray(position, float),
-                        direction=np.array([1.0, 0.0, 0.0]), distance_from_branch_start=0.5,
-                        branch_length=0.8, branch_radius=radius, edge=(0, 1),
-                        edge_fraction=0.25)
+    return cut_along_x(position, radius, pid, edge_fraction=0.25)
 
 
 def _axis_distance(p: np.ndarray) -> float:

@@ -44,6 +44,13 @@ def test_a_detached_leaf_ball_is_a_blob_and_the_wood_is_not() -> None:
     assert blobs.mask[len(wood):].all()
 
 
+def _seen_cap(seed: int) -> np.ndarray:
+    """The side of a 5 cm leaf ball beside the primary that a camera on -y sees: its
+    points more than 2 cm in front of its centre."""
+    ball = leaf_ball(BESIDE, seed, leaves=40, radius=0.05, per_leaf=40)
+    return ball[(ball - BESIDE) @ np.array([0.0, -1.0, 0.0]) > 0.02]
+
+
 @pytest.mark.parametrize("seed", [10, 11, 12, 13])
 def test_the_side_of_a_leaf_ball_one_camera_sees_is_a_blob(seed: int) -> None:
     # A gap cluster's points on the hard sets are the near side of the ball as a view saw
@@ -51,8 +58,7 @@ def test_the_side_of_a_leaf_ball_one_camera_sees_is_a_blob(seed: int) -> None:
     # largest (hard tree 122: 110 points, 5 % and 21 %), which the first thresholds (10 %,
     # 25 %) did not take. The cap of a 5 cm ball in front of its centre (by 2 cm): a blob,
     # and the wood stays wood.
-    ball = leaf_ball(BESIDE, seed, leaves=40, radius=0.05, per_leaf=40)
-    cap = ball[(ball - BESIDE) @ np.array([0.0, -1.0, 0.0]) > 0.02]
+    cap = _seen_cap(seed)
     wood = _wood(1)
     blobs = find_leaf_blobs(np.concatenate([wood, cap]), CFG)
     assert blobs.blobs >= 1
@@ -64,9 +70,7 @@ def test_the_first_volume_thresholds_missed_most_one_sided_caps() -> None:
     first = replace(CFG, leaf_blob_min_scatter=0.10, leaf_blob_min_spread=0.25)
     found = 0
     for seed in (10, 11, 12, 13):
-        ball = leaf_ball(BESIDE, seed, leaves=40, radius=0.05, per_leaf=40)
-        cap = ball[(ball - BESIDE) @ np.array([0.0, -1.0, 0.0]) > 0.02]
-        found += find_leaf_blobs(np.concatenate([_wood(1), cap]), first).blobs
+        found += find_leaf_blobs(np.concatenate([_wood(1), _seen_cap(seed)]), first).blobs
     assert found <= 1
 
 

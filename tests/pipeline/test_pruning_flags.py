@@ -31,6 +31,7 @@ from pipeline.skeleton_analysis import (
 )
 from pipeline.skeleton_fit import fit_points
 from pipeline.space_colonization import Skeleton, SkeletonConfig, grow_skeleton
+from tests.pipeline.seen_branch import cut_along_x, seen_half_branch
 from tests.pipeline.synthetic_tree import (
     TrueTree,
     axis_distance,
@@ -352,23 +353,6 @@ def test_a_cut_where_the_cloud_measures_thick_is_flagged(at_cut: float, flagged:
     assert _thick_cut_reason(branch, _point_on(branch, 0.53), skel, fit, off) is None  # type: ignore[arg-type]
 
 
-def _half_cylinder(radius: float, seed: int = 0) -> np.ndarray:
-    """The side of a branch along x (axis y = 0, z = 1) that a camera on -y sees: points
-    on the half of its surface facing -y, about 2 mm apart, with 1 mm of noise."""
-    rng = np.random.default_rng(seed)
-    n = int(0.2 / 0.002 * np.pi * radius / 0.002)
-    phi = rng.uniform(np.pi, 2 * np.pi, n)  # sin(phi) <= 0: the -y side
-    pts = np.c_[rng.uniform(-0.1, 0.1, n), radius * np.sin(phi), 1.0 + radius * np.cos(phi)]
-    return pts + rng.normal(0.0, 0.001, pts.shape)
-
-
-def _cut_at(position: tuple[float, float, float], radius: float) -> PruningPoint:
-    return PruningPoint(id=0, branch_id=1, position=np.asarray(position, float),
-                        direction=np.array([1.0, 0.0, 0.0]), distance_from_branch_start=0.5,
-                        branch_length=0.8, branch_radius=radius, edge=(0, 1),
-                        edge_fraction=0.0)
-
-
 @pytest.mark.parametrize(("off_axis", "flagged"), [(0.0, False), (0.008, False),
                                                    (-0.015, False), (0.02, True),
                                                    (-0.035, True)])
@@ -379,8 +363,8 @@ def test_a_cut_beside_the_seen_wood_is_flagged(off_axis: float, flagged: bool) -
     # within the radius + 1 cm of that centre is not flagged, one farther is, on either
     # side (+0.02 m: 2.7 cm from it; -0.035 m: 2.8 cm).
     radius = 0.01
-    points = _half_cylinder(radius)
-    cut = _cut_at((0.0, off_axis, 1.0), radius)
+    points = seen_half_branch(radius)
+    cut = cut_along_x((0.0, off_axis, 1.0), radius)
     reason = _off_wood_reason(cut, points, radius, AnalysisConfig())
     assert (reason is not None) == flagged
     if flagged:
@@ -390,12 +374,13 @@ def test_a_cut_beside_the_seen_wood_is_flagged(off_axis: float, flagged: bool) -
 
 def test_a_cut_where_no_wood_was_seen_is_flagged() -> None:
     radius = 0.01
-    points = _half_cylinder(radius)
+    points = seen_half_branch(radius)
     points = points[np.abs(points[:, 0]) > 0.02]  # a 4 cm hole in the view at the cut
-    reason = _off_wood_reason(_cut_at((0.0, 0.0, 1.0), radius), points, radius, AnalysisConfig())
+    reason = _off_wood_reason(cut_along_x((0.0, 0.0, 1.0), radius), points, radius,
+                              AnalysisConfig())
     assert reason is not None and "0 points across the branch" in reason
     # Without a radius (no model attached) nothing is said.
-    assert _off_wood_reason(_cut_at((0.0, 0.0, 1.0), radius), points, float("nan"),
+    assert _off_wood_reason(cut_along_x((0.0, 0.0, 1.0), radius), points, float("nan"),
                             AnalysisConfig()) is None
 
 
