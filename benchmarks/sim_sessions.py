@@ -16,10 +16,14 @@ FAST = ("sim.max_rate_deg_per_min=100000", "sim.accel_deg_per_s2=20000", "scan.s
         "sim.pace_frames=false")
 
 
-def scan_tree(tree_id: int, root: Path, frames: int = 10, scene_set: str = "standard") -> Path:
+def scan_tree(tree_id: int, root: Path, frames: int = 10, scene_set: str = "standard",
+              overrides: tuple[str, ...] = ()) -> Path:
+    """A simulated scan of one tree; `overrides` (key=value) change the station, e.g.
+    where its camera stands (rig.*)."""
     # One simulated station per tree (sim.seed): the platform's hidden errors vary too.
     cfg = load_config(overrides=[*FAST, f"scan.burst_frames={frames}",
-                                 f"sim.seed={2022 + tree_id}", f"sim.scene_set={scene_set}"])
+                                 f"sim.seed={2022 + tree_id}", f"sim.scene_set={scene_set}",
+                                 *overrides])
     devices = sim_devices(cfg, tree_id, None)
     writer = SessionWriter.create(root, tree_id, cfg.to_dict(), list(cfg.scan.view_angles_deg),
                                   simulated=True,

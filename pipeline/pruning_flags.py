@@ -2,11 +2,13 @@
 
 - `far_end_unseen`: the primary's far part is not in the cloud, so its length (and the
   cut at 2/3 of it) is a lower bound: its tip lies at the pass-through box's face, or
-  unreached cloud points lie just beyond its tip (the skeleton stopped at a gap), or it
-  does not taper (the measured radius near the tip is about that near its start: a
-  branch cut off by occlusion, not its natural tip), or it ends thick while tapering
-  little (a primary's natural tip is thin), or its path was ended where it ran on past the
-  primary's tip (pipeline.foreign_tail: the reason says how).
+  at the edge of a view's depth picture, its wood running out of it unseen by the other
+  views (pipeline.image_edge), or unreached cloud points lie just beyond its tip (the
+  skeleton stopped at a gap), or it does not taper (the measured radius near the tip is
+  about that near its start: a branch cut off by occlusion, not its natural tip), or it
+  ends thick while tapering little (a primary's natural tip is thin), or its path was
+  ended where it ran on past the primary's tip (pipeline.foreign_tail: the reason says
+  how).
 - `gap_bridged`: the branch, up to its tip, crosses nodes grown across an occlusion gap.
 - `fork_ambiguous`: at a fork on the branch two continuations scored close, or before
   the cut the path turns off its line while a side branch leaving soon after goes on
@@ -46,6 +48,7 @@ from dataclasses import replace
 import numpy as np
 
 from pipeline.cut_on_wood import cross_section
+from pipeline.image_edge import ViewPicture, leaves_picture
 from pipeline.line_fit import fit_line
 from pipeline.long_side import long_side_reason
 from pipeline.path_detour import detour_reason
@@ -117,7 +120,7 @@ def _subtree_touches_box(branch: Branch, skeleton: Skeleton, points: np.ndarray,
 
 def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
                      fit: SkeletonFit, unreached: np.ndarray, crop_box: Box | None,
-                     cfg: AnalysisConfig) -> list[str]:
+                     pictures: Sequence[ViewPicture], cfg: AnalysisConfig) -> list[str]:
     reasons = []
     if branch.tail_cut > 0:
         reasons.append(f"{branch.tail_reason or 'its far part is not its wood'}: the "
@@ -143,6 +146,14 @@ def _far_end_reasons(branch: Branch, skeleton: Skeleton, points: np.ndarray,
     back = branch.polyline[max(0, len(branch.polyline) - 1 - 2 * cfg.turn_window)]
     ahead = tip - back
     norm = float(np.linalg.norm(ahead))
+    if pictures and cfg.flag_image_edge_reach > 0 and norm > 1e-9:
+        left = leaves_picture(tip, ahead / norm * cfg.flag_image_edge_ahead, pictures,
+                              cfg.flag_image_edge_pixels, cfg.flag_image_edge_reach,
+                              cfg.flag_image_edge_seen_radius, cfg.flag_image_edge_seen_points,
+                              cfg.flag_image_edge_blocked_depth)
+        if left is not None:
+            reasons.append(f"its tip is at the edge of view {left.label}'s picture, heading "
+                           "out of it (the camera did not see further)")
     if norm > 1e-9 and unreached.any():
         rel = points[unreached] - tip
         dist = np.linalg.norm(rel, axis=1)
@@ -393,7 +404,8 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
                         config: AnalysisConfig | None = None,
                         clutter_junctions: Sequence[int] = (),
                         leaf_blob_points: np.ndarray | None = None,
-                        moved_cuts: Mapping[int, np.ndarray] | None = None) -> TreeStructure:
+                        moved_cuts: Mapping[int, np.ndarray] | None = None,
+                        pictures: Sequence[ViewPicture] = ()) -> TreeStructure:
     """The structure with every pruning point's flags, reasons and confidence set.
 
     `fit` places the cloud around the skeleton (pipeline/skeleton_fit.py); points farther
@@ -403,7 +415,8 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
     `leaf_blob_points`: the points of dead-leaf clusters left out of the growth
     (pipeline.leaf_blobs). `moved_cuts`: {point id: (3,) move, m} of the points moved
     onto the seen wood (pipeline.cut_on_wood); the cloud-off-the-cut test measures them
-    where the path put them."""
+    where the path put them. `pictures`: the views' depth pictures the cloud came
+    through (pipeline.image_edge); none for a cloud from elsewhere."""
     cfg = config or AnalysisConfig()
     moved = moved_cuts or {}
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
@@ -417,7 +430,7 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
         branch = structure.branches[p.branch_id]
         flags: list[str] = []
         reasons: list[str] = []
-        far = _far_end_reasons(branch, skeleton, pts, fit, unreached, crop_box, cfg)
+        far = _far_end_reasons(branch, skeleton, pts, fit, unreached, crop_box, pictures, cfg)
         if far:
             flags.append(FAR_END_UNSEEN)
             reasons.append("far end not in the cloud: " + "; ".join(far))

@@ -23,6 +23,7 @@ from geometry.pinhole_color import PinholeColor
 from pipeline.burst_fusion import FusionConfig
 from pipeline.cleaning import CleaningConfig, clean_view, target_mask
 from pipeline.errors import ReconstructionError
+from pipeline.image_edge import ViewPicture, view_picture
 from pipeline.registration import RegistrationConfig, RegistrationResult, register_two_views
 from pipeline.view_cloud import build_view_cloud, prepare_camera
 
@@ -52,6 +53,8 @@ class Reconstruction:
     registrations: dict[str, RegistrationResult]  # per non-reference view
     timings_s: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    # Each view's depth picture, placed as registered: where the camera saw to
+    pictures: tuple[ViewPicture, ...] = ()
 
 
 REFERENCE_LABEL = "000"
@@ -155,4 +158,6 @@ def reconstruct(
     merged = np.concatenate([v.points for v in out.values()])
     merged_colors = np.concatenate([v.colors for v in out.values()])
     tick("merge", t)
-    return Reconstruction(out, merged, merged_colors, registrations, timings, notes)
+    pictures = tuple(view_picture(label, view0_pose, v.transform, params.ir, v.points)
+                     for label, v in out.items())
+    return Reconstruction(out, merged, merged_colors, registrations, timings, notes, pictures)

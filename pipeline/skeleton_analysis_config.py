@@ -204,6 +204,37 @@ class AnalysisConfig:
         "box face is flagged far_end_unseen, m",
         min=0.0
     )
+    flag_image_edge_reach: float = opt(
+        0.06, "a view's own cloud points this close to a primary's tip that come within "
+        "flag_image_edge_pixels of that view's picture edge, the branch heading out of the "
+        "picture and no other view seeing its end, flag it far_end_unseen (the camera saw "
+        "the wood run out of its picture), m; 0: off",
+        min=0.0
+    )
+    flag_image_edge_pixels: float = opt(
+        2.0, "see flag_image_edge_reach: how close to the picture's edge, raw depth pixels",
+        min=0.0
+    )
+    flag_image_edge_ahead: float = opt(
+        0.05, "how far past a primary's tip, along its last direction, it is continued to "
+        "tell whether it heads out of a view's picture, m",
+        min=0.001
+    )
+    flag_image_edge_seen_radius: float = opt(
+        0.05, "another view with flag_image_edge_seen_points of its own cloud this close to "
+        "a primary's tip at a picture's edge resolved the wood there; with a clear line of "
+        "sight past the tip (flag_image_edge_blocked_depth) it saw the branch end, m",
+        min=0.0
+    )
+    flag_image_edge_seen_points: int = opt(
+        5, "see flag_image_edge_seen_radius", min=1
+    )
+    flag_image_edge_blocked_depth: float = opt(
+        0.03, "another view whose own points lie this much nearer than where a primary would "
+        "go on past a tip at a picture's edge did not see that place (blocked); one with "
+        "none there looked through it and the tip is the branch's, m",
+        min=0.0
+    )
     flag_tip_reach: float = opt(
         0.30, "unreached points this close beyond a primary's tip count toward "
         "far_end_unseen, m",

@@ -10,6 +10,7 @@ each pruning point's flags. Pure.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,6 +19,7 @@ from pipeline.clutter_members import cut_ground_members
 from pipeline.cut_on_wood import place_cuts_on_wood
 from pipeline.cylinder_mesh import MeshConfig, alpha_shape_mesh, cone_mesh, prune_with_radii
 from pipeline.detour_rehang import rehang_detours
+from pipeline.image_edge import ViewPicture
 from pipeline.leaf_blobs import find_leaf_blobs
 from pipeline.leaf_clusters import cut_leaf_clusters
 from pipeline.pipe_model import ModelConfig, RootRadiusFit, estimate_root_radius, pipe_radii
@@ -86,9 +88,12 @@ def analyse_tree(
     crop_box: Box | None = None,
     seed: int = 0,
     workers: int = 1,
+    pictures: Sequence[ViewPicture] = (),
 ) -> TreeResult:
     """`crop_box`: the pass-through box the cloud was cut to (tips at its faces are
-    flagged far_end_unseen), None when the cloud was not cut. `workers`: threads for the
+    flagged far_end_unseen), None when the cloud was not cut. `pictures`: the views' depth
+    pictures the cloud came through (tips at their edges are flagged far_end_unseen);
+    none for a cloud from elsewhere. `workers`: threads for the
     local-dimension queries (the same result with any number)."""
     timings: dict[str, float] = {}
     notes: list[str] = []
@@ -168,7 +173,7 @@ def analyse_tree(
     structure, moved_cuts = place_cuts_on_wood(structure, points, analysis_cfg)
     structure = flag_pruning_points(structure, skeleton, points, cloud_fit, search_radius,
                                     crop_box, analysis_cfg, leaves.reindex(clutter.junctions),
-                                    cloud[blobs.mask], moved_cuts)
+                                    cloud[blobs.mask], moved_cuts, pictures)
     missed = unreached_branches(points, cloud_fit.distance, search_radius,
                                 float(skeleton.parameters.get("point_spacing", 0.005)),
                                 skeleton_cfg.apart_distance, analysis_cfg,

@@ -252,7 +252,7 @@ def _finish(
     try:
         tree = analyse_tree(points, cfg.skeleton, cfg.analysis, cfg.model, cfg.mesh,
                             cfg.likeness, crop_box, cfg.processing.seed,
-                            cfg.processing.threads)
+                            cfg.processing.threads, rec.pictures if rec is not None else ())
     except (NoTrunkError, CloudTooSmallError):
         raise NoTreeError(
             f"{label}: no tree found: the skeleton could not grow from the lowest points "

@@ -16,6 +16,7 @@ from benchmarks.sim_sessions import scan_tree
 from benchmarks.truth_metrics import registration_error
 from geometry.station_pose import view0_camera_pose
 from pipeline.ball_registration import platform_transform
+from pipeline.image_edge import edge_distance_px
 from pipeline.reconstruction import Reconstruction, ViewInput, reconstruct
 from pipeline.registration import RegistrationConfig
 from station.config import capture_part, load_config
@@ -85,3 +86,14 @@ def test_registration_json_says_why_it_fell_back(session: Path, tmp_path: Path) 
     assert view["refinement"]["used"] and view["refinement"]["cylinders"] >= 2
     assert view["accuracy"].startswith("not measured")
     assert set(reg["transforms"]) == {"0", "180"}  # the contract's keys are still there
+
+
+def test_each_views_points_lie_inside_its_own_picture(session: Path) -> None:
+    # The pictures the flags use (pipeline.image_edge) place each view's camera as
+    # registered: every point a view saw projects back into that view's depth picture.
+    rec = _reconstruct(session)
+    assert [p.label for p in rec.pictures] == sorted(rec.views)
+    for picture in rec.pictures:
+        own = edge_distance_px(rec.views[picture.label].points, picture)
+        assert own.min() > -1.0  # registration error: under a pixel
+        assert np.array_equal(picture.points, rec.views[picture.label].points)
