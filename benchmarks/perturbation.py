@@ -22,8 +22,11 @@ off-primary cut counts as 50 cm). Printed per perturbation: cuts, on a true prim
 along-branch median, how many are over 5 and 10 cm, the unflagged maximum and the
 unflagged cuts over 10 cm. The rules were developed on the unperturbed clouds, so the
 perturbed figures are the fairer estimate of a new scene's. No pass-through box is
-given (tips at its faces are not flagged), the same for every run. Benchmark-side only:
-processing never sees the truth.
+given (tips at its faces are not flagged), the same for every run. The views' depth
+pictures are (pipeline.image_edge: tips at a picture's edge are flagged): each view's
+cloud (results/view_*.ply) and registration (results/registration.json) with the
+session's camera, turned with the cloud by a tilt or yaw; a drop or jitter leaves them.
+Benchmark-side only: processing never sees the truth.
 """
 
 from __future__ import annotations
@@ -31,17 +34,21 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
 from benchmarks.sim_sessions import add_session_arguments, sessions_from_args
 from benchmarks.truth_metrics import cut_records
+from pipeline.image_edge import ViewPicture, view_picture
 from pipeline.tree_analysis import analyse_tree
+from station.calibration_usage import resolve_camera_params, resolve_view0_pose
 from station.cloud_reader import read_cloud
 from station.config import StationConfig, config_from_dict
 from station.processing import _thin_early
 from station.result_writer import pruning_records
+from station.session_loader import load_session
 
 OFF_PRIMARY_ERROR = 0.5  # m: an off-primary cut scores as this along-branch error
 
@@ -83,12 +90,38 @@ def parse_perturbations(text: str) -> list[Perturbation]:
     return out
 
 
+def session_pictures(session: Path, cfg: StationConfig) -> tuple[ViewPicture, ...]:
+    """The views' depth pictures as `station process` placed them for this session."""
+    results = session / "results"
+    loaded = load_session(session, verify_checksums=False)
+    serial = (loaded.manifest.get("devices") or {}).get("camera", {}).get("serial")
+    pose, _ = resolve_view0_pose(cfg, serial)
+    params, _, _ = resolve_camera_params(cfg, serial, loaded.camera_params())
+    transforms = json.loads((results / "registration.json").read_text())["transforms"]
+    pictures = []
+    for key, transform in sorted(transforms.items(), key=lambda kv: float(kv[0])):
+        label = f"{round(float(key)):03d}"
+        points, _ = read_cloud(results / f"view_{label}.ply")
+        pictures.append(view_picture(label, pose, np.asarray(transform, float), params.ir,
+                                     points))
+    return tuple(pictures)
+
+
+def _turned(picture: ViewPicture, rot: np.ndarray) -> ViewPicture:
+    """The picture of the cloud turned by `rot` (3x3): its camera turned with it."""
+    back = np.eye(4)
+    back[:3, :3] = rot.T
+    return replace(picture, station_to_camera=picture.station_to_camera @ back,
+                   points=picture.points @ rot.T, _depth=[])
+
+
 def scored_cuts(points: np.ndarray, cfg: StationConfig, truth: dict, perturbation: Perturbation,
-                seed: int) -> list[tuple[float, bool]]:
+                seed: int, pictures: tuple[ViewPicture, ...] = ()) -> list[tuple[float, bool]]:
     """(along-branch error, flagged) of each pruning point of one analysis."""
     cloud, rot = perturbation.apply(points, seed)
+    turned = tuple(_turned(p, rot) for p in pictures)
     tree = analyse_tree(cloud, cfg.skeleton, cfg.analysis, cfg.model, cfg.mesh, cfg.likeness,
-                        None, cfg.processing.seed, 1)
+                        None, cfg.processing.seed, 1, turned)
     pruning_points, branches = pruning_records(tree)
     for p in pruning_points:
         p["position"] = list(np.asarray(p["position"], float) @ rot)
@@ -123,9 +156,10 @@ def main() -> None:
         truth = json.loads((session / "ground_truth.json").read_text())
         points, colors = read_cloud(results / "merged.ply")
         points, _ = _thin_early(points, colors, cfg, [])
+        pictures = session_pictures(session, cfg)
         row = []
         for p in perturbations:
-            cuts = scored_cuts(points, cfg, truth, p, seed=tree_id)
+            cuts = scored_cuts(points, cfg, truth, p, seed=tree_id, pictures=pictures)
             totals[p.name] += cuts
             worst = max((e for e, _ in cuts), default=0.0)
             unflagged = sum(1 for e, f in cuts if e > 0.10 and not f)

@@ -6,8 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.perturbation import Perturbation, parse_perturbations
+from benchmarks.perturbation import Perturbation, _turned, parse_perturbations
+from geometry.kinect_params import IrParams
+from geometry.station_pose import view0_camera_pose
 from pipeline.cylinder_mesh import MeshConfig
+from pipeline.image_edge import depth_map, edge_distance_px, view_picture
 from pipeline.pipe_model import ModelConfig
 from pipeline.skeleton_analysis import AnalysisConfig
 from pipeline.space_colonization import SkeletonConfig
@@ -59,3 +62,16 @@ def test_the_analysis_does_not_depend_on_the_azimuth() -> None:
                            for p in tree.structure.pruning_points))
     assert len(cuts[0]) == 3
     assert np.allclose(cuts[0], cuts[1], atol=2e-3)
+
+
+def test_a_turned_clouds_pictures_turn_with_it() -> None:
+    rng = np.random.default_rng(0)
+    points = rng.uniform([-0.5, -0.5, 0.3], [0.5, 0.5, 1.8], (200, 3))
+    picture = view_picture("000", view0_camera_pose((0.0, -2.0, 0.9), 0.0), np.eye(4),
+                           IrParams(), points)
+    depth_map(picture)  # drawn before the turn: the turned copy draws its own
+    _, rot = Perturbation("tilt", 3.0).apply(points, 0)
+    turned = _turned(picture, rot)
+    np.testing.assert_allclose(edge_distance_px(points @ rot.T, turned),
+                               edge_distance_px(points, picture), atol=1e-9)
+    np.testing.assert_allclose(depth_map(turned), depth_map(picture))
