@@ -12,7 +12,8 @@
 - `gap_bridged`: the branch, up to its tip, crosses nodes grown across an occlusion gap.
 - `fork_ambiguous`: at a fork on the branch two continuations scored close, or before
   the cut the path turns off its line while a side branch leaving soon after goes on
-  along it (pipeline.path_detour: the primary may continue there).
+  along it (pipeline.path_detour: the primary may continue there), or its last stretch
+  hooks sharply off its line (pipeline.tip_hook: it may end at the turn).
 - `shared_base`: from its start the primary runs beside another for more than
   `flag_shared_base_length` (pipeline.shared_base), or its path shares
   `flag_shared_chain_nodes` skeleton nodes past its fork with another primary's
@@ -63,6 +64,7 @@ from pipeline.skeleton_analysis import (
 )
 from pipeline.skeleton_fit import SkeletonFit
 from pipeline.space_colonization import Skeleton
+from pipeline.tip_hook import tip_hook_reason
 
 Box = tuple[Sequence[float], Sequence[float]]
 
@@ -453,6 +455,10 @@ def flag_pruning_points(structure: TreeStructure, skeleton: Skeleton, points: np
                                children, reach, cfg)
         if detour:
             forks.append(detour)
+        hook = tip_hook_reason(branch.polyline, cfg.flag_hook_turn_rad, cfg.flag_hook_window,
+                               cfg.flag_hook_min_tail, cfg.flag_hook_max_tail)
+        if hook:
+            forks.append(hook)
         if forks:
             flags.append(FORK_AMBIGUOUS)
             reasons.append("; ".join(forks))

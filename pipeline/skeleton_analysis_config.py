@@ -355,6 +355,24 @@ class AnalysisConfig:
     flag_detour_min_side: float = opt(
         0.15, "... the side subtree's longest path is at least this long, m", min=0.0
     )
+    flag_hook_turn_rad: float = opt(
+        math.radians(45.0), "fork_ambiguous: a primary whose path's tail (flag_hook_min_tail "
+        "to flag_hook_max_tail of it, the chord to the tip) turns more than this off its line "
+        "over the flag_hook_window before it hooks onto a lateral near the tip: it may end "
+        "at the turn (pipeline/tip_hook.py), rad; 0: off",
+        min=0.0, max=math.pi
+    )
+    flag_hook_window: float = opt(
+        0.15, "... the arc before the turn over which the path's line is measured, m",
+        min=0.01
+    )
+    flag_hook_min_tail: float = opt(
+        0.05, "... the shortest tail measured (shorter: the tip's own wobble), m", min=0.0
+    )
+    flag_hook_max_tail: float = opt(
+        0.25, "... the longest tail measured (longer: a bend of the primary itself), m",
+        min=0.0
+    )
     rehang_detours: bool = opt(
         True, "where fork_ambiguous finds a detour (flag_detour_*), hang the side subtree "
         "that goes on along the line from the node where the path turned (a bridged edge "
