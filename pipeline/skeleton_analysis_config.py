@@ -204,6 +204,37 @@ class AnalysisConfig:
         "box face is flagged far_end_unseen, m",
         min=0.0
     )
+    flag_image_edge_reach: float = opt(
+        0.06, "a view's own cloud points this close to a primary's tip that come within "
+        "flag_image_edge_pixels of that view's picture edge, the branch heading out of the "
+        "picture and no other view seeing its end, flag it far_end_unseen (the camera saw "
+        "the wood run out of its picture), m; 0: off",
+        min=0.0
+    )
+    flag_image_edge_pixels: float = opt(
+        2.0, "see flag_image_edge_reach: how close to the picture's edge, raw depth pixels",
+        min=0.0
+    )
+    flag_image_edge_ahead: float = opt(
+        0.05, "how far past a primary's tip, along its last direction, it is continued to "
+        "tell whether it heads out of a view's picture, m",
+        min=0.001
+    )
+    flag_image_edge_seen_radius: float = opt(
+        0.05, "another view with flag_image_edge_seen_points of its own cloud this close to "
+        "a primary's tip at a picture's edge resolved the wood there; with a clear line of "
+        "sight past the tip (flag_image_edge_blocked_depth) it saw the branch end, m",
+        min=0.0
+    )
+    flag_image_edge_seen_points: int = opt(
+        5, "see flag_image_edge_seen_radius", min=1
+    )
+    flag_image_edge_blocked_depth: float = opt(
+        0.03, "another view whose own points lie this much nearer than where a primary would "
+        "go on past a tip at a picture's edge did not see that place (blocked); one with "
+        "none there looked through it and the tip is the branch's, m",
+        min=0.0
+    )
     flag_tip_reach: float = opt(
         0.30, "unreached points this close beyond a primary's tip count toward "
         "far_end_unseen, m",
@@ -323,6 +354,24 @@ class AnalysisConfig:
     )
     flag_detour_min_side: float = opt(
         0.15, "... the side subtree's longest path is at least this long, m", min=0.0
+    )
+    flag_hook_turn_rad: float = opt(
+        math.radians(45.0), "fork_ambiguous: a primary whose path's tail (flag_hook_min_tail "
+        "to flag_hook_max_tail of it, the chord to the tip) turns more than this off its line "
+        "over the flag_hook_window before it hooks onto a lateral near the tip: it may end "
+        "at the turn (pipeline/tip_hook.py), rad; 0: off",
+        min=0.0, max=math.pi
+    )
+    flag_hook_window: float = opt(
+        0.15, "... the arc before the turn over which the path's line is measured, m",
+        min=0.01
+    )
+    flag_hook_min_tail: float = opt(
+        0.05, "... the shortest tail measured (shorter: the tip's own wobble), m", min=0.0
+    )
+    flag_hook_max_tail: float = opt(
+        0.25, "... the longest tail measured (longer: a bend of the primary itself), m",
+        min=0.0
     )
     rehang_detours: bool = opt(
         True, "where fork_ambiguous finds a detour (flag_detour_*), hang the side subtree "
