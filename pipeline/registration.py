@@ -30,6 +30,7 @@ from pipeline.ball_registration import (
     rotation_angle_between,
     transform_points,
 )
+from pipeline.ball_registration_error import ball_registration_error
 from pipeline.fine_registration import (
     FineRegistrationConfig,
     FineResult,
@@ -79,6 +80,9 @@ class RegistrationResult:
     overlap_nn_fraction: float = 0.0  # of the moving view's tree points within 1 cm
     refinement: AxisRefinement | None = None
     two_balls: TwoBallFit | None = None  # the two-ball + axis fit, when one was tried
+    # 1-sigma error of the tree's points (RMS) of a registration by 3 or more balls, from
+    # their centre errors and where they stand (pipeline.ball_registration_error)
+    balls_error: float = float("nan")
 
     @property
     def path(self) -> str:
@@ -92,8 +96,11 @@ class RegistrationResult:
 
     @property
     def estimated_error(self) -> float:
-        """Statistical error of a tree point (metres) where the path gives one: two balls
-        + axis (from the centre errors) or a refined fallback; nan otherwise."""
+        """Statistical error of a tree point (metres) where the path gives one: three or
+        more balls or two balls + axis (from the centre errors), or a refined fallback;
+        nan otherwise."""
+        if self.path == "balls":
+            return self.balls_error
         if self.path == "two balls + axis" and self.two_balls is not None:
             return self.two_balls.estimated_error
         if self.path == "fallback refined" and self.refinement is not None:
@@ -131,9 +138,11 @@ class RegistrationResult:
             "triangle_misfit_m": num(self.triangle_misfit),
             "leave_one_out_errors_m": [float(e) for e in self.leave_one_out_errors],
             "leave_one_out_max_m": num(self.leave_one_out_max),
-            "accuracy": ("leave_one_out_max_m" if self.leave_one_out_errors.size else
-                         "not measured: 3 balls give only the triangle misfit"
-                         if len(self.ball_pairs) == MIN_BALLS else
+            "accuracy": ("leave_one_out_max_m; estimated_error_m from the balls' centre "
+                         "errors" if self.leave_one_out_errors.size else
+                         "estimated_error_m: from the three balls' centre errors and where "
+                         "they stand (the triangle misfit is no accuracy)"
+                         if len(self.ball_pairs) == MIN_BALLS and self.path == "balls" else
                          "estimated_error_m: from the two balls' centre errors"
                          if self.path == "two balls + axis" else
                          "not measured: no balls; see overlap_nn_rmse_m"),
@@ -324,6 +333,11 @@ def register_two_views(
     residuals = (ball_residuals(transform, src_b, dst_b) if src_b is not None
                  else np.zeros(0))
     loo = leave_one_out_errors(src_b, dst_b) if src_b is not None else np.zeros(0)
+    balls_error = float("nan")
+    if src_b is not None and method.startswith("balls") and not method.startswith("balls2"):
+        balls_error = ball_registration_error(
+            transform, src_b, e180[[j for _, j in pairs]], e0[[i for i, _ in pairs]],
+            _without_balls(o180, c180, ball_radius))
     nn_rmse, nn_frac = overlap_nn_rmse(
         transform_points(transform, _without_balls(o180, c180, ball_radius)),
         _without_balls(o0, c0, ball_radius))
@@ -334,7 +348,7 @@ def register_two_views(
         fine=fine, notes=tuple(notes), fallback_reason=why, ball_centre_errors_view0=e0,
         ball_centre_errors_view180=e180, leave_one_out_errors=loo,
         overlap_nn_rmse=nn_rmse, overlap_nn_fraction=nn_frac, refinement=refinement,
-        two_balls=two,
+        two_balls=two, balls_error=balls_error,
     )
 
 

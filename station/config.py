@@ -194,9 +194,10 @@ class ProcessingConfig:
         0.005, "ball residual (m) above which the verdict is 'check'", min=0.0
     )
     max_registration_error_ok: float = opt(
-        0.003, "estimated registration error (m, one sigma at the view's RMS distance from "
-        "the axis) of a two-ball + axis registration above which the verdict is 'check' "
-        "(hard set: estimated 0.4-2.4 mm where the true error was 0.2-0.7 mm)", min=0.0
+        0.003, "estimated registration error (m, one sigma: at the view's RMS distance "
+        "from the axis for two balls + axis, RMS over the view's points for three or more "
+        "balls) above which the verdict is 'check' (hard set: two balls estimated 0.4-2.4 "
+        "mm where the true error was 0.2-0.7 mm)", min=0.0
     )
     max_unreached_ok: float = opt(
         0.20, "fraction of the tree's points (the cloud less the clusters apart from it, "

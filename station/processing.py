@@ -391,8 +391,11 @@ def _registration_figure(rec: Reconstruction) -> str:
         return f" (leave-one-out error {max(loo) * 1000:.2f} mm)"
     misfit = [r.triangle_misfit for r in regs if np.isfinite(r.triangle_misfit)]
     if misfit:
-        return (f" (triangle misfit {max(misfit) * 1000:.2f} mm; accuracy not measured "
-                "with 3 balls)")
+        ball = [r.estimated_error for r in regs if r.path == "balls"
+                and not np.isnan(r.estimated_error)]
+        error = (f"estimated error {max(ball) * 1000:.2f} mm from the balls' centre errors"
+                 if ball else "accuracy not measured")
+        return f" (triangle misfit {max(misfit) * 1000:.2f} mm; {error})"
     estimated = [r.estimated_error for r in regs if r.path == "two balls + axis"]
     if estimated:
         return f" (two balls + axis: estimated error {max(estimated) * 1000:.2f} mm)"
@@ -400,8 +403,8 @@ def _registration_figure(rec: Reconstruction) -> str:
 
 
 def _registration_checks(rec: Reconstruction, cfg: StationConfig) -> list[str]:
-    """Doubts about the registration: any platform fallback (refined or not), a two-ball
-    registration whose estimated error is over the limit."""
+    """Doubts about the registration: any platform fallback (refined or not), a ball or
+    two-ball registration whose estimated error is over the limit."""
     out = []
     for label, r in sorted(rec.registrations.items()):
         if r.path.startswith("fallback"):
@@ -414,6 +417,12 @@ def _registration_checks(rec: Reconstruction, cfg: StationConfig) -> list[str]:
             out.append(f"view {label}: registration by two balls + axis has an estimated "
                        f"error of {r.estimated_error * 1000:.1f} mm (above "
                        f"{cfg.processing.max_registration_error_ok * 1000:.1f} mm)")
+        elif r.path == "balls" and r.estimated_error > cfg.processing.max_registration_error_ok:
+            out.append(f"view {label}: registration by {len(r.ball_pairs)} balls has an "
+                       f"estimated error of {r.estimated_error * 1000:.1f} mm (above "
+                       f"{cfg.processing.max_registration_error_ok * 1000:.1f} mm): the balls "
+                       "stand nearly in a line or close together; place them as a wide "
+                       "triangle around the tree")
     return out
 
 

@@ -106,10 +106,12 @@ def test_registration_is_deterministic_and_its_record_is_json(scan: sv.TwoViews,
     assert record["method"] == result.method
     assert np.allclose(record["transform"], result.transform)
     assert len(record["ball_residuals_m"]) == 3
-    # Three balls: the residual is named for what it is, and no accuracy is claimed.
+    # Three balls: the residual is named for what it is; the accuracy is the one the
+    # balls' centre errors and their triangle give (pipeline.ball_registration_error).
     assert record["balls_matched"] == 3 and record["fallback_reason"] is None
     assert record["triangle_misfit_m"] == pytest.approx(result.triangle_misfit)
     assert record["leave_one_out_errors_m"] == [] and record["leave_one_out_max_m"] is None
-    assert record["accuracy"].startswith("not measured: 3 balls")
+    assert record["accuracy"].startswith("estimated_error_m: from the three balls' centre")
+    assert 0.0 < record["estimated_error_m"] < 0.003
     assert all(0.0 < e < 0.001 for e in record["ball_centre_errors_view0_m"])
     assert 0.0 < record["overlap_nn_rmse_m"] <= 0.01 and record["overlap_nn_fraction"] > 0.0

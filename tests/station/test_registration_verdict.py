@@ -57,3 +57,15 @@ def test_a_platform_fallback_is_a_doubt_with_its_reason() -> None:
     assert reg.path == "fallback refined"
     (check,) = _checks(reg)
     assert "fell back to the platform" in check and "only 2 balls found in view 180" in check
+
+
+def test_a_three_ball_error_over_the_limit_is_a_doubt() -> None:
+    reg = rv.register(rv.two_views(33, true_transform=sv.true_180_transform(0.7, (0.002,
+                                                                                 0.003))),
+                      RegistrationConfig())
+    assert reg.path == "balls" and len(reg.ball_pairs) == 3
+    assert 0.0 < reg.estimated_error < 0.003  # a wide triangle: no doubt at the default
+    assert _checks(reg) == []
+    (check,) = _checks(reg, limit=0.5 * reg.estimated_error)
+    assert "registration by 3 balls has an estimated error" in check
+    assert "wide triangle" in check
