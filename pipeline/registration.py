@@ -138,8 +138,7 @@ class RegistrationResult:
             "triangle_misfit_m": num(self.triangle_misfit),
             "leave_one_out_errors_m": [float(e) for e in self.leave_one_out_errors],
             "leave_one_out_max_m": num(self.leave_one_out_max),
-            "accuracy": ("leave_one_out_max_m; estimated_error_m from the balls' centre "
-                         "errors" if self.leave_one_out_errors.size else
+            "accuracy": ("leave_one_out_max_m" if self.leave_one_out_errors.size else
                          "estimated_error_m: from the three balls' centre errors and where "
                          "they stand (the triangle misfit is no accuracy)"
                          if len(self.ball_pairs) == MIN_BALLS and self.path == "balls" else
