@@ -49,6 +49,7 @@ from station.config import StationConfig, config_from_dict
 from station.processing import _thin_early
 from station.result_writer import pruning_records
 from station.session_loader import load_session
+from station.session_manifest import camera_serial, view_label
 
 OFF_PRIMARY_ERROR = 0.5  # m: an off-primary cut scores as this along-branch error
 
@@ -94,13 +95,13 @@ def session_pictures(session: Path, cfg: StationConfig) -> tuple[ViewPicture, ..
     """The views' depth pictures as `station process` placed them for this session."""
     results = session / "results"
     loaded = load_session(session, verify_checksums=False)
-    serial = (loaded.manifest.get("devices") or {}).get("camera", {}).get("serial")
+    serial = camera_serial(loaded.manifest)
     pose, _ = resolve_view0_pose(cfg, serial)
     params, _, _ = resolve_camera_params(cfg, serial, loaded.camera_params())
     transforms = json.loads((results / "registration.json").read_text())["transforms"]
     pictures = []
     for key, transform in sorted(transforms.items(), key=lambda kv: float(kv[0])):
-        label = f"{round(float(key)):03d}"
+        label = view_label(float(key))
         points, _ = read_cloud(results / f"view_{label}.ply")
         pictures.append(view_picture(label, pose, np.asarray(transform, float), params.ir,
                                      points))

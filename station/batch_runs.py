@@ -88,7 +88,7 @@ def run_key(spec: TaskSpec) -> str:
     configuration: the task then reports it)."""
     from station.config import capture_part, load_config
     from station.errors import SessionError
-    from station.session_manifest import MANIFEST_NAME
+    from station.session_manifest import MANIFEST_NAME, camera_serial
 
     manifest_path = Path(spec.session) / MANIFEST_NAME
     try:
@@ -99,7 +99,7 @@ def run_key(spec: TaskSpec) -> str:
     cfg = load_config(Path(spec.config_file) if spec.config_file else None,
                       [*spec.overrides, *spec.variant.overrides],
                       base=capture_part(manifest.get("config") or {}))
-    serial = (manifest.get("devices") or {}).get("camera", {}).get("serial")
+    serial = camera_serial(manifest)
     calibration: dict[str, str] = {}
     cal_dir = cfg.calibration.root_path() / str(serial)
     if cfg.calibration.use and serial and cal_dir.is_dir():

@@ -42,6 +42,7 @@ from station.config import StationConfig, capture_part, keep_session_capture, lo
 from station.errors import StationError
 from station.process_outcome import ProcessOutcome
 from station.result_writer import tree_record, write_reconstruction, write_tree
+from station.session_manifest import camera_serial
 
 if TYPE_CHECKING:
     from pipeline.reconstruction import Reconstruction
@@ -102,7 +103,7 @@ def process_session(
     timings = {"load": time.perf_counter() - t0}
 
     progress("reconstruct")
-    serial = (session.manifest.get("devices") or {}).get("camera", {}).get("serial")
+    serial = camera_serial(session.manifest)
     pose, pose_source = resolve_view0_pose(cfg, serial)
     params, color_model, params_source = resolve_camera_params(cfg, serial, params)
     try:

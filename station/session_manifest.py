@@ -52,6 +52,11 @@ def utc_now() -> str:
     )
 
 
+def camera_serial(manifest: dict[str, Any]) -> str | None:
+    """The serial of the camera a session's manifest records (None: not recorded)."""
+    return (manifest.get("devices") or {}).get("camera", {}).get("serial")
+
+
 def view_label(angle_deg: float) -> str:
     """Three-digit label of a view angle, as in result names (view_180.ply)."""
     return f"{round(angle_deg) % 360:03d}"
