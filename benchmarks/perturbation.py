@@ -113,7 +113,7 @@ def _turned(picture: ViewPicture, rot: np.ndarray) -> ViewPicture:
     back = np.eye(4)
     back[:3, :3] = rot.T
     return replace(picture, station_to_camera=picture.station_to_camera @ back,
-                   points=picture.points @ rot.T, _depth=[])
+                   points=picture.points @ rot.T)
 
 
 def scored_cuts(points: np.ndarray, cfg: StationConfig, truth: dict, perturbation: Perturbation,

@@ -19,7 +19,8 @@ Pure.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -35,8 +36,18 @@ class ViewPicture:
     station_to_camera: np.ndarray  # 4x4: station frame -> the IR camera's frame (x right, y down)
     ir: IrParams
     points: np.ndarray  # (N, 3) this view's own cloud, station frame
-    # The depth map of `points`, drawn when first asked for (depth_map)
-    _depth: list[np.ndarray] = field(default_factory=list, compare=False, repr=False)
+
+    @cached_property
+    def depth(self) -> np.ndarray:
+        """(424, 512) depth of the nearest of the view's own points in each raw pixel, m;
+        inf where none. Drawn when first asked for (a tip at an edge), then kept."""
+        col, row, z = _project(self.points, self)
+        c, r = np.rint(col), np.rint(row)
+        inside = (c >= 0) & (c < IR_WIDTH) & (r >= 0) & (r < IR_HEIGHT)
+        flat = (r[inside] * IR_WIDTH + c[inside]).astype(np.int64)
+        depth = np.full(IR_HEIGHT * IR_WIDTH, np.inf)
+        np.minimum.at(depth, flat, z[inside])
+        return depth.reshape(IR_HEIGHT, IR_WIDTH)
 
 
 def view_picture(label: str, camera_to_station: np.ndarray, view_transform: np.ndarray,
@@ -67,26 +78,22 @@ def _project(points: np.ndarray, picture: ViewPicture
     return col, row, z
 
 
+def _to_edge(col: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """Distance in raw pixels from (col, row) to the picture's nearest edge; NaN stays."""
+    return np.minimum(np.minimum(col, IR_WIDTH - 1 - col), np.minimum(row, IR_HEIGHT - 1 - row))
+
+
 def edge_distance_px(points: np.ndarray, picture: ViewPicture) -> np.ndarray:
     """(N,) distance in raw pixels from where each point falls in the view's depth picture
     to the picture's nearest edge: negative outside it, -inf behind the camera."""
     col, row, _ = _project(points, picture)
-    out = np.minimum(np.minimum(col, IR_WIDTH - 1 - col), np.minimum(row, IR_HEIGHT - 1 - row))
+    out = _to_edge(col, row)
     return np.where(np.isnan(out), -np.inf, out)
 
 
 def depth_map(picture: ViewPicture) -> np.ndarray:
-    """(424, 512) depth of the nearest of the view's own points in each raw pixel, m;
-    inf where none. Drawn once per picture."""
-    if not picture._depth:
-        col, row, z = _project(picture.points, picture)
-        c, r = np.rint(col), np.rint(row)
-        inside = (c >= 0) & (c < IR_WIDTH) & (r >= 0) & (r < IR_HEIGHT)
-        flat = (r[inside] * IR_WIDTH + c[inside]).astype(np.int64)
-        depth = np.full(IR_HEIGHT * IR_WIDTH, np.inf)
-        np.minimum.at(depth, flat, z[inside])
-        picture._depth.append(depth.reshape(IR_HEIGHT, IR_WIDTH))
-    return picture._depth[0]
+    """The view's depth map (ViewPicture.depth), drawn once per picture."""
+    return picture.depth
 
 
 def sees_past(picture: ViewPicture, samples: np.ndarray, margin_px: float,
@@ -96,10 +103,10 @@ def sees_past(picture: ViewPicture, samples: np.ndarray, margin_px: float,
     sample by more than `blocked_depth`): had the branch gone on there, it would be in
     this view's cloud."""
     col, row, z = _project(samples, picture)
-    d = np.minimum(np.minimum(col, IR_WIDTH - 1 - col), np.minimum(row, IR_HEIGHT - 1 - row))
+    d = _to_edge(col, row)
     if np.isnan(d).any() or float(d.min()) <= margin_px:
         return False
-    depth = depth_map(picture)
+    depth = picture.depth
     for c, r, zs in zip(np.rint(col).astype(int), np.rint(row).astype(int), z, strict=True):
         window = depth[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2]
         if float(window.min()) < zs - blocked_depth:
