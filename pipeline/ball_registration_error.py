@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.ball_registration import transform_points
+
 MAX_POINTS = 2000  # a fixed stride over the view's points: the RMS settles well before
 SINGULAR = 1e12  # condition number past which the balls fix no rotation (collinear)
 
@@ -65,7 +67,6 @@ def ball_registration_error(transform: np.ndarray, src_centres: np.ndarray,
     registration `transform` (moving view -> station) from its paired centres in the
     moving view (`src_centres`) and both views' centre standard errors per pair."""
     t = np.asarray(transform, dtype=float)
-    placed = np.asarray(src_centres, dtype=float) @ t[:3, :3].T + t[:3, 3]
     variances = np.asarray(src_errors, float) ** 2 + np.asarray(dst_errors, float) ** 2
-    moved = np.asarray(moving_points, dtype=float).reshape(-1, 3) @ t[:3, :3].T + t[:3, 3]
-    return point_error(moved, pose_covariance(placed, variances))
+    moved = transform_points(t, np.asarray(moving_points, dtype=float).reshape(-1, 3))
+    return point_error(moved, pose_covariance(transform_points(t, src_centres), variances))

@@ -10,6 +10,12 @@ def arc_lengths(polyline: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(polyline, axis=0), axis=1))])
 
 
+def points_at(polyline: np.ndarray, arc: np.ndarray, s: np.ndarray | float) -> np.ndarray:
+    """The points at arc lengths `s` along the polyline whose vertices' arcs are `arc`
+    (arc_lengths), linearly between vertices: (len(s), 3), or (3,) for one `s`."""
+    return np.stack([np.interp(s, arc, polyline[:, i]) for i in range(3)], axis=-1)
+
+
 def polyline_length(polyline: np.ndarray) -> float:
     """Total length of an (N, 3) polyline."""
     return float(np.linalg.norm(np.diff(polyline, axis=0), axis=1).sum())

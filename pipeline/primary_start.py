@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from pipeline.line_fit import fit_line
-from pipeline.polyline import arc_lengths
+from pipeline.polyline import arc_lengths, points_at
 from pipeline.skeleton_analysis_config import AnalysisConfig
 
 _SAMPLE = 0.005  # m: the trunk's axis is searched at this spacing
@@ -33,7 +33,7 @@ def _resample(polyline: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray
     """Points every `step` of arc along the polyline (its ends included) and their arcs."""
     arc = arc_lengths(polyline)
     s = np.append(np.arange(0.0, arc[-1], step), arc[-1])
-    pts = np.column_stack([np.interp(s, arc, polyline[:, i]) for i in range(3)])
+    pts = points_at(polyline, arc, s)
     return pts, s
 
 

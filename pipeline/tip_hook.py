@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from pipeline.polyline import arc_lengths
+from pipeline.polyline import arc_lengths, points_at
 
 
 def tip_hook(polyline: np.ndarray, window: float, min_tail: float,
@@ -34,7 +34,7 @@ def tip_hook(polyline: np.ndarray, window: float, min_tail: float,
         tail = length - float(arc[k])
         if not min_tail <= tail <= max_tail or arc[k] < window:
             continue
-        back = np.array([np.interp(arc[k] - window, arc, poly[:, i]) for i in range(3)])
+        back = points_at(poly, arc, float(arc[k]) - window)
         before, after = poly[k] - back, poly[-1] - poly[k]
         norm = float(np.linalg.norm(before) * np.linalg.norm(after))
         if norm < 1e-12:
