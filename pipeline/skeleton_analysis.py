@@ -31,6 +31,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pipeline.foreign_tail import path_end
+from pipeline.leader_path import whole_path_values
 from pipeline.polyline import arc_lengths, polyline_distances, polyline_length
 from pipeline.primary_start import axis_start
 from pipeline.skeleton_analysis_config import AnalysisConfig  # re-exported: the light config module
@@ -181,9 +182,14 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         # the trunk to go on, and a 3 cm spur straight on then scored better than the
         # crossing child leading on 2 m (tree 130 of a new set: the leader ended 0.33 m
         # up, a 6 cm trunk's radius, and the whole leader was taken for a primary).
+        whole = None
+        if cfg.leader_tie_margin > 0.0:
+            whole = whole_path_values(nodes, skel.parent, children,
+                                      topological_order(skel.parent, children), followable,
+                                      cfg.leader_turn_cost, cfg.leader_chord_length)
         path, _ = _continuation_path(nodes, children, reach, trunk,
                                      replace(cfg, continuation_turn_weight=cfg.leader_turn_weight),
-                                     skip_spurs=True)
+                                     skip_spurs=True, tie_break=whole)
         return path
     trunk_radius = float(skel.parameters.get("trunk_radius", float("nan")))
     while True:
@@ -466,13 +472,16 @@ def _back_node(nodes: np.ndarray, path: list[int], cfg: AnalysisConfig) -> int:
 def _continuation_path(nodes: np.ndarray, children: list[np.ndarray], reach: np.ndarray,
                        path: list[int], cfg: AnalysisConfig,
                        skip_spurs: bool = False,
-                       prefer: frozenset[int] = frozenset()) -> tuple[list[int], list[int]]:
+                       prefer: frozenset[int] = frozenset(),
+                       tie_break: np.ndarray | None = None) -> tuple[list[int], list[int]]:
     """Extend `path` to a leaf, at each fork into the best-scoring child. Returns the path
     and the forks where another child leading on at least fork_ambiguity_min_length
     scored within fork_ambiguity_margin of the one taken. `skip_spurs`: never into a
     child the trunk walk would not follow (trunk_spur_length, trunk_spur_share) while
     another child leads on. A child in `prefer` is taken at its fork (a detour's side
-    hung back on the primary: pipeline.detour_rehang), and the fork counts as ambiguous."""
+    hung back on the primary: pipeline.detour_rehang), and the fork counts as ambiguous.
+    `tie_break` (a value per node): among the children scoring within leader_tie_margin
+    of the best, the one of the highest value is taken (the leader's whole-path values)."""
     path = list(path)
     ambiguous: list[int] = []
     while len(children[path[-1]]):
@@ -489,6 +498,9 @@ def _continuation_path(nodes: np.ndarray, children: list[np.ndarray], reach: np.
         if skip_spurs:
             score = np.where(_followable(lead, cfg), score, -np.inf)
         best = int(np.argmax(score))  # first of equals: deterministic
+        if tie_break is not None:
+            close = np.flatnonzero(score >= score[best] - cfg.leader_tie_margin)
+            best = int(close[np.argmax(tie_break[kids[close]])])
         if _is_ambiguous(score, lead, best, cfg):
             ambiguous.append(path[-1])
         path.append(int(kids[best]))

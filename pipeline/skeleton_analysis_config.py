@@ -164,6 +164,22 @@ class AnalysisConfig:
         "than the leader above it)",
         min=0.0
     )
+    leader_tie_margin: float = opt(
+        0.11, "central-leader form: where the walk up the leader finds children scoring "
+        "within this of the best, the one whose whole path on (its length less "
+        "leader_turn_cost for its turning) is best is the leader (pipeline/leader_path.py); "
+        "0: the walk's best alone",
+        min=0.0
+    )
+    leader_turn_cost: float = opt(
+        1.0, "leader_tie_margin: metres of length a radian of a whole path's turning costs",
+        min=0.0
+    )
+    leader_chord_length: float = opt(
+        0.2, "leader_tie_margin: a whole path's direction at a node is the chord from this "
+        "far back along it, m",
+        min=0.0
+    )
     continuation_back_length: float = opt(
         0.40, "continuation selection: the incoming direction at a fork is the chord from "
         "at least this far back along the path (and at least turn_window edges), m; 0: "

@@ -213,9 +213,11 @@ def test_the_leader_stays_straight_past_a_long_scaffold_near_its_top() -> None:
     assert st.trunk == (0, *leader, *top)
     assert sorted(br.nodes[1:] for br in st.primaries) == sorted([tuple(scaffold),
                                                                   tuple(lower)])
-    # With the primaries' turn weight the scaffold is taken for the leader.
+    # With the primaries' turn weight (and no whole-path tie-break, which now keeps the
+    # leader there too) the scaffold is taken for the leader.
     old = analyse_skeleton(b.skeleton(), AnalysisConfig(form="central-leader",
-                                                        leader_turn_weight=2.0))
+                                                        leader_turn_weight=2.0,
+                                                        leader_tie_margin=0.0))
     assert old.trunk[-1] == scaffold[-1]
 
 
