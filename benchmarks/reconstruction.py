@@ -172,8 +172,8 @@ def _accuracy(reg: RegistrationResult) -> str:
     """The registration's own accuracy figure, as the result names it."""
     if reg.leave_one_out_errors.size:
         return f"{len(reg.ball_pairs)} balls, LOO max {reg.leave_one_out_max * 1000:.2f} mm"
-    if reg.path == "two balls + axis":
-        return f"two balls + axis, estimated error {reg.estimated_error * 1000:.2f} mm"
+    if reg.path in ("two balls + axis", "balls + axis"):
+        return f"{reg.path}, estimated error {reg.estimated_error * 1000:.2f} mm"
     if len(reg.ball_pairs):
         return f"3 balls, triangle misfit {reg.triangle_misfit * 1000:.2f} mm"
     return f"fallback: {reg.fallback_reason}"

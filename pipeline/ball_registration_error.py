@@ -22,7 +22,7 @@ MAX_POINTS = 2000  # a fixed stride over the view's points: the RMS settles well
 SINGULAR = 1e12  # condition number past which the balls fix no rotation (collinear)
 
 
-def _design(points: np.ndarray) -> np.ndarray:
+def small_motion_design(points: np.ndarray) -> np.ndarray:
     """(N, 3, 6): d(point)/d(w, d) of the small motion w x p + d at each point."""
     n = len(points)
     a = np.zeros((n, 3, 6))
@@ -39,7 +39,7 @@ def pose_covariance(placed: np.ndarray, variances: np.ndarray) -> np.ndarray:
     """(6, 6) covariance of (w, d) of an unweighted Kabsch fit to centres `placed`
     (station frame, the moving view's centres as registered) whose pair errors have
     `variances` (m^2, per pair, isotropic); inf where the balls do not fix the pose."""
-    a = _design(np.asarray(placed, dtype=float).reshape(-1, 3))
+    a = small_motion_design(np.asarray(placed, dtype=float).reshape(-1, 3))
     normal = np.einsum("nij,nik->jk", a, a)
     if np.linalg.cond(normal) > SINGULAR:
         return np.full((6, 6), np.inf)
@@ -54,7 +54,7 @@ def point_error(points: np.ndarray, cov: np.ndarray) -> float:
     if not len(pts) or not np.all(np.isfinite(cov)):
         return float("inf") if len(pts) else float("nan")
     pts = pts[:: max(1, len(pts) // MAX_POINTS)]
-    b = _design(pts)
+    b = small_motion_design(pts)
     per_point = np.einsum("nij,jk,nlk->nil", b, cov, b)
     largest = np.linalg.eigvalsh(per_point)[:, -1]
     return float(np.sqrt(np.mean(np.maximum(largest, 0.0))))

@@ -12,7 +12,7 @@ refined by a search about the calibrated axis; the result says which path was ta
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -30,7 +30,8 @@ from pipeline.ball_registration import (
     rotation_angle_between,
     transform_points,
 )
-from pipeline.ball_registration_error import ball_registration_error
+from pipeline.ball_registration_error import ball_registration_error, point_error
+from pipeline.ball_tilt_prior import TiltPriorFit, fit_with_tilt_prior
 from pipeline.fine_registration import (
     FineRegistrationConfig,
     FineResult,
@@ -62,7 +63,7 @@ BALL_EXCLUSION = 0.02  # m beyond the radius: ball surfaces left out of the over
 @dataclass(frozen=True)
 class RegistrationResult:
     transform: np.ndarray  # 4x4: view-180 points into the station frame
-    method: str  # "balls", "balls+fine", "balls2+axis", "platform", "platform+refined"
+    method: str  # "balls", "balls+fine", "balls+axis", "balls2+axis", "platform", ...
     balls_view0: tuple[BallFit, ...]
     balls_view180: tuple[BallFit, ...]  # centres in the view-180 input frame
     ball_pairs: tuple[tuple[int, int], ...]  # (index in view 0, index in view 180)
@@ -83,6 +84,11 @@ class RegistrationResult:
     # 1-sigma error of the tree's points (RMS) of a registration by 3 or more balls, from
     # their centre errors and where they stand (pipeline.ball_registration_error)
     balls_error: float = float("nan")
+    # The matched balls refitted about the calibrated axis, the tilt a prior (tried when
+    # the free fit's estimated error is over `axis_fit_above_error`; used: "balls+axis")
+    axis_fit: TiltPriorFit | None = None
+    balls_alone_error: float = float("nan")  # the free fit's estimate when axis_fit was tried
+    axis_fit_error: float = float("nan")  # the refit's estimate
 
     @property
     def path(self) -> str:
@@ -90,6 +96,8 @@ class RegistrationResult:
         or "fallback nominal"."""
         if self.method.startswith("balls2"):
             return "two balls + axis"
+        if self.method.startswith("balls+axis"):
+            return "balls + axis"
         if self.method.startswith("balls"):
             return "balls"
         return "fallback refined" if self.method == "platform+refined" else "fallback nominal"
@@ -103,6 +111,8 @@ class RegistrationResult:
             return self.balls_error
         if self.path == "two balls + axis" and self.two_balls is not None:
             return self.two_balls.estimated_error
+        if self.path == "balls + axis":
+            return self.axis_fit_error
         if self.path == "fallback refined" and self.refinement is not None:
             return self.refinement.estimated_error
         return float("nan")
@@ -142,6 +152,8 @@ class RegistrationResult:
                          "estimated_error_m: from the three balls' centre errors and where "
                          "they stand (the triangle misfit is no accuracy)"
                          if len(self.ball_pairs) == MIN_BALLS and self.path == "balls" else
+                         "estimated_error_m: from the balls' centre errors, fitted as a turn "
+                         "about the calibrated axis" if self.path == "balls + axis" else
                          "estimated_error_m: from the two balls' centre errors"
                          if self.path == "two balls + axis" else
                          "not measured: no balls; see overlap_nn_rmse_m"),
@@ -173,6 +185,15 @@ class RegistrationResult:
                 "horizontal_residuals_m": [float(r) for r in two.residuals],
                 "vertical_mismatch_m": [float(z) for z in two.vertical_mismatch],
                 "estimated_error_m": num(two.estimated_error),
+            },
+            "balls_axis_fit": None if self.axis_fit is None else {
+                "used": self.path == "balls + axis", "reason": self.axis_fit.reason,
+                "consistent": self.axis_fit.consistent,
+                "balls_alone_estimated_error_m": num(self.balls_alone_error),
+                "estimated_error_m": num(self.axis_fit_error),
+                "tilt_deg": float(np.degrees(self.axis_fit.tilt_rad)),
+                "chi2": float(self.axis_fit.chi2), "dof": self.axis_fit.dof,
+                "ball_residuals_m": [float(r) for r in self.axis_fit.residuals],
             },
             "notes": list(self.notes),
         }
@@ -269,6 +290,8 @@ def register_two_views(
     pairs: tuple[tuple[int, int], ...] = ()
     refinement: AxisRefinement | None = None
     two: TwoBallFit | None = None
+    axis_fit: TiltPriorFit | None = None
+    alone = refit = float("nan")  # estimated errors: the free ball fit's, the refit's
     fine: FineResult | None = None
     src_b = dst_b = None
     platform_pairs: tuple[tuple[int, int], ...] = ()
@@ -282,6 +305,12 @@ def register_two_views(
         notes.append(f"{len(pairs)} balls matched: {label} "
                      f"{np.sqrt(np.mean(match.residuals**2)) * 1000:.2f} mm RMS, rotation "
                      f"{angle:.3f} deg from nominal")
+        axis_fit, alone, refit = _about_axis_if_ill_posed(
+            c180, c0, e180, e0, pairs, nominal, axis, o180, t_coarse, ball_radius, config)
+        if axis_fit is not None:
+            notes.append(_axis_fit_note(axis_fit, alone, refit, len(pairs), config))
+            if axis_fit.consistent and refit < alone:
+                t_coarse, method = axis_fit.transform, "balls+axis"
     elif config.two_balls and len(platform_pairs) >= 2:
         two = fit_two_balls(c180, c0, e180, e0, platform_pairs, nominal, axis,
                             config.matching.gate_sigmas,
@@ -333,7 +362,10 @@ def register_two_views(
                  else np.zeros(0))
     loo = leave_one_out_errors(src_b, dst_b) if src_b is not None else np.zeros(0)
     balls_error = float("nan")
-    if src_b is not None and method.startswith("balls") and not method.startswith("balls2"):
+    if method == "balls":  # the transform the estimate was computed at
+        balls_error = alone
+    elif method.startswith("balls") and not method.startswith(("balls2", "balls+axis")) \
+            and src_b is not None:
         balls_error = ball_registration_error(
             transform, src_b, e180[[j for _, j in pairs]], e0[[i for i, _ in pairs]],
             _without_balls(o180, c180, ball_radius))
@@ -347,8 +379,56 @@ def register_two_views(
         fine=fine, notes=tuple(notes), fallback_reason=why, ball_centre_errors_view0=e0,
         ball_centre_errors_view180=e180, leave_one_out_errors=loo,
         overlap_nn_rmse=nn_rmse, overlap_nn_fraction=nn_frac, refinement=refinement,
-        two_balls=two, balls_error=balls_error,
+        two_balls=two, balls_error=balls_error, axis_fit=axis_fit,
+        balls_alone_error=alone if axis_fit is not None else float("nan"),
+        axis_fit_error=refit,
     )
+
+
+def _about_axis_if_ill_posed(
+    c180: np.ndarray, c0: np.ndarray, e180: np.ndarray, e0: np.ndarray,
+    pairs: tuple[tuple[int, int], ...], nominal: np.ndarray, axis: tuple[float, float],
+    o180: np.ndarray, t_balls: np.ndarray, ball_radius: float, config: RegistrationConfig,
+) -> tuple[TiltPriorFit | None, float, float]:
+    """The matched balls refitted about the calibrated axis with the platform's tilt as a
+    prior (pipeline.ball_tilt_prior), when the free (six-parameter) fit's estimated error
+    is over `axis_fit_above_error`: balls nearly in a line leave the rotation about that
+    line to millimetres. (fit or None, the free fit's error, the refit's error)."""
+    moving = _without_balls(o180, c180, ball_radius)
+    src, dst = c180[[j for _, j in pairs]], c0[[i for i, _ in pairs]]
+    e_src, e_dst = e180[[j for _, j in pairs]], e0[[i for i, _ in pairs]]
+    alone = ball_registration_error(t_balls, src, e_src, e_dst, moving)
+    if not config.axis_fit_above_error > 0.0 or not alone > config.axis_fit_above_error:
+        return None, alone, float("nan")
+    turn = fit_two_balls(c180, c0, e180, e0, pairs, nominal, axis,
+                         config.matching.gate_sigmas,
+                         np.radians(config.max_angle_from_nominal_deg),
+                         config.max_offset_from_nominal, rms_lever(o180, nominal, axis))
+    fit = fit_with_tilt_prior(src, dst, e_src**2 + e_dst**2, turn.transform,
+                              np.radians(config.platform_tilt_sigma_deg),
+                              config.matching.gate_sigmas, config.platform_tilt_gate_sigmas)
+    angle = rotation_angle_between(fit.transform, nominal)
+    offset = float(np.max(np.linalg.norm(transform_points(fit.transform, src)
+                                         - transform_points(nominal, src), axis=1)))
+    if fit.consistent and (angle > np.radians(config.max_angle_from_nominal_deg)
+                           or offset > config.max_offset_from_nominal):
+        fit = replace(fit, consistent=False, reason=(
+            f"the refit disagrees with the platform's rotation ({np.degrees(angle):.2f} deg, "
+            f"{offset * 1000:.1f} mm from nominal)"))
+    return fit, alone, point_error(transform_points(fit.transform, moving), fit.covariance)
+
+
+def _axis_fit_note(fit: TiltPriorFit, alone: float, refit: float, balls: int,
+                   config: RegistrationConfig) -> str:
+    head = (f"the {balls} balls alone fix the pose to {alone * 1000:.2f} mm (estimated; over "
+            f"{config.axis_fit_above_error * 1000:.1f} mm: nearly in a line or close together)")
+    if not fit.consistent:
+        return f"{head}; the turn about the calibrated axis not used: {fit.reason}"
+    if not refit < alone:
+        return (f"{head}; the turn about the calibrated axis not used: its estimated error "
+                f"{refit * 1000:.2f} mm is no better")
+    return (f"{head}: refitted as a turn about the calibrated axis with the platform's tilt "
+            f"as a prior ({fit.reason}); estimated error {refit * 1000:.2f} mm")
 
 
 def _overlap_of(src: np.ndarray, dst: np.ndarray, t: np.ndarray,

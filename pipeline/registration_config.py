@@ -26,6 +26,23 @@ class RegistrationConfig:
         "and the calibrated axis (turn + offset) when they agree within their centre errors; "
         "false: the platform fallback (one paired ball at most anchors its refinement)"
     )
+    axis_fit_above_error: float = opt(
+        0.0015, "a match of three or more balls whose free (six-parameter) fit has an "
+        "estimated error over this (balls nearly in a line or close together) is refitted "
+        "as a turn about the calibrated axis plus a shift with the platform's tilt as a "
+        "prior, used when the balls agree with that within their centre errors and its "
+        "estimated error is lower; metres (0: never)", min=0.0
+    )
+    platform_tilt_sigma_deg: float = opt(
+        0.03, "the platform's tilt (wobble of its bearing about a horizontal axis) that the "
+        "refit of balls nearly in a line allows, degrees, one sigma: a new slewing ring's "
+        "0.1-0.25 mm of axial play over a 0.4-0.5 m ball track (docs/pipeline-registration.md)",
+        min=0.0001, max=5.0
+    )
+    platform_tilt_gate_sigmas: float = opt(
+        3.0, "the refit is refused when its tilt exceeds this many platform_tilt_sigma_deg",
+        min=0.5, max=20.0
+    )
     max_ball_residual: float = opt(
         0.005, "largest ball-centre residual of an accepted ball transform, metres", min=0.0001
     )

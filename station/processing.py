@@ -390,6 +390,12 @@ def _registration_figure(rec: Reconstruction) -> str:
     loo = [r.leave_one_out_max for r in regs if np.isfinite(r.leave_one_out_max)]
     if loo:
         return f" (leave-one-out error {max(loo) * 1000:.2f} mm)"
+    axis = [r for r in regs if r.path == "balls + axis"]
+    if axis:
+        worst = max(axis, key=lambda r: r.estimated_error)
+        return (f" ({len(worst.ball_pairs)} balls + axis: estimated error "
+                f"{worst.estimated_error * 1000:.2f} mm; the balls alone "
+                f"{worst.balls_alone_error * 1000:.2f} mm)")
     misfit = [r.triangle_misfit for r in regs if np.isfinite(r.triangle_misfit)]
     if misfit:
         ball = [r.estimated_error for r in regs if r.path == "balls"
@@ -413,9 +419,11 @@ def _registration_checks(rec: Reconstruction, cfg: StationConfig) -> list[str]:
                    and r.refinement is not None else "not refined")
             out.append(f"view {label}: registration fell back to the platform's nominal "
                        f"rotation ({how}): {r.fallback_reason}")
-        elif r.path == "two balls + axis" and not (
+        elif r.path in ("two balls + axis", "balls + axis") and not (
                 r.estimated_error <= cfg.processing.max_registration_error_ok):
-            out.append(f"view {label}: registration by two balls + axis has an estimated "
+            what = ("two balls" if r.path == "two balls + axis"
+                    else f"{len(r.ball_pairs)} balls")
+            out.append(f"view {label}: registration by {what} + axis has an estimated "
                        f"error of {r.estimated_error * 1000:.1f} mm (above "
                        f"{cfg.processing.max_registration_error_ok * 1000:.1f} mm)")
         elif r.path == "balls" and r.estimated_error > cfg.processing.max_registration_error_ok:

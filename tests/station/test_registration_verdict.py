@@ -69,3 +69,21 @@ def test_a_three_ball_error_over_the_limit_is_a_doubt() -> None:
     (check,) = _checks(reg, limit=0.5 * reg.estimated_error)
     assert "registration by 3 balls has an estimated error" in check
     assert "wide triangle" in check
+
+
+def test_balls_in_a_line_refitted_about_the_axis_say_both_errors() -> None:
+    """The refit's estimate decides the doubt, and the verdict's figure names the free
+    fit's too (tests/pipeline/test_balls_about_axis.py: the scene)."""
+    from station.processing import _registration_figure
+    from tests.pipeline.test_balls_about_axis import IN_A_LINE
+
+    reg = rv.register(rv.two_views(3, balls=IN_A_LINE), RegistrationConfig())
+    assert reg.path == "balls + axis"
+    assert reg.estimated_error < 0.003 < reg.balls_alone_error
+    assert _checks(reg) == []
+    (check,) = _checks(reg, limit=0.5 * reg.estimated_error)
+    assert "registration by 3 balls + axis has an estimated error" in check
+    rec = Reconstruction({}, np.zeros((0, 3)), np.zeros((0, 3)), {"180": reg})
+    figure = _registration_figure(rec)
+    assert "3 balls + axis: estimated error" in figure
+    assert f"the balls alone {reg.balls_alone_error * 1000:.2f} mm" in figure
