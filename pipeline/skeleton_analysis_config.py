@@ -165,10 +165,10 @@ class AnalysisConfig:
         min=0.0
     )
     leader_tie_margin: float = opt(
-        0.11, "central-leader form: where the walk up the leader finds children scoring "
+        0.6, "central-leader form: where the walk up the leader finds children scoring "
         "within this of the best, the one whose whole path on (its length less "
         "leader_turn_cost for its turning) is best is the leader (pipeline/leader_path.py); "
-        "0: the walk's best alone",
+        "0: the walk's best alone (0.11 until stop 29: hard tree 883 needed 0.48)",
         min=0.0
     )
     leader_turn_cost: float = opt(
