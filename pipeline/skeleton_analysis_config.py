@@ -394,6 +394,28 @@ class AnalysisConfig:
         0.25, "... the longest tail measured (longer: a bend of the primary itself), m",
         min=0.0
     )
+    twin_merge: bool = opt(
+        True, "two chains leaving a fork side by side on a thick stem (one on each camera's "
+        "half of the bark) are merged into one before the analysis (pipeline/twin_chains.py)"
+    )
+    twin_width_radii: float = opt(
+        2.0, "twin_merge: the chains stay within this many local radii (the fork's node "
+        "radius from the cloud) of each other", min=0.0
+    )
+    twin_min_length: float = opt(
+        0.15, "twin_merge: ... over at least this much of their length, m", min=0.0
+    )
+    twin_max_divergence: float = opt(
+        0.10, "twin_merge: ... and their separation grows by less than this per metre along "
+        "that stretch (two branches parting at 12 deg grow 0.21 m/m apart)", min=0.0
+    )
+    twin_max_angle_rad: float = opt(
+        0.35, "twin_merge: ... and each runs within this of the stem's direction below the "
+        "fork over that stretch (a chord), radians (20 deg)", min=0.0, max=1.6
+    )
+    twin_max_length: float = opt(
+        1.5, "twin_merge: how far up each chain is followed, m", min=0.0
+    )
     rehang_detours: bool = opt(
         True, "where fork_ambiguous finds a detour (flag_detour_*), hang the side subtree "
         "that goes on along the line from the node where the path turned (a bridged edge "

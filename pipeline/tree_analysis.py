@@ -36,6 +36,7 @@ from pipeline.tree_likeness import (
     cloud_dimension,
     tree_likeness,
 )
+from pipeline.twin_chains import merge_twin_chains
 from pipeline.unreached_branches import UnreachedBranch, unreached_branches
 
 # Mean of the three hand-measured root radii in the paper (4.1, 3.4, 4.0 cm): used only
@@ -165,6 +166,14 @@ def analyse_tree(
                          "measure it and set model.root_radius")
     radii = pipe_radii(skeleton, root_radius, model_cfg)
     cloud_fit = fit_points(skeleton, points, search_radius)
+    twins = merge_twin_chains(skeleton, cloud_fit.node_radius, analysis_cfg)
+    if twins.merged_lengths:
+        skeleton = twins.skeleton
+        radii = pipe_radii(skeleton, root_radius, model_cfg)
+        cloud_fit = fit_points(skeleton, points, search_radius)
+        notes.append(f"{len(twins.merged_lengths)} pair(s) of twin chains on a thick stem "
+                     "merged into one (" + ", ".join(f"{s * 100:.0f}" for s in
+                                                     twins.merged_lengths) + " cm)")
     structure = analyse_skeleton(skeleton, analysis_cfg, radii, cloud_fit.node_radius)
     rehung = rehang_detours(skeleton, structure, analysis_cfg)
     if rehung.moved:  # a primary's far part hung off a lateral: on its own line again
@@ -185,8 +194,10 @@ def analyse_tree(
                                          float(root[2]), skeleton_cfg)
     if members:
         notes.append(_standing_note(members, root))
+    # clutter junctions: node indices of the skeleton before the leaf cut and the merge
+    junctions = twins.reindex(leaves.reindex(clutter.junctions))
     structure = flag_pruning_points(structure, skeleton, points, cloud_fit, search_radius,
-                                    crop_box, analysis_cfg, leaves.reindex(clutter.junctions),
+                                    crop_box, analysis_cfg, junctions,
                                     cloud[blobs.mask], moved_cuts, pictures, standing)
     doubts = structure_doubts(structure, skeleton, cloud_fit, analysis_cfg)
     missed = unreached_branches(points, cloud_fit.distance, search_radius,
