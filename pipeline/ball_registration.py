@@ -207,3 +207,13 @@ def rotation_angle_between(a: np.ndarray, b: np.ndarray) -> float:
     """Angle (radians) of the rotation taking the rotation part of b onto that of a."""
     r = a[:3, :3] @ b[:3, :3].T
     return float(np.arccos(np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+def rotation_from_vector(w: np.ndarray) -> np.ndarray:
+    """Rodrigues: the 3x3 rotation by |w| radians about w."""
+    theta = float(np.linalg.norm(w))
+    if theta < 1e-12:
+        return np.eye(3)
+    k = w / theta
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(theta) * kx + (1.0 - np.cos(theta)) * kx @ kx

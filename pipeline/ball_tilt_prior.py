@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.ball_registration import transform_points
+from pipeline.ball_registration import rotation_from_vector, transform_points
 from pipeline.ball_registration_error import small_motion_design
 
 
@@ -36,16 +36,6 @@ class TiltPriorFit:
     residuals: np.ndarray  # per pair, metres, after the fit
     consistent: bool
     reason: str
-
-
-def rotation_from_vector(w: np.ndarray) -> np.ndarray:
-    """Rodrigues: the rotation by |w| about w."""
-    angle = float(np.linalg.norm(w))
-    if angle < 1e-15:
-        return np.eye(3)
-    k = w / angle
-    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * kx + (1.0 - np.cos(angle)) * (kx @ kx)
 
 
 def fit_with_tilt_prior(src: np.ndarray, dst: np.ndarray, variances: np.ndarray,

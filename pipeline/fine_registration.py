@@ -17,7 +17,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from pipeline.ball_registration import ball_residuals, kabsch, transform_points
+from pipeline.ball_registration import (
+    ball_residuals,
+    kabsch,
+    rotation_from_vector,
+    transform_points,
+)
 from pipeline.fine_registration_config import (
     FineRegistrationConfig,  # re-exported: the light config module
 )
@@ -118,15 +123,6 @@ def overlap_surfaces(
                          t_surf.curvature))
 
 
-def _rodrigues(w: np.ndarray) -> np.ndarray:
-    theta = float(np.linalg.norm(w))
-    if theta < 1e-12:
-        return np.eye(3)
-    k = w / theta
-    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(theta) * kx + (1.0 - np.cos(theta)) * kx @ kx
-
-
 def _point_to_plane_step(p: np.ndarray, q: np.ndarray, n: np.ndarray, huber: float,
                          anchors: tuple[np.ndarray, np.ndarray] | None,
                          anchor_weight: float) -> np.ndarray:
@@ -147,7 +143,7 @@ def _point_to_plane_step(p: np.ndarray, q: np.ndarray, n: np.ndarray, huber: flo
     jtj = (jac * w[:, None]).T @ jac
     jtj += 1e-9 * np.trace(jtj) * np.eye(6)  # damping: flat overlaps leave a direction free
     x = -np.linalg.solve(jtj, (jac * w[:, None]).T @ r)
-    rot = _rodrigues(x[:3])
+    rot = rotation_from_vector(x[:3])
     t = np.eye(4)
     t[:3, :3] = rot
     t[:3, 3] = c - rot @ c + x[3:]

@@ -21,10 +21,17 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from pipeline.polyline import arc_lengths, points_at
+from pipeline.skeleton_analysis import subtree_reach, topological_order
 from pipeline.skeleton_analysis_config import AnalysisConfig
 from pipeline.space_colonization import Skeleton
 
 STEP = 0.01  # m: arc-length spacing at which the two chains are compared
+
+
+def _at(points: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """The points at arc lengths `s` along the polyline `points`."""
+    return points_at(points, arc_lengths(points), s)
 
 
 @dataclass(frozen=True)
@@ -58,14 +65,8 @@ def _chain(start: int, nodes: np.ndarray, children: list[np.ndarray], reach: np.
     return out
 
 
-def _resample(points: np.ndarray, at: np.ndarray) -> np.ndarray:
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    arc = np.concatenate([[0.0], np.cumsum(seg)])
-    return np.column_stack([np.interp(at, arc, points[:, k]) for k in range(3)])
 
 
-def _arc(points: np.ndarray) -> np.ndarray:
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
 
 
 def _twin_length(fork: np.ndarray, a: np.ndarray, b: np.ndarray, width: float,
@@ -76,11 +77,11 @@ def _twin_length(fork: np.ndarray, a: np.ndarray, b: np.ndarray, width: float,
     `width` must be parallel (separation growing less than twin_max_divergence), and the
     stretch ends where the separation passes 1.5 times that middle's."""
     pa, pb = np.vstack([fork, a]), np.vstack([fork, b])
-    top = min(_arc(pa)[-1], _arc(pb)[-1])
+    top = min(arc_lengths(pa)[-1], arc_lengths(pb)[-1])
     if top < cfg.twin_min_length:
         return 0.0
     s = np.arange(STEP, top + 1e-9, STEP)
-    sep = np.linalg.norm(_resample(pa, s) - _resample(pb, s), axis=1)
+    sep = np.linalg.norm(_at(pa, s) - _at(pb, s), axis=1)
     apart = np.flatnonzero(sep > width)
     end = int(apart[0]) if len(apart) else len(s)
     if end == 0 or s[end - 1] < cfg.twin_min_length:
@@ -96,7 +97,7 @@ def _twin_length(fork: np.ndarray, a: np.ndarray, b: np.ndarray, width: float,
     # Both run on along the stem: a scaffold curving up beside it starts off across it.
     cos_limit = np.cos(cfg.twin_max_angle_rad)
     for chain in (pa, pb):
-        chord = _resample(chain, np.array([length]))[0] - fork
+        chord = _at(chain, np.array([length]))[0] - fork
         if np.dot(chord, stem) < cos_limit * np.linalg.norm(chord):
             return 0.0
     return length
@@ -110,8 +111,8 @@ def merge_twin_chains(skeleton: Skeleton, node_radius: np.ndarray, cfg: Analysis
     nodes = skeleton.nodes
     parent = skeleton.parent
     children = skeleton.children()
-    reach = _reach(nodes, parent, children)
-    for v in _bfs(skeleton, children):
+    reach = subtree_reach(skeleton, children)
+    for v in topological_order(skeleton.parent, children):
         kids = children[v]
         if len(kids) < 2:
             continue
@@ -168,8 +169,8 @@ def _merge(skeleton: Skeleton, fork: int, ca: list[int], cb: list[int], length: 
     chains = []
     for chain in (ca, cb):
         pts = np.vstack([nodes[fork], nodes[chain]])
-        arc = _arc(pts)[1:]
-        probe = _resample(np.vstack([nodes[fork], nodes[chain]]),
+        arc = arc_lengths(pts)[1:]
+        probe = _at(np.vstack([nodes[fork], nodes[chain]]),
                           np.array([min(length, 0.15)]))[0] - nodes[fork]
         turn = float(np.dot(probe, came) / max(np.linalg.norm(probe), 1e-12))
         chains.append((turn, chain, arc))
@@ -201,7 +202,7 @@ def _merge(skeleton: Skeleton, fork: int, ca: list[int], cb: list[int], length: 
 def _renumbered(skeleton: Skeleton) -> tuple[Skeleton, np.ndarray]:
     """Nodes in breadth-first order from the root(s), parents before children; and that
     order (new node k is old node order[k])."""
-    order = np.array(_bfs(skeleton, skeleton.children()), dtype=np.int64)
+    order = np.array(topological_order(skeleton.parent, skeleton.children()), dtype=np.int64)
     index = np.empty(skeleton.size, dtype=np.int64)
     index[order] = np.arange(len(order))
     parent = np.array([-1 if skeleton.parent[o] < 0 else index[skeleton.parent[o]]
@@ -211,27 +212,4 @@ def _renumbered(skeleton: Skeleton) -> tuple[Skeleton, np.ndarray]:
             order)
 
 
-def _bfs(skeleton: Skeleton, children: list[np.ndarray]) -> list[int]:
-    roots = [int(r) for r in np.flatnonzero(skeleton.parent < 0)]
-    out = list(roots)
-    k = 0
-    while k < len(out):
-        out.extend(int(c) for c in children[out[k]])
-        k += 1
-    return out
 
-
-def _reach(nodes: np.ndarray, parent: np.ndarray, children: list[np.ndarray]) -> np.ndarray:
-    """Longest path (m) from each node down to a leaf of its subtree."""
-    reach = np.zeros(len(nodes))
-    order = []
-    stack = [int(r) for r in np.flatnonzero(parent < 0)]
-    while stack:
-        v = stack.pop()
-        order.append(v)
-        stack.extend(int(c) for c in children[v])
-    for v in reversed(order):
-        kids = children[v]
-        if len(kids):
-            reach[v] = max(reach[c] + float(np.linalg.norm(nodes[c] - nodes[v])) for c in kids)
-    return reach
