@@ -89,6 +89,9 @@ class RegistrationResult:
     axis_fit: TiltPriorFit | None = None
     balls_alone_error: float = float("nan")  # the free fit's estimate when axis_fit was tried
     axis_fit_error: float = float("nan")  # the refit's estimate
+    # two balls + axis: the error a tilt of the platform's prior (one sigma) adds, which
+    # the two balls cannot see; in quadrature with the balls' own in estimated_error
+    two_balls_tilt_error: float = float("nan")
 
     @property
     def path(self) -> str:
@@ -110,7 +113,8 @@ class RegistrationResult:
         if self.path == "balls":
             return self.balls_error
         if self.path == "two balls + axis" and self.two_balls is not None:
-            return self.two_balls.estimated_error
+            tilt = self.two_balls_tilt_error if np.isfinite(self.two_balls_tilt_error) else 0.0
+            return float(np.hypot(self.two_balls.estimated_error, tilt))
         if self.path == "balls + axis":
             return self.axis_fit_error
         if self.path == "fallback refined" and self.refinement is not None:
@@ -184,7 +188,8 @@ class RegistrationResult:
                 "shift_xy_m": list(two.shift_xy),
                 "horizontal_residuals_m": [float(r) for r in two.residuals],
                 "vertical_mismatch_m": [float(z) for z in two.vertical_mismatch],
-                "estimated_error_m": num(two.estimated_error),
+                "estimated_error_m": num(two.estimated_error),  # the balls' own
+                "tilt_error_m": num(self.two_balls_tilt_error),
             },
             "balls_axis_fit": None if self.axis_fit is None else {
                 "used": self.path == "balls + axis", "reason": self.axis_fit.reason,
@@ -292,6 +297,7 @@ def register_two_views(
     two: TwoBallFit | None = None
     axis_fit: TiltPriorFit | None = None
     alone = refit = float("nan")  # estimated errors: the free ball fit's, the refit's
+    tilt_error = float("nan")  # two balls + axis: what the platform's tilt adds
     fine: FineResult | None = None
     src_b = dst_b = None
     platform_pairs: tuple[tuple[int, int], ...] = ()
@@ -318,9 +324,14 @@ def register_two_views(
                             config.max_offset_from_nominal, rms_lever(o180, nominal, axis))
         if two.consistent:
             t_coarse, method, pairs = two.transform, "balls2+axis", two.pairs
+            tilt_error = _tilt_error(two.transform, c180[[j for _, j in pairs]],
+                                     _without_balls(o180, c180, ball_radius), config)
+            total = float(np.hypot(two.estimated_error, tilt_error))
             notes.append(f"{why}: registered by {len(pairs)} balls and the calibrated axis, "
                          f"turned {np.degrees(two.angle_correction_rad):+.3f} deg from nominal; "
-                         f"{two.reason}; estimated error {two.estimated_error * 1000:.2f} mm")
+                         f"{two.reason}; estimated error {total * 1000:.2f} mm (the balls' "
+                         f"{two.estimated_error * 1000:.2f} mm and the platform's tilt "
+                         f"{tilt_error * 1000:.2f} mm, which two balls cannot see)")
             why = ""
         else:
             notes.append(f"two balls not used: {two.reason}")
@@ -381,7 +392,7 @@ def register_two_views(
         overlap_nn_rmse=nn_rmse, overlap_nn_fraction=nn_frac, refinement=refinement,
         two_balls=two, balls_error=balls_error, axis_fit=axis_fit,
         balls_alone_error=alone if axis_fit is not None else float("nan"),
-        axis_fit_error=refit,
+        axis_fit_error=refit, two_balls_tilt_error=tilt_error,
     )
 
 
@@ -416,6 +427,22 @@ def _about_axis_if_ill_posed(
             f"the refit disagrees with the platform's rotation ({np.degrees(angle):.2f} deg, "
             f"{offset * 1000:.1f} mm from nominal)"))
     return fit, alone, point_error(transform_points(fit.transform, moving), fit.covariance)
+
+
+def _tilt_error(transform: np.ndarray, src_centres: np.ndarray, moving: np.ndarray,
+                config: RegistrationConfig) -> float:
+    """RMS over the moving view's points of the shift a tilt of the platform's prior (one
+    sigma about each horizontal axis, through the balls' centroid) gives them: what a
+    registration that assumes no tilt leaves unmeasured, m."""
+    if not len(moving):
+        return 0.0
+    placed = transform_points(transform, moving)
+    centre = transform_points(transform, src_centres).mean(axis=0)
+    rel = placed - centre
+    # a small rotation w about x and y moves p by w x p: |.|^2 summed over both axes'
+    # independent sigmas is (y^2 + z^2) + (x^2 + z^2)
+    sq = rel[:, 1] ** 2 + rel[:, 0] ** 2 + 2.0 * rel[:, 2] ** 2
+    return float(np.radians(config.platform_tilt_sigma_deg) * np.sqrt(np.mean(sq)))
 
 
 def _axis_fit_note(fit: TiltPriorFit, alone: float, refit: float, balls: int,

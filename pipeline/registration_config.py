@@ -34,9 +34,10 @@ class RegistrationConfig:
         "estimated error is lower; metres (0: never)", min=0.0
     )
     platform_tilt_sigma_deg: float = opt(
-        0.03, "the platform's tilt (wobble of its bearing about a horizontal axis) that the "
-        "refit of balls nearly in a line allows, degrees, one sigma: a new slewing ring's "
-        "0.1-0.25 mm of axial play over a 0.4-0.5 m ball track (docs/pipeline-registration.md)",
+        0.03, "the platform's tilt (wobble of its bearing about a horizontal axis), degrees, "
+        "one sigma: the prior of the refit of balls nearly in a line, and what two balls + "
+        "axis add to their estimated error for it; a new slewing ring's 0.1-0.25 mm of axial "
+        "play over a 0.4-0.5 m ball track (docs/pipeline-registration.md)",
         min=0.0001, max=5.0
     )
     platform_tilt_gate_sigmas: float = opt(

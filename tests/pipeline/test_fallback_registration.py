@@ -89,6 +89,12 @@ def test_a_ball_hidden_in_one_view_registers_by_the_two_left_and_the_axis() -> N
     record = res.as_record()
     assert record["path"] == "two balls + axis" and record["two_balls"]["used"]
     assert record["estimated_error_m"] == pytest.approx(res.estimated_error)
+    # the platform's tilt, which two balls cannot see, is in the estimate: 0.03 deg at
+    # the tree's RMS distance from the balls (about 0.5-1 m) is 0.3-0.5 mm
+    own, tilt = record["two_balls"]["estimated_error_m"], record["two_balls"]["tilt_error_m"]
+    assert 0.0002 < tilt < 0.0006
+    assert res.estimated_error == pytest.approx(np.hypot(own, tilt))
+    assert any("the platform's tilt" in n for n in res.notes)
 
 
 def test_without_the_two_ball_path_the_hidden_ball_falls_back_to_the_cylinders() -> None:
