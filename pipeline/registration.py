@@ -47,6 +47,7 @@ from pipeline.sphere_detection import BallFit, detect_balls
 from pipeline.two_ball_registration import (
     NO_PAIRS,
     TwoBallFit,
+    beyond_platform_prior,
     fit_two_balls,
     pair_by_platform,
     rms_lever,
@@ -418,14 +419,13 @@ def _about_axis_if_ill_posed(
     fit = fit_with_tilt_prior(src, dst, e_src**2 + e_dst**2, turn.transform,
                               np.radians(config.platform_tilt_sigma_deg),
                               config.matching.gate_sigmas, config.platform_tilt_gate_sigmas)
-    angle = rotation_angle_between(fit.transform, nominal)
-    offset = float(np.max(np.linalg.norm(transform_points(fit.transform, src)
-                                         - transform_points(nominal, src), axis=1)))
-    if fit.consistent and (angle > np.radians(config.max_angle_from_nominal_deg)
-                           or offset > config.max_offset_from_nominal):
-        fit = replace(fit, consistent=False, reason=(
-            f"the refit disagrees with the platform's rotation ({np.degrees(angle):.2f} deg, "
-            f"{offset * 1000:.1f} mm from nominal)"))
+    beyond = beyond_platform_prior(fit.transform, nominal, transform_points(nominal, src),
+                                   transform_points(fit.transform, src),
+                                   np.radians(config.max_angle_from_nominal_deg),
+                                   config.max_offset_from_nominal)
+    if fit.consistent and beyond:
+        fit = replace(fit, consistent=False,
+                      reason="the refit disagrees with the platform's rotation " + beyond)
     return fit, alone, point_error(transform_points(fit.transform, moving), fit.covariance)
 
 

@@ -38,7 +38,6 @@ def _at(points: np.ndarray, s: np.ndarray) -> np.ndarray:
 class TwinMerge:
     skeleton: Skeleton
     merged_lengths: tuple[float, ...]  # m, each merged stretch
-    forks: tuple[tuple[float, float, float], ...]  # where each pair of twins parted
     # old node -> new node (a dropped twin's node -> the kept twin's node it merged into);
     # None: unchanged
     new_index: np.ndarray | None = None
@@ -63,10 +62,6 @@ def _chain(start: int, nodes: np.ndarray, children: list[np.ndarray], reach: np.
         out.append(nxt)
         v = nxt
     return out
-
-
-
-
 
 
 def _twin_length(fork: np.ndarray, a: np.ndarray, b: np.ndarray, width: float,
@@ -107,9 +102,8 @@ def merge_twin_chains(skeleton: Skeleton, node_radius: np.ndarray, cfg: Analysis
                       ) -> TwinMerge:
     """The skeleton with every pair of twin chains (above) merged into one."""
     if not cfg.twin_merge or skeleton.size < 3:
-        return TwinMerge(skeleton, (), ())
+        return TwinMerge(skeleton, ())
     nodes = skeleton.nodes
-    parent = skeleton.parent
     children = skeleton.children()
     reach = subtree_reach(skeleton, children)
     for v in topological_order(skeleton.parent, children):
@@ -120,31 +114,19 @@ def merge_twin_chains(skeleton: Skeleton, node_radius: np.ndarray, cfg: Analysis
         if not radius > 0.0:  # nan: too few points to say how thick the stem is
             continue
         width = cfg.twin_width_radii * radius
-        stem = _incoming(nodes, parent, v, 0.10)
-        order = kids[np.argsort(-reach[kids])]
-        for i in range(len(order)):
-            for j in range(i + 1, len(order)):
-                ca = _chain(int(order[i]), nodes, children, reach, cfg.twin_max_length)
-                cb = _chain(int(order[j]), nodes, children, reach, cfg.twin_max_length)
+        stem = _incoming(nodes, skeleton.parent, v, 0.10)
+        chains = [_chain(int(k), nodes, children, reach, cfg.twin_max_length)
+                  for k in kids[np.argsort(-reach[kids])]]
+        for i, ca in enumerate(chains):
+            for cb in chains[i + 1:]:
                 length = _twin_length(nodes[v], nodes[ca], nodes[cb], width, stem, cfg)
                 if length > 0.0:
-                    merged, index = _merge(skeleton, v, ca, cb, length)
-                    again = merge_twin_chains(merged, _radius_after(merged, skeleton,
-                                                                    node_radius), cfg)
+                    merged, index, old_of = _merge(skeleton, v, ca, cb, length, stem)
+                    again = merge_twin_chains(merged, np.asarray(node_radius)[old_of], cfg)
                     if again.new_index is not None:
                         index = again.new_index[index]
-                    return TwinMerge(again.skeleton, (length, *again.merged_lengths),
-                                     (tuple(float(x) for x in nodes[v]), *again.forks),
-                                     index)
-    return TwinMerge(skeleton, (), ())
-
-
-def _radius_after(merged: Skeleton, before: Skeleton, node_radius: np.ndarray) -> np.ndarray:
-    """Each merged skeleton's node's radius: that of the nearest node before."""
-    from scipy.spatial import cKDTree
-
-    _, idx = cKDTree(before.nodes).query(merged.nodes)
-    return np.asarray(node_radius)[idx]
+                    return TwinMerge(again.skeleton, (length, *again.merged_lengths), index)
+    return TwinMerge(skeleton, ())
 
 
 def _incoming(nodes: np.ndarray, parent: np.ndarray, fork: int, back: float) -> np.ndarray:
@@ -158,21 +140,20 @@ def _incoming(nodes: np.ndarray, parent: np.ndarray, fork: int, back: float) -> 
     return d / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
 
 
-def _merge(skeleton: Skeleton, fork: int, ca: list[int], cb: list[int], length: float
-           ) -> tuple[Skeleton, np.ndarray]:
-    """Keep the twin that goes on from the fork the straighter (the stem's own chain: a
-    midline would start with a step across the stem from the fork, which sits on one
-    twin), drop the other's stretch and hang what left it off the kept twin's node at
-    the same arc length."""
+def _merge(skeleton: Skeleton, fork: int, ca: list[int], cb: list[int], length: float,
+           stem: np.ndarray) -> tuple[Skeleton, np.ndarray, np.ndarray]:
+    """Keep the twin that goes on from the fork the straighter along `stem` (the stem's
+    own chain: a midline would start with a step across the stem from the fork, which
+    sits on one twin), drop the other's stretch and hang what left it off the kept twin's
+    node at the same arc length. Returns the merged skeleton, old node -> new node (a
+    dropped node -> its kept counterpart) and new node -> the old node it is."""
     nodes, parent = skeleton.nodes, skeleton.parent
-    came = _incoming(nodes, parent, fork, 0.10)
     chains = []
     for chain in (ca, cb):
         pts = np.vstack([nodes[fork], nodes[chain]])
         arc = arc_lengths(pts)[1:]
-        probe = _at(np.vstack([nodes[fork], nodes[chain]]),
-                          np.array([min(length, 0.15)]))[0] - nodes[fork]
-        turn = float(np.dot(probe, came) / max(np.linalg.norm(probe), 1e-12))
+        probe = _at(pts, np.array([min(length, 0.15)]))[0] - nodes[fork]
+        turn = float(np.dot(probe, stem) / max(np.linalg.norm(probe), 1e-12))
         chains.append((turn, chain, arc))
     (_, kept, kept_arc), (_, dropped, dropped_arc) = sorted(chains, key=lambda c: -c[0])
     stretch = [n for n, a in zip(dropped, dropped_arc, strict=True) if a <= length + 1e-9]
@@ -196,7 +177,7 @@ def _merge(skeleton: Skeleton, fork: int, ca: list[int], cb: list[int], length: 
     position[order] = np.arange(len(order))
     new_index = np.array([position[index[into.get(v, v)]] for v in range(skeleton.size)],
                          dtype=np.int64)
-    return renumbered, new_index
+    return renumbered, new_index, np.asarray(keep, dtype=np.int64)[order]
 
 
 def _renumbered(skeleton: Skeleton) -> tuple[Skeleton, np.ndarray]:
@@ -210,6 +191,3 @@ def _renumbered(skeleton: Skeleton) -> tuple[Skeleton, np.ndarray]:
     bridged = None if skeleton.bridged is None else skeleton.bridged[order]
     return (replace(skeleton, nodes=skeleton.nodes[order], parent=parent, bridged=bridged),
             order)
-
-
-

@@ -150,12 +150,24 @@ def fit_two_balls(
     if np.any(np.abs(dz) > limit):
         return TwoBallFit(*common, False, "the balls moved vertically, which a turn about the "
                                           "calibrated axis cannot do: " + checks)
+    beyond = beyond_platform_prior(transform, nominal, placed, moved, max_angle_rad,
+                                   max_offset)
+    if beyond:
+        return TwoBallFit(*common, False, "the balls disagree with the platform's rotation "
+                          + beyond)
+    return TwoBallFit(*common, True, checks)
+
+
+def beyond_platform_prior(transform: np.ndarray, nominal: np.ndarray, placed: np.ndarray,
+                          moved: np.ndarray, max_angle_rad: float, max_offset: float) -> str:
+    """"" when `transform` agrees with the commanded turn within the ball matcher's prior
+    limits (rotation from `nominal`, and how far it moves the balls from where the nominal
+    turn puts them: `placed` by nominal, `moved` by transform); else what it is, in words."""
     angle = rotation_angle_between(transform, nominal)
     offset = float(np.max(np.linalg.norm(moved - placed, axis=1)))
     if angle > max_angle_rad or offset > max_offset:
-        return TwoBallFit(*common, False, "the balls disagree with the platform's rotation "
-                          f"({np.degrees(angle):.2f} deg, {offset * 1000:.1f} mm from nominal)")
-    return TwoBallFit(*common, True, checks)
+        return f"({np.degrees(angle):.2f} deg, {offset * 1000:.1f} mm from nominal)"
+    return ""
 
 
 def _distances(xy: np.ndarray) -> np.ndarray:
