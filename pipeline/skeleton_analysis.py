@@ -473,7 +473,9 @@ def _continuation_path(nodes: np.ndarray, children: list[np.ndarray], reach: np.
                        path: list[int], cfg: AnalysisConfig,
                        skip_spurs: bool = False,
                        prefer: frozenset[int] = frozenset(),
-                       tie_break: np.ndarray | None = None) -> tuple[list[int], list[int]]:
+                       tie_break: np.ndarray | None = None,
+                       floor: tuple[np.ndarray, float] | None = None
+                       ) -> tuple[list[int], list[int]]:
     """Extend `path` to a leaf, at each fork into the best-scoring child. Returns the path
     and the forks where another child leading on at least fork_ambiguity_min_length
     scored within fork_ambiguity_margin of the one taken. `skip_spurs`: never into a
@@ -481,7 +483,10 @@ def _continuation_path(nodes: np.ndarray, children: list[np.ndarray], reach: np.
     another child leads on. A child in `prefer` is taken at its fork (a detour's side
     hung back on the primary: pipeline.detour_rehang), and the fork counts as ambiguous.
     `tie_break` (a value per node): among the children scoring within leader_tie_margin
-    of the best, the one of the highest value is taken (the leader's whole-path values)."""
+    of the best, the one of the highest value is taken (the leader's whole-path values).
+    `floor` (depth per node, depth to reach): at a fork only children through which the
+    path still reaches that depth are taken while one does, and a fork where that
+    overrules the best score counts as ambiguous (a short candidate's long-enough path)."""
     path = list(path)
     ambiguous: list[int] = []
     while len(children[path[-1]]):
@@ -501,7 +506,14 @@ def _continuation_path(nodes: np.ndarray, children: list[np.ndarray], reach: np.
         if tie_break is not None:
             close = np.flatnonzero(score >= score[best] - cfg.leader_tie_margin)
             best = int(close[np.argmax(tie_break[kids[close]])])
-        if _is_ambiguous(score, lead, best, cfg):
+        ambiguous_here = _is_ambiguous(score, lead, best, cfg)
+        if floor is not None:
+            depth, need = floor
+            deep = depth[path[-1]] + lead >= need
+            if deep.any() and not deep[best]:
+                best = int(np.argmax(np.where(deep, score, -np.inf)))
+                ambiguous_here = True
+        if ambiguous_here:
             ambiguous.append(path[-1])
         path.append(int(kids[best]))
     return path, ambiguous
@@ -536,13 +548,16 @@ def _ambiguous_forks(nodes: np.ndarray, children: list[np.ndarray], reach: np.nd
 def _best_path(skel: Skeleton, children: list[np.ndarray], depth: np.ndarray, pb: int,
                start: int, cfg: AnalysisConfig,
                reach: np.ndarray | None = None,
-               prefer: frozenset[int] = frozenset()) -> tuple[list[int], float, list[int]]:
+               prefer: frozenset[int] = frozenset(),
+               need: float | None = None) -> tuple[list[int], float, list[int]]:
     """The candidate primary from beginning point pb through `start`: its nodes, its
-    length and its ambiguous forks."""
+    length and its ambiguous forks. `need` (continuation selection): the straightest
+    path that is at least this long from pb where the subtree holds one."""
     reach = subtree_reach(skel, children) if reach is None else reach
     if cfg.primary_selection == "continuation":
+        floor = None if need is None else (depth, float(depth[pb]) + need)
         path, ambiguous = _continuation_path(skel.nodes, children, reach, [pb, start], cfg,
-                                             prefer=prefer)
+                                             prefer=prefer, floor=floor)
         return path, float(depth[path[-1]] - depth[pb]), ambiguous
     leaves = _subtree_leaves(children, start)
     lengths = depth[leaves] - depth[pb]
@@ -663,31 +678,20 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
     reach = subtree_reach(skeleton, children)
     trunk_radius = _trunk_radius(skeleton, trunk, radii)
     side_width = cfg.trunk_side_width * trunk_radius
-    candidates = []
-    # (beginning point, first node, trunk node it starts from when pb is off the trunk)
-    starts: list[tuple[int, int, int | None]] = [
-        (pb, int(k), None) for pb in beginnings for k in children[pb] if int(k) not in on_trunk]
-    while starts:
-        pb, start, anchor = starts.pop(0)
+    scale = float(skeleton.parameters.get("scale_factor", 1.0))
+
+    def candidate(pb: int, start: int, anchor: int | None, need: float | None = None
+                  ) -> tuple[_Candidate, list[int]]:
         path, length, ambiguous = _best_path(skeleton, children, depth, pb, start, cfg, reach,
-                                             prefer)
+                                             prefer, need)
         if anchor is not None:  # from the trunk's axis, not from the chain beside it
             length += float(np.linalg.norm(nodes[start] - nodes[anchor])
                             - np.linalg.norm(nodes[start] - nodes[pb]))
             path = [anchor, *path[1:]]
         path, length, run, beside = _off_the_trunk(nodes, trunk, path, length, depth,
                                                    side_width, cfg)
-        for v in beside:  # a chain on the trunk's surface is trunk wood
-            labels[v] = "trunk"
-        # ... so a branch leaving that chain leaves the trunk: a candidate of its own
-        # (fresh tree 99: a 1.2 m primary left a chain grown up the trunk's surface 4.6
-        # cm off its axis, and was counted a lateral of the primary the chain led to).
-        taken = set(path) | set(beside) | on_trunk
-        starts += [(v, int(k), _nearest(nodes, trunk, v)) for v in beside
-                   for k in children[v] if int(k) not in taken]
         tail, tail_reason = 0.0, ""
-        end = path_end(nodes, path, measured_radius, skeleton.bridged, cfg,
-                       float(skeleton.parameters.get("scale_factor", 1.0)))
+        end = path_end(nodes, path, measured_radius, skeleton.bridged, cfg, scale)
         if end is not None:
             kept = polyline_length(nodes[path[:end.index + 1]])
             tail, path, tail_reason = length - kept, path[:end.index + 1], end.reason
@@ -698,18 +702,44 @@ def analyse_skeleton(skeleton: Skeleton, config: AnalysisConfig | None = None,
             fork, path = path[0], [trunk[begin[1]], *path[1:]]
             polyline = np.vstack([begin[0], nodes[path[1:]]])
             length = polyline_length(polyline)
-        candidates.append((pb, start, path, polyline, length, ambiguous, run,
-                           (tail, tail_reason), fork))
-    longest = max((c[4] for c in candidates), default=0.0)
-    for pb, start, path, polyline, length, ambiguous, run, tail, fork in candidates:
-        short = length < cfg.min_primary_length
-        if short and not _short_primary(length, longest, cfg):
-            rejected.append(RejectedCandidate(pb, start, length))
+        return _Candidate(pb, start, anchor, path, polyline, length, tuple(ambiguous), run,
+                          tail, tail_reason, fork), beside
+
+    candidates: list[_Candidate] = []
+    # (beginning point, first node, trunk node it starts from when pb is off the trunk)
+    starts: list[tuple[int, int, int | None]] = [
+        (pb, int(k), None) for pb in beginnings for k in children[pb] if int(k) not in on_trunk]
+    while starts:
+        cand, beside = candidate(*starts.pop(0))
+        for v in beside:  # a chain on the trunk's surface is trunk wood
+            labels[v] = "trunk"
+        # ... so a branch leaving that chain leaves the trunk: a candidate of its own
+        # (fresh tree 99: a 1.2 m primary left a chain grown up the trunk's surface 4.6
+        # cm off its axis, and was counted a lateral of the primary the chain led to).
+        taken = set(cand.path) | set(beside) | on_trunk
+        starts += [(v, int(k), _nearest(nodes, trunk, v)) for v in beside
+                   for k in children[v] if int(k) not in taken]
+        candidates.append(cand)
+    longest = max((c.length for c in candidates), default=0.0)
+    for cand in candidates:
+        if _rejected(cand.length, longest, cfg) and cfg.rescue_short_candidates \
+                and cfg.primary_selection == "continuation" \
+                and lead_length(nodes, reach, cand.pb, cand.start) >= cfg.min_primary_length:
+            # Its straightest path fell short, but the subtree holds one as long as the
+            # 50 cm rule: a primary whose own continuation a gap hides, turned at a fork
+            # into a lateral (hard tree 16: a 0.51 m scaffold rejected at 0.35 m). The
+            # straightest path that long, its forks flagged. Not a shorter one: the
+            # nearest long-enough path there ran into the leaves that hid the gap.
+            cand = candidate(cand.pb, cand.start, cand.anchor, cfg.min_primary_length)[0]
+        if _rejected(cand.length, longest, cfg):
+            rejected.append(RejectedCandidate(cand.pb, cand.start, cand.length))
             continue
-        branches.append(Branch(len(branches), "primary", tuple(path), length,
-                               polyline, tuple(ambiguous), run, tail[0], tail[1],
-                               under_length_rule=short, fork_node=fork))
-        for v in path[1:]:
+        branches.append(Branch(len(branches), "primary", tuple(cand.path), cand.length,
+                               cand.polyline, cand.ambiguous, cand.run, cand.tail,
+                               cand.tail_reason,
+                               under_length_rule=cand.length < cfg.min_primary_length,
+                               fork_node=cand.fork))
+        for v in cand.path[1:]:
             labels[v] = "primary"
     near: list[NearPrimary] = []
     if cfg.junction_reach > 0:
@@ -775,6 +805,26 @@ def _off_the_trunk(nodes: np.ndarray, trunk: list[int], path: list[int], length:
     new_length = float(np.linalg.norm(nodes[leave] - nodes[anchor])
                        + depth[path[-1]] - depth[leave])
     return [anchor, *path[k:]], new_length, run, beside
+
+
+@dataclass(frozen=True, eq=False)
+class _Candidate:
+    pb: int  # beginning point
+    start: int  # first node after it
+    anchor: int | None  # trunk node it starts from when pb is off the trunk
+    path: list[int]
+    polyline: np.ndarray
+    length: float
+    ambiguous: tuple[int, ...]
+    run: float
+    tail: float
+    tail_reason: str
+    fork: int | None
+
+
+def _rejected(length: float, longest: float, cfg: AnalysisConfig) -> bool:
+    """Under the 50 cm rule and no short primary either."""
+    return length < cfg.min_primary_length and not _short_primary(length, longest, cfg)
 
 
 def _short_primary(length: float, longest: float, cfg: AnalysisConfig,

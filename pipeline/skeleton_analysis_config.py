@@ -136,6 +136,13 @@ class AnalysisConfig:
         "primaries: 0.19-0.30 on the hard set)",
         min=0.0, max=1.0
     )
+    rescue_short_candidates: bool = opt(
+        True, "a candidate whose straightest path is too short for a primary (under the "
+        "50 cm rule and no short primary) while its subtree holds a path of "
+        "min_primary_length takes the straightest such path, its forks flagged "
+        "fork_ambiguous (a primary whose continuation a gap hides, turned into a lateral "
+        "at a fork); false: rejected (before stop 30)"
+    )
     pruning_fraction: float = opt(
         2.0 / 3.0, "pruning point at this fraction of the primary's length from its start",
         min=0.0, max=1.0

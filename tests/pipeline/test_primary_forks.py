@@ -330,3 +330,46 @@ def test_a_fork_near_the_tip_with_a_short_straighter_rival_is_ambiguous() -> Non
     assert branch.ambiguous_forks == (stem[-1],)  # ... and the fork said to be close
     only_long = analyse_skeleton(b.skeleton(), AnalysisConfig(fork_ambiguity_rival_share=1.0))
     assert _primary_on(only_long, stem[0]).ambiguous_forks == ()
+
+
+def _hidden_continuation() -> tuple[Skeleton, list[int], list[int], list[int]]:
+    """Trunk 0.4 m, two primaries of 0.8 m, and a third whose straight run of 0.2 m ends
+    in a fork: a 0.08 m stub straight on, and the branch's far part 0.36 m long turning
+    76 deg (a gap hid the stretch between; bridged, it joins at an angle)."""
+    b = _Builder()
+    top = b.run(0, (0, 0, 1), 0.40)[-1]
+    b.run(top, direction(0, 40), 0.80)
+    b.run(top, direction(180, 40), 0.80)
+    base = b.run(top, direction(90, 30), 0.20)
+    stub = b.run(base[-1], direction(90, 30), 0.08)
+    far = b.run(base[-1], direction(180, 30), 0.36)
+    return b.skeleton(), base, stub, far
+
+
+def test_a_short_straight_path_with_a_long_enough_turn_is_rescued_and_flagged() -> None:
+    skel, base, stub, far = _hidden_continuation()
+    off = analyse_skeleton(skel, AnalysisConfig(rescue_short_candidates=False))
+    # The scene warrants the test: the straightest path (0.28 m, under 0.4 of the longest
+    # 0.8 m) is rejected and the branch is lateral.
+    assert [r.start_node for r in off.rejected] == [base[0]]
+    assert off.labels[far[-1]] == "lateral"
+    st = analyse_skeleton(skel)
+    branch = _primary_on(st, base[0])
+    assert branch.nodes[1:] == tuple(base + far)
+    assert branch.length == pytest.approx(0.56, abs=1e-6)
+    assert branch.ambiguous_forks == (base[-1],)  # the overruled fork: the cut is flagged
+    assert not branch.under_length_rule
+    assert st.labels[stub[-1]] == "lateral" and st.rejected == ()
+
+
+def test_a_short_candidate_without_a_long_enough_path_stays_rejected() -> None:
+    b = _Builder()
+    top = b.run(0, (0, 0, 1), 0.40)[-1]
+    b.run(top, direction(0, 40), 0.80)
+    b.run(top, direction(180, 40), 0.80)
+    base = b.run(top, direction(90, 30), 0.20)
+    b.run(base[-1], direction(90, 30), 0.08)
+    b.run(base[-1], direction(180, 30), 0.24)  # 0.44 m in all: under the 50 cm rule
+    st = analyse_skeleton(b.skeleton())
+    assert [r.start_node for r in st.rejected] == [base[0]]
+    assert len(st.primaries) == 2
