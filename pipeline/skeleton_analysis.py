@@ -192,6 +192,7 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
                                      skip_spurs=True, tie_break=whole)
         return path
     trunk_radius = float(skel.parameters.get("trunk_radius", float("nan")))
+    wood = subtree_wood(skel, children) if cfg.trunk_weight_ratio > 0.0 else None
     while True:
         cur = trunk[-1]
         kids = followable(cur)
@@ -207,6 +208,8 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
                      for far in _descendants_at(children, int(k), cfg.turn_window - 1))
                  for k in kids]
         best = int(np.argmin(turns))
+        if wood is not None:
+            best = _heavier_within_turn(kids, turns, best, wood, cfg)
         # Only with a full chord behind: the root sits on the lowest slice's centroid, a
         # few cm off the axis above it, and its one edge alone made a 37 deg "turn" that
         # ended hard tree 5's trunk 4 cm up (its first primary then took in 22 cm of it).
@@ -225,6 +228,36 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
         trunk = _extend_through_junction(skel, children, trunk, cfg)
     trunk = _extend_to_top_fork(skel, children, trunk, cfg.top_fork_merge_length)
     return trunk + trunk_top_extension(nodes, children, trunk, trunk_radius, reach, cfg)
+
+
+def _heavier_within_turn(kids: np.ndarray, turns: list[float], best: int, wood: np.ndarray,
+                         cfg: AnalysisConfig) -> int:
+    """The child the open-center trunk walk goes on into: the one that turns least
+    (`best`), unless it runs straight on (within half trunk_max_turn) while carrying
+    under trunk_weight_ratio of the wood (skeleton length below it) another child within
+    trunk_max_turn carries. On a thick old trunk a primary's chain can run straight up
+    the trunk's surface while the trunk's own chain bends: the walk ended the trunk 12 cm
+    low with two primaries hanging off the third (hard tree 385, the light chain 5 deg
+    off the trunk's line, the one carrying the crown 23 deg). Not where the lightest
+    child turns as well: at a young tree's top fork, two primaries 28 and 30 deg off,
+    the heavier is a primary, not the trunk (hard tree 696)."""
+    weight = wood[kids]
+    heavy = int(np.argmax(weight))
+    if heavy != best and turns[best] <= 0.5 * cfg.trunk_max_turn_rad \
+            and turns[heavy] <= cfg.trunk_max_turn_rad \
+            and weight[best] < cfg.trunk_weight_ratio * weight[heavy]:
+        return heavy
+    return best
+
+
+def subtree_wood(skel: Skeleton, children: Sequence[Sequence[int]]) -> np.ndarray:
+    """Skeleton length below every node, its own edge up to its parent included."""
+    wood = skel.edge_lengths().astype(float)
+    for v in reversed(topological_order(skel.parent, children)):
+        p = skel.parent[v]
+        if p >= 0:
+            wood[p] += wood[v]
+    return wood
 
 
 def _followable(lead: np.ndarray, cfg: AnalysisConfig) -> np.ndarray:

@@ -217,6 +217,13 @@ class AnalysisConfig:
         "of pi)",
         min=0.0
     )
+    trunk_weight_ratio: float = opt(
+        0.5, "open-center trunk walk: the least-turning child, when it runs straight on "
+        "(within half trunk_max_turn), is passed over for another within trunk_max_turn "
+        "when it carries under this fraction of that one's wood (skeleton length below "
+        "it); 0: the least turn alone (before stop 30)",
+        min=0.0, max=1.0
+    )
     turn_window: int = opt(
         2, "edges on each side of a vertex used to measure a turn (noise of short edges "
         "averages out)",

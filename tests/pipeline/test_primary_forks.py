@@ -373,3 +373,26 @@ def test_a_short_candidate_without_a_long_enough_path_stays_rejected() -> None:
     st = analyse_skeleton(b.skeleton())
     assert [r.start_node for r in st.rejected] == [base[0]]
     assert len(st.primaries) == 2
+
+
+def test_the_open_center_trunk_goes_on_into_the_child_carrying_the_crown() -> None:
+    """On a thick old trunk a primary's chain can leave straighter than the trunk's own
+    (it grows up the trunk's surface): here straight up for 8 cm before it turns out,
+    while the trunk goes on 20 deg off vertical for 16 cm to where three primaries part.
+    The least turn alone ends the trunk on the light chain, and the three primaries above
+    share the trunk's top stretch; with the crown's weight the trunk reaches their fork."""
+    b = _Builder()
+    top = b.run(0, (0, 0, 1), 0.32)[-1]
+    up = b.run(top, (0, 0, 1), 0.08)
+    light = b.run(up[-1], direction(90, 30), 0.72)
+    stem = b.run(top, direction(270, 70), 0.16)
+    tips = [b.run(stem[-1], direction(az, 35), 0.80)[-1] for az in (270, 30, 150)]
+    skel = b.skeleton()
+    least = analyse_skeleton(skel, AnalysisConfig(trunk_weight_ratio=0.0))
+    # The scene warrants the test: the trunk ends on the light chain.
+    assert least.trunk[-1] == up[0] and stem[-1] not in least.trunk
+    st = analyse_skeleton(skel)
+    assert st.trunk[-1] == stem[-1]
+    assert sorted((br.nodes[1], br.nodes[-1]) for br in st.primaries) == sorted(
+        [(up[0], light[-1])] + [(stem[-1] + 1 + 20 * k, tip) for k, tip in enumerate(tips)])
+    assert all(br.length == pytest.approx(0.8, abs=1e-6) for br in st.primaries)
