@@ -315,8 +315,11 @@ def _off_the_tip(skel: Skeleton, children: list[np.ndarray], trunk: list[int],
     cap, or no branch of the 50 cm rule's length leaves below the cap). Cut back to the
     highest fork where the part above is of short-primary length and a branch leaves
     that is too and is at least short_primary_ratio of that part (a primary beside a
-    primary, not a lateral on one); that part is then a candidate primary."""
-    if len(children[trunk[-1]]) or cfg.short_primary_min_length <= 0.0:
+    primary, not a lateral on one); that part is then a candidate primary. A walk that
+    stopped at a fork less than short_primary_min_length from the tips is in that
+    primary's end as well (hard tree 144: a young tree's 0.56 m top primary, rising 30
+    deg off the trunk, taken up to 12 cm from its tip where its last laterals part)."""
+    if cfg.short_primary_min_length <= 0.0 or reach[trunk[-1]] >= cfg.short_primary_min_length:
         return trunk
     nodes = skel.nodes
     floor = min(cfg.min_primary_length, cfg.short_primary_min_length)

@@ -13,6 +13,7 @@ from pipeline.skeleton_analysis import (
     _continuation_scores,
     analyse_skeleton,
     subtree_reach,
+    trunk_nodes,
 )
 from pipeline.space_colonization import Skeleton, grow_skeleton
 from tests.pipeline.synthetic_tree import (
@@ -396,3 +397,22 @@ def test_the_open_center_trunk_goes_on_into_the_child_carrying_the_crown() -> No
     assert sorted((br.nodes[1], br.nodes[-1]) for br in st.primaries) == sorted(
         [(up[0], light[-1])] + [(stem[-1] + 1 + 20 * k, tip) for k, tip in enumerate(tips)])
     assert all(br.length == pytest.approx(0.8, abs=1e-6) for br in st.primaries)
+
+
+def test_a_young_trunk_walk_stopped_near_a_primarys_tip_is_cut_back_to_the_top() -> None:
+    """A young open-center tree's top primary rises 25 deg off the trunk, so the walk runs
+    up it, and stops 8 cm from its end where its last two twigs part (both turn too
+    much): not at a free tip, but in that primary's end all the same (hard tree 144)."""
+    b = _Builder()
+    top = b.run(0, (0, 0, 1), 0.36)[-1]
+    side = b.run(top, direction(0, 45), 0.40)
+    steep = b.run(top, direction(180, 65), 0.44)
+    twig_a = b.run(steep[-1], direction(130, 30), 0.08)
+    b.run(steep[-1], direction(230, 30), 0.04)
+    skel = b.skeleton()
+    # The scene warrants the test: the walk itself ends at the twigs' fork.
+    assert trunk_nodes(skel, AnalysisConfig(short_primary_min_length=0.0))[-1] == steep[-1]
+    st = analyse_skeleton(skel)
+    assert st.trunk[-1] == top
+    ends = sorted((br.nodes[1], br.nodes[-1]) for br in st.primaries)
+    assert ends == sorted([(side[0], side[-1]), (steep[0], twig_a[-1])])
