@@ -843,19 +843,20 @@ def _off_the_trunk(nodes: np.ndarray, trunk: list[int], path: list[int], length:
     return [anchor, *path[k:]], new_length, run, beside
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False)  # holds arrays
 class _Candidate:
+    """A candidate primary before the 50 cm rule judges it (fields as on Branch)."""
     pb: int  # beginning point
     start: int  # first node after it
     anchor: int | None  # trunk node it starts from when pb is off the trunk
-    path: list[int]
-    polyline: np.ndarray
-    length: float
-    ambiguous: tuple[int, ...]
-    run: float
-    tail: float
+    path: list[int]  # skeleton nodes from its beginning to its end
+    polyline: np.ndarray  # (K, 3), from the start on the trunk's axis when moved there
+    length: float  # m
+    ambiguous: tuple[int, ...]  # forks where two continuations scored close
+    run: float  # m that ran beside the trunk (taken as trunk)
+    tail: float  # m of the end dropped as not its wood
     tail_reason: str
-    fork: int | None
+    fork: int | None  # the trunk node it forks from when its start was moved down
 
 
 def _rejected(length: float, longest: float, cfg: AnalysisConfig) -> bool:
