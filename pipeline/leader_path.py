@@ -23,13 +23,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-
-def edge_lengths(nodes: np.ndarray, parent: np.ndarray) -> np.ndarray:
-    """Length of the edge into every node from its parent (0 at a root)."""
-    edge = np.zeros(len(nodes))
-    has_parent = parent >= 0
-    edge[has_parent] = np.linalg.norm(nodes[has_parent] - nodes[parent[has_parent]], axis=1)
-    return edge
+from pipeline.space_colonization import Skeleton
 
 
 def chord_directions(nodes: np.ndarray, parent: np.ndarray, order: Sequence[int],
@@ -37,7 +31,7 @@ def chord_directions(nodes: np.ndarray, parent: np.ndarray, order: Sequence[int]
     """Unit chord (N, 3) into every node from its ancestor at least `length` of arc back
     (the root when nearer); +z at a root. `order`: parents before their children."""
     n = len(nodes)
-    edge = edge_lengths(nodes, parent)
+    edge = Skeleton(nodes, parent).edge_lengths()
     depth = [0.0] * n
     for v in order:
         p = int(parent[v])
@@ -69,7 +63,8 @@ def whole_path_values(nodes: np.ndarray, parent: np.ndarray, children: Sequence[
     turn = np.zeros(len(nodes))
     cos = np.einsum("ij,ij->i", direction[has_parent], direction[parent[has_parent]])
     turn[has_parent] = np.arccos(np.clip(cos, -1.0, 1.0))
-    value = edge_lengths(nodes, parent) - turn_cost * turn  # stepping into each node
+    edge = Skeleton(nodes, parent).edge_lengths()
+    value = edge - turn_cost * turn  # stepping into each node
     below = np.zeros(len(nodes))  # the best value from each node on down
     for v in reversed(list(order)):
         kids = children[v]

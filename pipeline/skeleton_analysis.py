@@ -32,6 +32,7 @@ import numpy as np
 
 from pipeline.foreign_tail import path_end
 from pipeline.leader_path import whole_path_values
+from pipeline.pipe_model import subtree_weights
 from pipeline.polyline import arc_lengths, polyline_distances, polyline_length
 from pipeline.primary_start import axis_start
 from pipeline.skeleton_analysis_config import AnalysisConfig  # re-exported: the light config module
@@ -192,7 +193,7 @@ def _trunk(skel: Skeleton, children: list[np.ndarray], cfg: AnalysisConfig) -> l
                                      skip_spurs=True, tie_break=whole)
         return path
     trunk_radius = float(skel.parameters.get("trunk_radius", float("nan")))
-    wood = subtree_wood(skel, children) if cfg.trunk_weight_ratio > 0.0 else None
+    wood = subtree_weights(skel, "length") if cfg.trunk_weight_ratio > 0.0 else None
     while True:
         cur = trunk[-1]
         kids = followable(cur)
@@ -248,16 +249,6 @@ def _heavier_within_turn(kids: np.ndarray, turns: list[float], best: int, wood: 
             and weight[best] < cfg.trunk_weight_ratio * weight[heavy]:
         return heavy
     return best
-
-
-def subtree_wood(skel: Skeleton, children: Sequence[Sequence[int]]) -> np.ndarray:
-    """Skeleton length below every node, its own edge up to its parent included."""
-    wood = skel.edge_lengths().astype(float)
-    for v in reversed(topological_order(skel.parent, children)):
-        p = skel.parent[v]
-        if p >= 0:
-            wood[p] += wood[v]
-    return wood
 
 
 def _followable(lead: np.ndarray, cfg: AnalysisConfig) -> np.ndarray:
